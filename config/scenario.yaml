@@ -1,0 +1,8 @@
+# What "done" means for a run, and how corners are measured; read by the scenario monitor,
+# the offline runner and the analysis.
+/**:
+  ros__parameters:
+    scenario:
+      goal_tolerance: 0.02   # m: complete when the reference has ended and P_c is this close to the goal
+      settle_time: 20.0      # s (simulated) allowed after the reference ends
+      corner_window: 1.0     # m: overshoot is measured within this distance of each corner

@@ -1,0 +1,10 @@
+# Scheme 2 of the paper: Controller 1 alone, the same supervisor with a one-mode automaton.
+supervisor:
+  ros__parameters:
+    automaton:
+      initial_mode: track
+      modes: [track]
+      mode:
+        track: {controller: position_controller}
+      edges: []
+    service_timeout: 2.0

@@ -1,0 +1,1 @@
+"""Offline runner, MCAP recorder, scenario monitor, bag analysis, metrics, figures and reports."""

@@ -1,0 +1,68 @@
+"""The parameter-file loader must give what rcl gives a node (checked against rclpy itself)."""
+import textwrap
+
+import pytest
+
+from wmr_common.params import DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, Param, load_parameter_files, validate
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return str(path)
+
+
+def rclpy_overrides(paths, node_name):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    args = ['--ros-args']
+    for path in paths:
+        args += ['--params-file', path]
+    context = Context()
+    rclpy.init(args=args, context=context)
+    try:
+        node = Node(node_name, context=context)
+        values = {k: p.value for k, p in node._parameter_overrides.items()}
+        node.destroy_node()
+        return values
+    finally:
+        rclpy.shutdown(context=context)
+
+
+CASES = [
+    ['/**:\n  ros__parameters:\n    a: 2.0\nplant:\n  ros__parameters:\n    a: 1.0\n'],
+    ['plant:\n  ros__parameters:\n    a: 1.0\n/**:\n  ros__parameters:\n    a: 2.0\n'],
+    ['/**:\n  ros__parameters:\n    a: 5.0\n    b: 6.0\n', 'plant:\n  ros__parameters:\n    a: 7.0\n'],
+    ['plant:\n  ros__parameters:\n    a: 7.0\n', '/**:\n  ros__parameters:\n    a: 5.0\n    b: 6.0\n'],
+    ['/**:\n  ros__parameters:\n    a: 2.0\nplant:\n  ros__parameters:\n    a: 1.0\n',
+     '/**:\n  ros__parameters:\n    a: 5.0\n    n: {x: 1, y: [1.0, 2.0], e: []}\n'],
+    ['other:\n  ros__parameters:\n    a: 9.0\n/plant:\n  ros__parameters:\n    s: hi\n'],
+]
+
+
+@pytest.mark.parametrize('texts', CASES)
+def test_loader_matches_rcl_precedence(tmp_path, texts):
+    paths = [write(tmp_path, f'p{i}.yaml', t) for i, t in enumerate(texts)]
+    assert load_parameter_files(paths, 'plant') == rclpy_overrides(paths, 'plant')
+
+
+def test_validate_refuses_unknown_wrong_type_and_range():
+    schema = (Param('robot.d', DOUBLE, 0.01, 'offset', 'm', low=0.0, low_open=True),
+              Param('name', STRING, 'x', 'a name', choices=('x', 'y')),
+              Param('k', DOUBLE_ARRAY, [1.0, 1.0], 'gains', low=0.0, length=2))
+    assert validate(schema, {'robot.d': 1}, 'n') == {'robot.d': 1.0, 'name': 'x', 'k': [1.0, 1.0]}
+    with pytest.raises(ConfigError, match="'robot.dd'.*unknown"):
+        validate(schema, {'robot.dd': 1.0}, 'n')
+    with pytest.raises(ConfigError, match="'robot.d'.*> 0"):
+        validate(schema, {'robot.d': 0.0}, 'n')
+    with pytest.raises(ConfigError, match="'robot.d'.*type double"):
+        validate(schema, {'robot.d': 'one'}, 'n')
+    with pytest.raises(ConfigError, match="'name'.*one of"):
+        validate(schema, {'name': 'z'}, 'n')
+    with pytest.raises(ConfigError, match="'k'.*>= 0"):
+        validate(schema, {'k': [1.0, -1.0]}, 'n')
+    with pytest.raises(ConfigError, match="'k'.*2 elements"):
+        validate(schema, {'k': [1.0]}, 'n')
+    with pytest.raises(ConfigError, match='NaN'):
+        validate(schema, {'robot.d': float('nan')}, 'n')

@@ -1,0 +1,1 @@
+"""Shared parameter schema machinery, numeric message conventions and node support for the WMR workspace."""

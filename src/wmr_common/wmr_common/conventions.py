@@ -1,0 +1,97 @@
+"""Numeric conventions shared by the nodes and the offline runner (no rclpy).
+
+The nodes exchange float64 message fields; the offline runner passes the same numbers through the
+same functions here, so both see bit-identical inputs (DESIGN.md: a lockstep graph run and an
+offline run give the same numbers).
+
+Frames (REP 103/105): ``odom`` is the world frame, ``base_link`` sits at the axle midpoint P_o,
+x forward. Yaw is the heading phi.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+RIGHT_WHEEL_JOINT = 'right_wheel_joint'
+LEFT_WHEEL_JOINT = 'left_wheel_joint'
+WHEEL_JOINTS = (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT)
+ODOM_FRAME = 'odom'
+BASE_FRAME = 'base_link'
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` mapped into [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation by ``yaw`` about z."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about z, in (-pi, pi]) of a quaternion (x, y, z, w)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def seconds_to_stamp(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time in seconds, rounded to the nanosecond."""
+    total = round(t * 1e9)
+    return total // 1_000_000_000, total % 1_000_000_000
+
+
+def stamp_to_nanoseconds(sec: int, nanosec: int) -> int:
+    return sec * 1_000_000_000 + nanosec
+
+
+def step_stamp(step: int, period_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of step ``step`` for a control period of ``period_ns`` nanoseconds."""
+    total = step * period_ns
+    return total // 1_000_000_000, total % 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What a controller or the supervisor knows of the robot at one step: the content of
+    ``/odom`` (pose of P_o in ``odom``, twist in ``base_link``).
+
+    x, y [m]: P_o; yaw [rad] in (-pi, pi]; v [m/s]: forward speed of P_o; omega [rad/s].
+    """
+
+    stamp: float
+    x: float
+    y: float
+    yaw: float
+    v: float
+    omega: float
+
+    @classmethod
+    def from_odom_fields(cls, stamp: float, x: float, y: float, qx: float, qy: float, qz: float,
+                         qw: float, v: float, omega: float) -> 'Measurement':
+        return cls(stamp, x, y, quaternion_to_yaw(qx, qy, qz, qw), v, omega)
+
+    def centre_of_mass(self, d: float) -> tuple[float, float]:
+        """P_c = P_o + d (cos phi, sin phi)."""
+        return self.x + d * math.cos(self.yaw), self.y + d * math.sin(self.yaw)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """One reference sample, the content of ``/reference``: position, velocity and acceleration
+    of the reference point for P_c in ``odom``, the reference heading and its rates, and the
+    reference progress ``progress`` (trajectory time in s, which stops while the reference is held).
+    ``finished`` is true once the progress has reached the end of the trajectory.
+    """
+
+    stamp: float
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+    yaw_rate: float
+    ax: float
+    ay: float
+    yaw_accel: float
+    progress: float
+    finished: bool = False

@@ -1,0 +1,222 @@
+"""Parameter schemas, parameter-file loading and validation, without rclpy.
+
+Every node and the offline runner read their configuration through this module, so a value means
+the same in both and a bad value is refused with the same message by both:
+
+* a node declares its schema's parameters (``wmr_common.node_support.declare_schema``) and passes
+  the values it received to :func:`validate`;
+* the offline runner loads the same ROS 2 parameter files with :func:`load_parameter_files`,
+  which merges sections the way ``rcl`` does, and passes the result to :func:`validate`.
+
+A schema is a tuple of :class:`Param`. Names are the dotted ROS parameter names
+(``robot.d``), values SI.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A parameter is missing, unknown, of the wrong type or physically meaningless."""
+
+    def __init__(self, parameter: str, reason: str, node: str = ''):
+        self.parameter = parameter
+        self.reason = reason
+        self.node = node
+        where = f" of node '{node}'" if node else ''
+        super().__init__(f"parameter '{parameter}'{where}: {reason}")
+
+
+DOUBLE, INTEGER, BOOL, STRING = 'double', 'integer', 'bool', 'string'
+DOUBLE_ARRAY, STRING_ARRAY = 'double_array', 'string_array'
+TYPES = (DOUBLE, INTEGER, BOOL, STRING, DOUBLE_ARRAY, STRING_ARRAY)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, type, default, meaning and admissible values.
+
+    ``low``/``high`` bound numbers (and every element of a ``double_array``); ``low_open`` makes
+    the lower bound strict (``> low``). ``choices`` restricts strings. ``length`` fixes an
+    array's length. ``read_only`` parameters cannot be changed once the node runs.
+    """
+
+    name: str
+    type: str
+    default: Any
+    description: str
+    unit: str = ''
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple | None = None
+    length: int | None = None
+    read_only: bool = True
+
+    def __post_init__(self):
+        if self.type not in TYPES:
+            raise ValueError(f'{self.name}: unknown parameter type {self.type!r}')
+
+    def describe(self) -> str:
+        text = self.description
+        if self.unit:
+            text += f' [{self.unit}]'
+        if self.choices:
+            text += f" (one of: {', '.join(self.choices)})"
+        return text
+
+    def check(self, value: Any, node: str = '') -> Any:
+        """Return ``value`` converted to this parameter's type, or raise :class:`ConfigError`."""
+        value = _coerce(self, value, node)
+        items = value if self.type == DOUBLE_ARRAY else [value] if self.type in (DOUBLE, INTEGER) else []
+        for item in items:
+            if isinstance(item, float) and math.isnan(item):
+                raise ConfigError(self.name, 'must be a number, not NaN', node)
+            if self.low is not None:
+                if self.low_open and not item > self.low:
+                    raise ConfigError(self.name, f'must be > {self.low:g} (got {item:g})', node)
+                if not self.low_open and not item >= self.low:
+                    raise ConfigError(self.name, f'must be >= {self.low:g} (got {item:g})', node)
+            if self.high is not None and not item <= self.high:
+                raise ConfigError(self.name, f'must be <= {self.high:g} (got {item:g})', node)
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(self.name, f"must be one of {', '.join(self.choices)} (got {value!r})", node)
+        if self.length is not None and len(value) != self.length:
+            raise ConfigError(self.name, f'must have {self.length} elements (got {len(value)})', node)
+        return value
+
+
+def _coerce(param: Param, value: Any, node: str) -> Any:
+    def wrong():
+        return ConfigError(param.name, f'must be of type {param.type} (got {type(value).__name__} {value!r})', node)
+
+    if param.type == DOUBLE:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise wrong()
+        return float(value)
+    if param.type == INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise wrong()
+        return int(value)
+    if param.type == BOOL:
+        if not isinstance(value, bool):
+            raise wrong()
+        return value
+    if param.type == STRING:
+        if not isinstance(value, str):
+            raise wrong()
+        return value
+    if value is None:  # rcl gives an empty YAML list as an unset value
+        return []
+    if not isinstance(value, (list, tuple)):
+        raise wrong()
+    if param.type == DOUBLE_ARRAY:
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+            raise wrong()
+        return [float(v) for v in value]
+    if any(not isinstance(v, str) for v in value):
+        raise wrong()
+    return [str(v) for v in value]
+
+
+# Names every node may receive without declaring them (rclpy declares use_sim_time itself).
+IMPLICIT = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+def validate(schema: Sequence[Param], values: Mapping[str, Any], node: str = '',
+             allowed_extra: Iterable[str] = ()) -> dict[str, Any]:
+    """Check ``values`` against ``schema`` and return every schema parameter's value.
+
+    Parameters
+    ----------
+    schema : the parameters this consumer reads.
+    values : given values by dotted name (from a node's overrides or a parameter file).
+    node : the node name, used in error messages.
+    allowed_extra : names that may be present without being in ``schema`` (parameters meant for
+        other consumers of a shared ``/**`` section).
+
+    Returns
+    -------
+    dict mapping each schema name to its checked value (the default where none was given).
+
+    Raises
+    ------
+    ConfigError for an unknown name, a wrong type or an inadmissible value.
+    """
+    known = {p.name: p for p in schema}
+    extra = set(allowed_extra) | IMPLICIT
+    for name in values:
+        if name not in known and name not in extra:
+            raise ConfigError(name, 'unknown parameter (not in this node\'s schema; check the spelling)', node)
+    out = {}
+    for name, param in known.items():
+        out[name] = param.check(values[name], node) if name in values else param.default
+    return out
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    flat = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+WILDCARDS = ('/**', '**')
+
+
+def read_parameter_file(path: str) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 parameter file: ``{section: {dotted name: value}}`` (sections as written)."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except OSError as exc:
+        raise ConfigError(str(path), f'cannot read parameter file: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(str(path), f'not valid YAML: {exc}') from None
+    if document is None:
+        return {}
+    if not isinstance(document, Mapping):
+        raise ConfigError(str(path), 'a parameter file must map node names to sections')
+    sections = {}
+    for section, body in document.items():
+        if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:
+            raise ConfigError(f'{path}:{section}', "each node section must hold exactly 'ros__parameters'")
+        params = body['ros__parameters']
+        sections[str(section)] = _flatten(params) if params else {}
+    return sections
+
+
+def load_parameter_files(paths: Sequence[str], node_name: str) -> dict[str, Any]:
+    """The parameter values that node ``node_name`` would receive from ``--params-file`` ``paths``.
+
+    Follows rcl (checked against rclpy in the tests): sections are kept by name in the order in
+    which a name first appears across the files, a later file's values overriding the same
+    section's; the sections that match the node (``/**``, ``**``, ``name``, ``/name``) are then
+    applied in that order, so a section that appeared later overrides one that appeared earlier.
+    An empty list (``[]``) reaches the node as an unset value, read here as ``None``.
+    """
+    sections: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        for section, values in read_parameter_file(path).items():
+            sections.setdefault(section, {}).update(
+                {k: (None if v == [] else v) for k, v in values.items()})
+    merged: dict[str, Any] = {}
+    for section, values in sections.items():
+        if section in WILDCARDS or section.lstrip('/') == node_name:
+            merged.update(values)
+    return merged
+
+
+def describe_schema(schema: Sequence[Param]) -> str:
+    """A plain-text table of a schema (for ``--help`` and docs)."""
+    width = max(len(p.name) for p in schema)
+    return '\n'.join(f'{p.name:<{width}}  {p.type:<12} default {p.default!r:<10} {p.describe()}'
+                     for p in schema)

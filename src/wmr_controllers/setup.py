@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'wmr_controllers'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='WMR hybrid-control maintainers',
+    maintainer_email='maintainers@wmr-hybrid-control.org',
+    description='Input-output linearizing trajectory-tracking controllers (eqs. 6-11), limits and Lyapunov functions, one node per controller.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'position_controller = wmr_controllers.position_controller_node:main',
+            'heading_controller = wmr_controllers.heading_controller_node:main',
+        ],
+    },
+)

@@ -1,0 +1,199 @@
+"""Dynamic model of the differential-drive WMR of IMECE2003-43493 (eqs. 1-5), with the offset d of
+the centre of mass P_c from the axle midpoint P_o kept everywhere (docs/derivation.md).
+
+State vector (numpy array of 7, SI units)::
+
+    s = [x, y, phi, theta_r, theta_l, omega_r, omega_l]
+
+(x, y) is P_o in ``odom`` (``base_link``), phi the heading, theta the wheel angles and omega the
+wheel rates. With v = r/2 (omega_r + omega_l) and omega = c (omega_r - omega_l), c = r/(2b):
+
+    m (v' - d_m omega^2) = F,     I_o omega' + m d_m v omega = N,
+
+where m = M_c + 2 m_w, m d_m = M_c d, I_o = J_c + M_c d^2 + 2 m_w b^2 + 2 I_m, F = (tau_r + tau_l)/r
+and N = b (tau_r - tau_l)/r. In wheel coordinates this is eq. (2), M Theta'' + C(Theta') = tau, with
+the constant inertia matrix M = J^T diag(m, I_o) J + I_w 1 (J maps Theta' to (v, omega)) and
+C = J^T (-M_c d omega^2, M_c d v omega).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmr_common.shared import RobotParams
+
+STATE_SIZE = 7
+X, Y, PHI, THETA_R, THETA_L, OMEGA_R, OMEGA_L = range(STATE_SIZE)
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Coulomb and viscous friction torque at each wheel, a disturbance the controllers do not model.
+
+    tau_f = -(coulomb * tanh(omega / coulomb_smoothing) + viscous * omega).
+
+    The Coulomb term is sign(omega) regularised by tanh over ``coulomb_smoothing`` [rad/s]: at zero
+    wheel speed it is zero, so a robot at rest with zero torque stays at rest, and below about
+    ``coulomb_smoothing`` it behaves as a steep viscous term (there is no stiction: a torque below
+    the Coulomb level lets the wheel creep at a rate of that order instead of holding it).
+    """
+
+    enabled: bool = True
+    coulomb: float = 0.01
+    viscous: float = 0.0005
+    coulomb_smoothing: float = 0.01
+
+    def torque(self, omega: float) -> float:
+        if not self.enabled:
+            return 0.0
+        return -(self.coulomb * math.tanh(omega / self.coulomb_smoothing) + self.viscous * omega)
+
+
+NO_FRICTION = Friction(enabled=False)
+
+
+def wheel_to_body(robot: RobotParams, omega_r: float, omega_l: float) -> tuple[float, float]:
+    """(v, omega): forward speed of P_o and yaw rate from the wheel rates."""
+    return 0.5 * robot.r * (omega_r + omega_l), robot.c * (omega_r - omega_l)
+
+
+def body_to_wheel(robot: RobotParams, v: float, omega: float) -> tuple[float, float]:
+    """(omega_r, omega_l) from the forward speed of P_o and the yaw rate."""
+    return (v + robot.b * omega) / robot.r, (v - robot.b * omega) / robot.r
+
+
+def body_jacobian(robot: RobotParams) -> np.ndarray:
+    """J with (v, omega) = J Theta'."""
+    return np.array([[0.5 * robot.r, 0.5 * robot.r], [robot.c, -robot.c]])
+
+
+def body_inertia(robot: RobotParams) -> tuple[float, float]:
+    """(m, I_o): total mass and moment of inertia about the vertical axis through P_o."""
+    m = robot.mass + 2.0 * robot.wheel_mass
+    inertia = (robot.inertia + robot.mass * robot.d ** 2 + 2.0 * robot.wheel_mass * robot.b ** 2
+               + 2.0 * robot.wheel_inertia_diameter)
+    return m, inertia
+
+
+def mass_matrix(robot: RobotParams) -> np.ndarray:
+    """M of eq. (2): symmetric positive definite, constant."""
+    jac = body_jacobian(robot)
+    m, inertia = body_inertia(robot)
+    return jac.T @ np.diag([m, inertia]) @ jac + robot.wheel_inertia * np.eye(2)
+
+
+def coriolis(robot: RobotParams, omega_r: float, omega_l: float) -> np.ndarray:
+    """C(Theta') of eq. (2): the centrifugal term of the offset centre of mass."""
+    v, omega = wheel_to_body(robot, omega_r, omega_l)
+    md = robot.mass * robot.d
+    f_v, f_w = -md * omega * omega, md * v * omega
+    return np.array([0.5 * robot.r * f_v + robot.c * f_w, 0.5 * robot.r * f_v - robot.c * f_w])
+
+
+def kinematic_matrix(robot: RobotParams, phi: float) -> np.ndarray:
+    """S(q) of eq. (3) with d kept: q' = S Theta' for q = (x_c, y_c, theta_r, theta_l).
+
+    Its first two rows are Phi_1 of eq. (9). With d = 0 it is the S printed in the paper.
+    """
+    c, b, d = robot.c, robot.b, robot.d
+    cos, sin = math.cos(phi), math.sin(phi)
+    return np.array([[c * (b * cos - d * sin), c * (b * cos + d * sin)],
+                     [c * (b * sin + d * cos), c * (b * sin - d * cos)],
+                     [1.0, 0.0],
+                     [0.0, 1.0]])
+
+
+def constraint_matrix(robot: RobotParams, phi: float) -> np.ndarray:
+    """A(q) of eq. (1) with d kept: A q' = 0 for q = (x_c, y_c, theta_r, theta_l).
+
+    Row 1: no lateral slip of the axle; row 2: rolling without slip. A S = 0.
+    """
+    cos, sin = math.cos(phi), math.sin(phi)
+    cd = robot.c * robot.d
+    return np.array([[-sin, cos, -cd, cd],
+                     [-cos, -sin, 0.5 * robot.r, 0.5 * robot.r]])
+
+
+class Model:
+    """Right-hand side of eq. (5) and its integration under a zero-order hold of the torques."""
+
+    def __init__(self, robot: RobotParams, friction: Friction = NO_FRICTION):
+        self.robot = robot
+        self.friction = friction
+        m, inertia = body_inertia(robot)
+        self._m, self._inertia = m, inertia
+        self._md = robot.mass * robot.d
+        minv = np.linalg.inv(mass_matrix(robot))
+        self._minv = tuple(float(v) for v in minv.ravel())
+
+    def wheel_accelerations(self, omega_r: float, omega_l: float, tau_r: float,
+                            tau_l: float) -> tuple[float, float]:
+        """Theta'' = M^-1 (tau + tau_friction - C(Theta'))."""
+        r, c = self.robot.r, self.robot.c
+        v = 0.5 * r * (omega_r + omega_l)
+        omega = c * (omega_r - omega_l)
+        f_v, f_w = -self._md * omega * omega, self._md * v * omega
+        rhs_r = tau_r + self.friction.torque(omega_r) - (0.5 * r * f_v + c * f_w)
+        rhs_l = tau_l + self.friction.torque(omega_l) - (0.5 * r * f_v - c * f_w)
+        a, b, cc, dd = self._minv
+        return a * rhs_r + b * rhs_l, cc * rhs_r + dd * rhs_l
+
+    def derivative(self, s, tau_r: float, tau_l: float) -> list[float]:
+        """s' for state ``s`` under wheel torques (tau_r, tau_l)."""
+        phi, omega_r, omega_l = s[PHI], s[OMEGA_R], s[OMEGA_L]
+        v = 0.5 * self.robot.r * (omega_r + omega_l)
+        acc_r, acc_l = self.wheel_accelerations(omega_r, omega_l, tau_r, tau_l)
+        return [v * math.cos(phi), v * math.sin(phi), self.robot.c * (omega_r - omega_l),
+                omega_r, omega_l, acc_r, acc_l]
+
+    def rk4(self, s, tau_r: float, tau_l: float, h: float) -> list[float]:
+        """One classical Runge-Kutta step of length ``h`` with constant torques."""
+        k1 = self.derivative(s, tau_r, tau_l)
+        s2 = [a + 0.5 * h * k for a, k in zip(s, k1)]
+        k2 = self.derivative(s2, tau_r, tau_l)
+        s3 = [a + 0.5 * h * k for a, k in zip(s, k2)]
+        k3 = self.derivative(s3, tau_r, tau_l)
+        s4 = [a + h * k for a, k in zip(s, k3)]
+        k4 = self.derivative(s4, tau_r, tau_l)
+        return [a + h / 6.0 * (p + 2.0 * q + 2.0 * u + w)
+                for a, p, q, u, w in zip(s, k1, k2, k3, k4)]
+
+    def kinetic_energy(self, s) -> float:
+        """T = 1/2 Theta'^T M Theta' (wheel spin included)."""
+        v, omega = wheel_to_body(self.robot, s[OMEGA_R], s[OMEGA_L])
+        spin = 0.5 * self.robot.wheel_inertia * (s[OMEGA_R] ** 2 + s[OMEGA_L] ** 2)
+        return 0.5 * self._m * v * v + 0.5 * self._inertia * omega * omega + spin
+
+
+class Integrator:
+    """Advances the state by one control period of ``substeps`` RK4 steps, torques held (ZOH)."""
+
+    def __init__(self, model: Model, period: float, substeps: int):
+        if substeps < 1:
+            raise ValueError('substeps must be >= 1')
+        self.model = model
+        self.period = period
+        self.substeps = substeps
+        self.h = period / substeps
+
+    def step(self, s, tau_r: float, tau_l: float) -> np.ndarray:
+        state = [float(v) for v in s]
+        for _ in range(self.substeps):
+            state = self.model.rk4(state, tau_r, tau_l, self.h)
+        return np.array(state)
+
+
+def initial_state(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """At rest at pose (x, y, yaw) of P_o, wheel angles zero."""
+    return np.array([x, y, yaw, 0.0, 0.0, 0.0, 0.0])
+
+
+def odom_fields(robot: RobotParams, s) -> tuple[float, float, float, float, float, float, float, float]:
+    """The float64 fields the plant publishes on /odom for state ``s``:
+    (x, y, qx, qy, qz, qw, v, omega), pose of P_o and twist in base_link."""
+    from wmr_common.conventions import yaw_to_quaternion
+    v, omega = wheel_to_body(robot, s[OMEGA_R], s[OMEGA_L])
+    qx, qy, qz, qw = yaw_to_quaternion(s[PHI])
+    return float(s[X]), float(s[Y]), qx, qy, qz, qw, v, omega

@@ -1,0 +1,1 @@
+"""Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that enables one controller."""
