@@ -70,6 +70,12 @@ class Measurement:
                          qw: float, v: float, omega: float) -> 'Measurement':
         return cls(stamp, x, y, quaternion_to_yaw(qx, qy, qz, qw), v, omega)
 
+    @classmethod
+    def as_received(cls, stamp: float, fields) -> 'Measurement':
+        """The measurement a node reads from /odom carrying ``fields`` (see
+        ``wmr_dynamics_sim.model.odom_fields``)."""
+        return cls.from_odom_fields(stamp, *fields)
+
     def centre_of_mass(self, d: float) -> tuple[float, float]:
         """P_c = P_o + d (cos phi, sin phi)."""
         return self.x + d * math.cos(self.yaw), self.y + d * math.sin(self.yaw)
@@ -95,3 +101,24 @@ class Reference:
     yaw_accel: float
     progress: float
     finished: bool = False
+
+
+def reference_fields(ref: Reference) -> tuple:
+    """The float64 fields of ``/reference`` for ``ref``, in the order of :func:`reference_from_fields`:
+    (x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel)."""
+    qx, qy, qz, qw = yaw_to_quaternion(ref.yaw)
+    return ref.x, ref.y, qx, qy, qz, qw, ref.vx, ref.vy, ref.yaw_rate, ref.ax, ref.ay, ref.yaw_accel
+
+
+def reference_from_fields(stamp: float, progress: float, finished: bool, x: float, y: float,
+                          qx: float, qy: float, qz: float, qw: float, vx: float, vy: float,
+                          yaw_rate: float, ax: float, ay: float, yaw_accel: float) -> Reference:
+    """The :class:`Reference` a node reads from ``/reference`` (inverse of :func:`reference_fields`)."""
+    return Reference(stamp, x, y, quaternion_to_yaw(qx, qy, qz, qw), vx, vy, yaw_rate, ax, ay,
+                     yaw_accel, progress, finished)
+
+
+def as_received(ref: Reference) -> Reference:
+    """``ref`` after the round trip through ``/reference`` (the yaw passes through a quaternion).
+    The offline runner applies it so that its controllers see what the nodes' controllers see."""
+    return reference_from_fields(ref.stamp, ref.progress, ref.finished, *reference_fields(ref))

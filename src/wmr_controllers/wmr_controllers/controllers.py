@@ -1,0 +1,171 @@
+"""Input-output linearising trajectory-tracking controllers (Section 3.3 and 4.0 of the paper).
+
+Both controllers share one pipeline:
+
+1. the outer loop nu = y_r'' + K_d (y_r' - y') + K_p (y_r - y) for the controller's output y;
+2. eq. (8): the wheel accelerations U = Phi^-1 (nu - Phi' Theta') that give y'' = nu;
+3. the limits (``limits.py``) on the body accelerations (v', omega') = J U;
+4. eq. (6): the torques tau = G^-1 (U - F) = M U + C(Theta') of the nominal model (no friction).
+
+Controller 1 (``PositionController``): y = P_c = (x_c, y_c), Phi_1 of eq. (9) (the first two rows
+of S with d kept), Phi_1' Theta' = v omega h_perp - d omega^2 h, h = (cos phi, sin phi),
+h_perp = (-sin phi, cos phi). det Phi_1 = -2 c^2 b d: it needs d > 0.
+
+Controller 2 (``HeadingController``): y = (eta, phi) with eta' = v, Phi_2 of eq. (11) (constant,
+Phi_2' = 0). Its reference comes from the same Cartesian reference: the error of eta is the
+distance of the reference point ahead of P_c along the heading, (p_r - p_c) . h, with
+eta_r' = p_r' . h and eta_r'' = p_r'' . h; the heading error is wrap(phi_r - phi). While the
+reference is held (forward reference velocity zero) it turns on the spot.
+
+Lyapunov functions (Section 4.1): V_i = e_i^T P_i e_i + V~_i, P_i from ``lyapunov.py``;
+V~_1 = 1 - cos(phi - phi_r) (heading, the internal dynamics of Controller 1) and
+V~_2 = (x_e^2 + y_e^2) / 2 (Kanayama position error, the internal dynamics of Controller 2).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from wmr_common.conventions import Measurement, Reference, wrap_angle
+from wmr_common.params import DOUBLE_ARRAY, STRING, Param
+from wmr_common.shared import Limits, RobotParams
+from wmr_dynamics_sim.model import body_jacobian, body_to_wheel, coriolis, kinematic_matrix, mass_matrix
+
+from .limits import limit_accelerations
+from .lyapunov import lyapunov_matrix, quadratic
+
+
+class TrackingController:
+    """Common pipeline of the input-output linearising controllers; subclasses give the output."""
+
+    kind = ''
+
+    def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
+                 period: float):
+        self.robot = robot
+        self.limits = limits
+        self.kp = (float(kp[0]), float(kp[1]))
+        self.kd = (float(kd[0]), float(kd[1]))
+        self.period = period
+        self.mass = mass_matrix(robot)
+        self.jacobian = body_jacobian(robot)
+        self.jacobian_inv = np.linalg.inv(self.jacobian)
+        self.p = lyapunov_matrix(self.kp, self.kd)
+
+    # --- to be given by each controller -------------------------------------------------------
+    def errors(self, m: Measurement, ref: Reference) -> tuple[float, float, float, float]:
+        """e_i = (y_1 - y_1r, y_1' - y_1r', y_2 - y_2r, y_2' - y_2r') of Section 4.1."""
+        raise NotImplementedError
+
+    def internal_lyapunov(self, m: Measurement, ref: Reference) -> float:
+        """V~_i, the Lyapunov function of the internal dynamics."""
+        raise NotImplementedError
+
+    def wheel_accelerations(self, m: Measurement, ref: Reference) -> np.ndarray:
+        """U of eq. (8): the wheel accelerations that make y'' = nu."""
+        raise NotImplementedError
+
+    # --- shared ---------------------------------------------------------------------------------
+    def outer_loop(self, m: Measurement, ref: Reference, feedforward: tuple[float, float]) -> np.ndarray:
+        """nu = y_r'' - K_d e' - K_p e."""
+        e = self.errors(m, ref)
+        return np.array([feedforward[0] - self.kd[0] * e[1] - self.kp[0] * e[0],
+                         feedforward[1] - self.kd[1] * e[3] - self.kp[1] * e[2]])
+
+    def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
+        """(tau_r, tau_l) [N m] for this step: eqs. (8) and (6) under the limits."""
+        u = self.wheel_accelerations(m, ref)
+        v_dot, omega_dot = self.jacobian @ u
+        v_dot, omega_dot = limit_accelerations(self.limits, m.v, m.omega, float(v_dot),
+                                               float(omega_dot), self.period)
+        u = self.jacobian_inv @ np.array([v_dot, omega_dot])
+        omega_r, omega_l = body_to_wheel(self.robot, m.v, m.omega)
+        tau = self.mass @ u + coriolis(self.robot, omega_r, omega_l)
+        return float(tau[0]), float(tau[1])
+
+    def lyapunov(self, m: Measurement, ref: Reference) -> float:
+        """V_i = e_i^T P_i e_i + V~_i."""
+        return quadratic(self.p, self.errors(m, ref)) + self.internal_lyapunov(m, ref)
+
+
+class PositionController(TrackingController):
+    """Controller 1: output P_c = (x_c, y_c), decoupling matrix Phi_1 (eq. 9)."""
+
+    kind = 'position'
+
+    def _centre(self, m: Measurement):
+        d = self.robot.d
+        cos, sin = math.cos(m.yaw), math.sin(m.yaw)
+        px, py = m.x + d * cos, m.y + d * sin
+        vx = m.v * cos - d * m.omega * sin
+        vy = m.v * sin + d * m.omega * cos
+        return px, py, vx, vy, cos, sin
+
+    def errors(self, m, ref):
+        px, py, vx, vy, _, _ = self._centre(m)
+        return px - ref.x, vx - ref.vx, py - ref.y, vy - ref.vy
+
+    def internal_lyapunov(self, m, ref):
+        return 1.0 - math.cos(m.yaw - ref.yaw)
+
+    def wheel_accelerations(self, m, ref):
+        nu = self.outer_loop(m, ref, (ref.ax, ref.ay))
+        _, _, _, _, cos, sin = self._centre(m)
+        d = self.robot.d
+        # Phi_1' Theta' = v omega h_perp - d omega^2 h
+        drift = np.array([-m.v * m.omega * sin - d * m.omega ** 2 * cos,
+                          m.v * m.omega * cos - d * m.omega ** 2 * sin])
+        phi_1 = kinematic_matrix(self.robot, m.yaw)[:2]
+        return np.linalg.solve(phi_1, nu - drift)
+
+
+class HeadingController(TrackingController):
+    """Controller 2: output (eta, phi), decoupling matrix Phi_2 (eq. 11)."""
+
+    kind = 'heading'
+
+    def _frame(self, m: Measurement, ref: Reference):
+        d = self.robot.d
+        cos, sin = math.cos(m.yaw), math.sin(m.yaw)
+        along = (ref.x - (m.x + d * cos)) * cos + (ref.y - (m.y + d * sin)) * sin
+        eta_r_dot = ref.vx * cos + ref.vy * sin
+        eta_r_ddot = ref.ax * cos + ref.ay * sin
+        return along, eta_r_dot, eta_r_ddot
+
+    def errors(self, m, ref):
+        along, eta_r_dot, _ = self._frame(m, ref)
+        return -along, m.v - eta_r_dot, -wrap_angle(ref.yaw - m.yaw), m.omega - ref.yaw_rate
+
+    def internal_lyapunov(self, m, ref):
+        d = self.robot.d
+        dx = m.x + d * math.cos(m.yaw) - ref.x
+        dy = m.y + d * math.sin(m.yaw) - ref.y
+        return 0.5 * (dx * dx + dy * dy)  # x_e^2 + y_e^2 is invariant under the rotation
+
+    def wheel_accelerations(self, m, ref):
+        _, _, eta_r_ddot = self._frame(m, ref)
+        nu = self.outer_loop(m, ref, (eta_r_ddot, ref.yaw_accel))
+        return self.jacobian_inv @ nu  # Phi_2 = J and Phi_2' = 0
+
+
+KINDS = {cls.kind: cls for cls in (PositionController, HeadingController)}
+
+CONTROLLER_SCHEMA = (
+    Param('kind', STRING, 'position', 'which controller this node runs', choices=tuple(KINDS)),
+    Param('kp', DOUBLE_ARRAY, [16.0, 16.0], 'proportional gains K_p of the two output channels',
+          '1/s^2', low=0.0, low_open=True, length=2),
+    Param('kd', DOUBLE_ARRAY, [8.0, 8.0], 'derivative gains K_d of the two output channels',
+          '1/s', low=0.0, low_open=True, length=2),
+)
+
+
+def make_controller(kind: str, robot: RobotParams, limits: Limits, kp: Sequence[float],
+                    kd: Sequence[float], period: float) -> TrackingController:
+    """The controller of ``kind`` ('position' or 'heading'); ValueError for an unknown kind."""
+    try:
+        cls = KINDS[kind]
+    except KeyError:
+        raise ValueError(f"unknown controller kind {kind!r} (known: {', '.join(KINDS)})") from None
+    return cls(robot, limits, kp, kd, period)
