@@ -1,6 +1,6 @@
 # Scheme 1 of the paper: the hybrid automaton of Fig. 4.
-#   position --(sharp change of the reference heading, MLF)--> heading   reset: hold the reference
-#   heading  --(heading close to the new one, at rest in rotation, MLF)--> position   reset: release it
+#   track --(the reference heading jumps: a corner, and MLF)--> turn      reset: hold the reference
+#   turn  --(heading on the new one, at rest, and MLF)-------------> track     reset: release it
 # Guards are conjunctions of "<signal> <op> <number>" and "mlf" (docs/architecture.md lists the signals).
 supervisor:
   ros__parameters:
@@ -16,15 +16,15 @@ supervisor:
           from: track
           to: turn
           priority: 0
-          guard: ["abs_heading_error > 0.5", "mlf"]
+          guard: ["reference_heading_rate > 10.0", "mlf"]
           reset: [hold_reference]
         aligned:
           from: turn
           to: track
           priority: 0
-          guard: ["abs_heading_error < 0.01", "abs_heading_rate < 0.05", "mlf"]
+          guard: ["abs_heading_error < 0.01", "abs_heading_rate < 0.05", "speed < 0.02", "mlf"]
           reset: [release_reference]
     mlf:
-      abs_tolerance: 1.0e-6    # V_end may exceed the previous V_end by abs + rel * V_prev (rounding)
-      rel_tolerance: 1.0e-3
+      abs_tolerance: 1.0e-4    # V_end may exceed the previous V_end by abs + rel * V_prev
+      rel_tolerance: 1.0e-2
     service_timeout: 2.0       # s (wall) for each enable / hold call

@@ -17,6 +17,15 @@ distance of the reference point ahead of P_c along the heading, (p_r - p_c) . h,
 eta_r' = p_r' . h and eta_r'' = p_r'' . h; the heading error is wrap(phi_r - phi). While the
 reference is held (forward reference velocity zero) it turns on the spot.
 
+Disturbance compensation (an addition to the paper, switchable): the wheel friction is not in the
+model the controllers linearise, and with the paper's small yaw inertia (J_c + M_c d^2 =
+0.0105 kg m^2) a Coulomb torque of 0.01 N m per wheel opposes a turn on the spot with about
+6 rad/s^2 -- twice the angular-acceleration limit, so an uncompensated turn under the limit stalls.
+``DisturbanceObserver`` estimates the lumped disturbance as body accelerations from the last
+period -- the measured change of (v, omega) minus what the nominal model predicts for the torque
+that was applied -- and the controller asks the nominal model for the limited acceleration minus
+that estimate. Friction stays unmodelled; the estimate lags one period.
+
 Lyapunov functions (Section 4.1): V_i = e_i^T P_i e_i + V~_i, P_i from ``lyapunov.py``;
 V~_1 = 1 - cos(phi - phi_r) (heading, the internal dynamics of Controller 1) and
 V~_2 = (x_e^2 + y_e^2) / 2 (Kanayama position error, the internal dynamics of Controller 2).
@@ -29,12 +38,43 @@ from typing import Sequence
 import numpy as np
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.params import DOUBLE_ARRAY, STRING, Param
+from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, Param
 from wmr_common.shared import Limits, RobotParams
-from wmr_dynamics_sim.model import body_jacobian, body_to_wheel, coriolis, kinematic_matrix, mass_matrix
+from wmr_dynamics_sim.model import (body_jacobian, body_to_wheel, coriolis, kinematic_matrix,
+                                    mass_matrix, wheel_to_body)
 
 from .limits import limit_accelerations
 from .lyapunov import lyapunov_matrix, quadratic
+
+
+class DisturbanceObserver:
+    """One-period estimate of the body-acceleration disturbance (friction and model error).
+
+    ``update`` takes each step's wheel rates (from /wheel_states) and the torques applied over the
+    period that ended then (its effort): residual = (v, omega)' measured over the period minus
+    J M^-1 (tau - C(Theta'_prev)); the estimate moves towards it by ``gain`` (1: the last residual).
+    """
+
+    def __init__(self, robot: RobotParams, gain: float = 1.0):
+        self.robot = robot
+        self.gain = gain
+        self._jm = body_jacobian(robot) @ np.linalg.inv(mass_matrix(robot))
+        self.estimate = (0.0, 0.0)
+        self._last: tuple[float, float, float] | None = None
+
+    def update(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
+        last = self._last
+        self._last = (stamp, omega_r, omega_l)
+        if last is None or not stamp > last[0]:
+            return
+        dt = stamp - last[0]
+        v0, w0 = wheel_to_body(self.robot, last[1], last[2])
+        v1, w1 = wheel_to_body(self.robot, omega_r, omega_l)
+        nominal = self._jm @ (np.asarray(applied, dtype=float) - coriolis(self.robot, last[1], last[2]))
+        rv = (v1 - v0) / dt - float(nominal[0])
+        rw = (w1 - w0) / dt - float(nominal[1])
+        ev, ew = self.estimate
+        self.estimate = (ev + self.gain * (rv - ev), ew + self.gain * (rw - ew))
 
 
 class TrackingController:
@@ -43,7 +83,7 @@ class TrackingController:
     kind = ''
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
-                 period: float):
+                 period: float, compensation: bool = True, observer_gain: float = 1.0):
         self.robot = robot
         self.limits = limits
         self.kp = (float(kp[0]), float(kp[1]))
@@ -53,6 +93,12 @@ class TrackingController:
         self.jacobian = body_jacobian(robot)
         self.jacobian_inv = np.linalg.inv(self.jacobian)
         self.p = lyapunov_matrix(self.kp, self.kd)
+        self.compensation = compensation
+        self.observer = DisturbanceObserver(robot, observer_gain)
+
+    def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
+        """Feed one step's wheel state (rates and the torques applied over the last period)."""
+        self.observer.update(stamp, omega_r, omega_l, applied)
 
     # --- to be given by each controller -------------------------------------------------------
     def errors(self, m: Measurement, ref: Reference) -> tuple[float, float, float, float]:
@@ -80,6 +126,9 @@ class TrackingController:
         v_dot, omega_dot = self.jacobian @ u
         v_dot, omega_dot = limit_accelerations(self.limits, m.v, m.omega, float(v_dot),
                                                float(omega_dot), self.period)
+        if self.compensation:
+            dv, dw = self.observer.estimate
+            v_dot, omega_dot = v_dot - dv, omega_dot - dw
         u = self.jacobian_inv @ np.array([v_dot, omega_dot])
         omega_r, omega_l = body_to_wheel(self.robot, m.v, m.omega)
         tau = self.mass @ u + coriolis(self.robot, omega_r, omega_l)
@@ -158,14 +207,19 @@ CONTROLLER_SCHEMA = (
           '1/s^2', low=0.0, low_open=True, length=2),
     Param('kd', DOUBLE_ARRAY, [8.0, 8.0], 'derivative gains K_d of the two output channels',
           '1/s', low=0.0, low_open=True, length=2),
+    Param('disturbance_compensation', BOOL, True, 'compensate the disturbance estimated from the '
+          'last period (false: the paper\'s controller as printed)'),
+    Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
+          'estimate (1: the last period\'s residual)', '', low=0.0, low_open=True, high=1.0),
 )
 
 
 def make_controller(kind: str, robot: RobotParams, limits: Limits, kp: Sequence[float],
-                    kd: Sequence[float], period: float) -> TrackingController:
+                    kd: Sequence[float], period: float, compensation: bool = True,
+                    observer_gain: float = 1.0) -> TrackingController:
     """The controller of ``kind`` ('position' or 'heading'); ValueError for an unknown kind."""
     try:
         cls = KINDS[kind]
     except KeyError:
         raise ValueError(f"unknown controller kind {kind!r} (known: {', '.join(KINDS)})") from None
-    return cls(robot, limits, kp, kd, period)
+    return cls(robot, limits, kp, kd, period, compensation, observer_gain)

@@ -504,10 +504,17 @@ def make_trajectory(values: Mapping[str, Any]) -> Trajectory:
     return FigureEight(v['figure_eight.radius'], v['figure_eight.laps'], speed, 'figure_eight')
 
 
-def reference_at(traj: Trajectory, stamp: float, progress: float) -> Reference:
+def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False) -> Reference:
     """The :class:`~wmr_common.conventions.Reference` at time ``stamp`` [s] for ``progress`` [s]:
     every field from ``traj.sample(progress)``; ``finished`` once progress has reached the end
-    (within :data:`END_TOLERANCE`)."""
+    (within :data:`END_TOLERANCE`).
+
+    While the reference is ``held`` its progress does not advance with time, so its time
+    derivatives are zero: the pose (and heading) of ``progress`` with zero velocity, heading rate
+    and acceleration."""
     s = traj.sample(progress)
+    finished = progress >= traj.duration - END_TOLERANCE
+    if held:
+        return Reference(stamp, s.x, s.y, s.yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, progress, finished)
     return Reference(stamp, s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate, s.ax, s.ay, s.yaw_accel,
-                     progress, progress >= traj.duration - END_TOLERANCE)
+                     progress, finished)

@@ -1,0 +1,117 @@
+"""The figures of a run, computed from its per-step record (no rclpy).
+
+The offline runner and the bag analysis both build a :class:`RunData` -- the offline runner from its
+loop, ``analyze`` from the recorded ``/odom``, ``/reference``, ``/reference_path``,
+``/wheel_states`` and ``/supervisor/state`` -- and call :func:`compute_metrics`, so a lockstep bag and
+an offline run of the same scenario give the same figures.
+
+Definitions (docs/results.md):
+
+- completion: the first step at which the reference has reached its end and P_c is within
+  ``goal_tolerance`` of the goal; ``completion_time_s`` is its stamp;
+- ``average_speed_mps``: path length from start to goal over the completion time (the paper's);
+- ``max_corner_overshoot_m``: over all corners, the largest distance of P_c from the reference path
+  among the samples within ``corner_window`` of the corner;
+- ``rms_path_error_m``: RMS distance of P_c from the reference path;
+- ``max_speed_mps``, ``max_lateral_accel_mps2`` (max |v omega|), ``max_angular_accel_radps2``
+  (max |omega_k+1 - omega_k| / T) over the samples of /odom;
+- ``switch_count`` and ``mlf_condition_held`` (the MLF condition held at every switch).
+
+All figures cover the samples from the start up to completion (the whole run if it never completed).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmr_trajectory.geometry import corner_overshoot, distance_to_polyline
+
+METRIC_KEYS = ('completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
+               'rms_path_error_m', 'switch_count', 'mlf_condition_held', 'max_speed_mps',
+               'max_lateral_accel_mps2', 'max_angular_accel_radps2')
+
+# Section 4.2 of the paper.
+PAPER = {
+    ('sparse', 1): {'completion_time_s': 163.2, 'average_speed_mps': 0.980},
+    ('sparse', 2): {'completion_time_s': 160.6, 'average_speed_mps': 0.996},
+    ('dense', 1): {'completion_time_s': 27.2, 'average_speed_mps': 0.882},
+    ('dense', 2): {'completion_time_s': 24.6, 'average_speed_mps': 0.976},
+}
+
+
+@dataclass
+class RunData:
+    """The per-step record of one run. Arrays have one row per step, in stamp order.
+
+    t [s]; pose of P_o (x, y, yaw) and twist (v, omega) as on /odom; pc: P_c (N, 2);
+    ref: reference point (N, 2); progress [s] of the reference; mode: active mode per step;
+    lyapunov: mode -> V per step; tau: applied wheel torques (N, 2) (NaN where unknown);
+    transitions: the supervisor's transition records (dicts); path (M, 2), corners [(x, y)],
+    goal (x, y), length [m] and duration [s] of the trajectory.
+    """
+
+    trajectory: str
+    scheme: int
+    period: float
+    d: float
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    ref: np.ndarray
+    progress: np.ndarray
+    mode: list
+    lyapunov: dict
+    tau: np.ndarray
+    transitions: list
+    path: np.ndarray
+    corners: list
+    goal: tuple
+    length: float
+    duration: float
+    faults: list = field(default_factory=list)
+
+    @property
+    def pc(self) -> np.ndarray:
+        return np.column_stack([self.x + self.d * np.cos(self.yaw), self.y + self.d * np.sin(self.yaw)])
+
+
+def completion_index(run: RunData, goal_tolerance: float) -> int | None:
+    """Index of the first step at which the run is complete, or None."""
+    pc = run.pc
+    finished = run.progress >= run.duration - 1e-9
+    near = np.hypot(pc[:, 0] - run.goal[0], pc[:, 1] - run.goal[1]) <= goal_tolerance
+    hits = np.flatnonzero(finished & near)
+    return int(hits[0]) if hits.size else None
+
+
+def compute_metrics(run: RunData, goal_tolerance: float, corner_window: float) -> dict:
+    """The figures of ``run`` (keys ``METRIC_KEYS`` plus ``trajectory``, ``scheme``, ``completed``)."""
+    done = completion_index(run, goal_tolerance)
+    end = (done + 1) if done is not None else len(run.t)
+    pc = run.pc[:end]
+    errors = distance_to_polyline(pc, run.path)
+    overshoots = corner_overshoot(pc, run.path, list(run.corners), corner_window)
+    v, omega = run.v[:end], run.omega[:end]
+    angular_accel = np.abs(np.diff(omega)) / run.period if end > 1 else np.zeros(1)
+    completion = float(run.t[done]) if done is not None else None
+    transitions = [tr for tr in run.transitions if tr['stamp'] <= run.t[end - 1] + 1e-12]
+    return {
+        'trajectory': run.trajectory,
+        'scheme': run.scheme,
+        'completed': done is not None,
+        'completion_time_s': completion,
+        'average_speed_mps': (run.length / completion) if completion else None,
+        'max_corner_overshoot_m': float(max(overshoots)) if overshoots else 0.0,
+        'rms_path_error_m': float(math.sqrt(np.mean(errors ** 2))) if errors.size else 0.0,
+        'switch_count': len(transitions),
+        'mlf_condition_held': all(bool(tr['mlf_held']) for tr in transitions),
+        'max_speed_mps': float(np.max(np.abs(v))),
+        'max_lateral_accel_mps2': float(np.max(np.abs(v * omega))),
+        'max_angular_accel_radps2': float(np.max(angular_accel)),
+        'corner_overshoots_m': [float(o) for o in overshoots],
+    }
