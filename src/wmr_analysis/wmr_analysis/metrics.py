@@ -80,6 +80,14 @@ class RunData:
         return np.column_stack([self.x + self.d * np.cos(self.yaw), self.y + self.d * np.sin(self.yaw)])
 
 
+def run_failed(stamp: float, duration: float, held_total: float, current_hold: float,
+               settle_time: float) -> bool:
+    """True once a run can no longer count as complete: ``settle_time`` after the reference
+    ended (its ``duration`` plus all the time it was held), or when one hold has lasted longer
+    than ``settle_time`` (the robot does not finish its turn)."""
+    return stamp > duration + held_total + settle_time or current_hold > settle_time
+
+
 def completion_index(run: RunData, goal_tolerance: float) -> int | None:
     """Index of the first step at which the run is complete, or None."""
     pc = run.pc

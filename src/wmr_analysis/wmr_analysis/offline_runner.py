@@ -28,7 +28,7 @@ from wmr_supervisor.automaton import Supervisor
 from wmr_supervisor.signals import SignalComputer
 from wmr_trajectory.trajectories import reference_at
 
-from .metrics import RunData, compute_metrics
+from .metrics import RunData, compute_metrics, run_failed
 from .scenario import ScenarioConfig, load_scenario
 
 
@@ -54,7 +54,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     goal = traj.goal
 
     state = np.array(cfg.plant.initial, dtype=float)
-    progress_ns, held, held_ns = 0, False, 0
+    progress_ns, held, held_ns, hold_ns = 0, False, 0, 0
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
     lyap = {name: [] for name in automaton.modes}
@@ -82,7 +82,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
             px, py = m.centre_of_mass(robot.d)
             if ref.finished and np.hypot(px - goal[0], py - goal[1]) <= tol:
                 remaining = extra_steps
-            elif stamp > traj.duration + held_ns * 1e-9 + cfg.scenario.settle_time:
+            elif run_failed(stamp, traj.duration, held_ns * 1e-9, hold_ns * 1e-9,
+                            cfg.scenario.settle_time):
                 break
         if remaining is not None:
             if stop_at_completion and remaining <= 0:
@@ -92,8 +93,10 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
         applied = tau
         if held:
             held_ns += period_ns
+            hold_ns += period_ns
         else:
             progress_ns += period_ns
+            hold_ns = 0
         k += 1
 
     arr = np.array(rows)

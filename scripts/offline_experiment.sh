@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# The paper's comparison offline (the cores composed in one loop, no ROS):
+#   scripts/offline_experiment.sh --out DIR [--no-variants]
+# writes DIR/results.json, DIR/table.md, DIR/report.md, DIR/summary.json and the PNG figures.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+if [ -z "${WMR_ROOT:-}" ]; then
+  [ -d "$ROOT/install" ] || bash "$ROOT/scripts/setup.sh"
+  set +u; source "$ROOT/scripts/env.sh"; set -u
+fi
+exec python -m wmr_analysis.experiment offline "$@"
