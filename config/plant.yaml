@@ -1,6 +1,6 @@
 plant:
   ros__parameters:
-    physics_substep: 0.001     # s, RK4 step (1 kHz); control_period must be a whole number of substeps
+    physics_substep: 0.0005    # s, RK4 step (2 kHz); control_period must be a whole number of substeps
     friction:                  # per wheel, a disturbance the controllers do not model (Sec. 3.2)
       enabled: true
       coulomb: 0.01            # N m, Coulomb torque

@@ -15,4 +15,5 @@
       max_speed: 1.0               # m/s
       max_lateral_accel: 3.0       # m/s^2
       max_angular_accel: 3.0       # rad/s^2
-    control_period: 0.005          # s, 200 Hz (docs/results.md: halving it changes no figure by > 1 %)
+    control_period: 0.001          # s, 1 kHz: the longest period at which halving it changes no
+                                   # reported figure by more than 1 % (docs/results.md)

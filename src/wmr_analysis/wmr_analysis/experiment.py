@@ -80,7 +80,8 @@ def run_offline(out: str, config_dir: str, with_variants: bool = True) -> int:
         table, worst = convergence(metrics, hm)
         summary['half_period'] = hm
         summary['convergence_worst_relative_change'] = worst
-        notes += ['', '## Convergence: half the control period (2.5 ms) and physics substep (0.5 ms)',
+        notes += ['', '## Convergence: half the control period and physics substep '
+                  '(`config/variants/half_period.yaml`)',
                   '', 'Relative change of each figure:', '', table, '',
                   f'Largest change: {100 * worst:.2f} %.']
     report = write_report(out, metrics, data, 'Offline experiment: Scheme 1 and Scheme 2 on the '

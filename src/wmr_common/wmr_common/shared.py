@@ -37,7 +37,7 @@ LIMITS = (
 )
 
 TIMING = (
-    Param('control_period', DOUBLE, 0.005, 'control period T: the plant advances T per step, '
+    Param('control_period', DOUBLE, 0.001, 'control period T: the plant advances T per step, '
           'torques are held over it', 's', low=0.0, low_open=True, high=1.0),
 )
 

@@ -12,7 +12,7 @@ from wmr_common.shared import RobotParams, steps_of
 from .model import Friction, Integrator, Model, initial_state
 
 PLANT_SCHEMA = (
-    Param('physics_substep', DOUBLE, 0.001, 'RK4 integration step; control_period must be a whole '
+    Param('physics_substep', DOUBLE, 0.0005, 'RK4 integration step; control_period must be a whole '
           'number of substeps', 's', low=0.0, low_open=True),
     Param('friction.enabled', BOOL, True, 'apply wheel friction (a disturbance the controllers '
           'do not model)'),

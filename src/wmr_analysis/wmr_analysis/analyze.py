@@ -1,0 +1,91 @@
+"""``ros2 run wmr_analysis analyze BAG``: the figures of a recorded run, without the graph running.
+
+Prints the metrics table (the keys of the offline runner's ``results.json``), or one JSON object
+with ``--json``; ``--plots DIR`` writes the figures. It re-checks the MLF condition at every
+recorded switch from the values ``/supervisor/state`` carries, and says so.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from wmr_common.params import ConfigError, load_parameter_files, validate
+from wmr_common.shared import SHARED, SHARED_NAMES, RobotParams, ScenarioParams
+
+from .bag_analysis import load_run
+from .bag_reader import BagReadError
+from .metrics import compute_metrics
+from .report import print_table, write_figures
+from .scenario import default_config_dir
+
+
+def shared_values(config_dir: str) -> dict:
+    files = [os.path.join(config_dir, f) for f in ('robot.yaml', 'scenario.yaml')]
+    return validate(SHARED, load_parameter_files(files, 'analyze'), 'analyze', SHARED_NAMES)
+
+
+def check_mlf(transitions, abs_tol: float, rel_tol: float) -> tuple[bool, str]:
+    """Re-check V_end <= V_prev_end + abs_tol + rel_tol |V_prev_end| at every recorded switch."""
+    bad = [t for t in transitions if t['v_prev_end'] is not None
+           and not t['v_end'] <= t['v_prev_end'] + abs_tol + rel_tol * abs(t['v_prev_end'])]
+    flagged = [t for t in transitions if not t['mlf_held']]
+    if not transitions:
+        return True, 'no switches recorded: the MLF condition was never needed'
+    if bad or flagged:
+        return False, (f'MLF condition FAILED at {len(bad) + len(flagged)} of {len(transitions)} '
+                       'switches: ' + ', '.join(f"t={t['stamp']:.3f}" for t in (bad or flagged)))
+    return True, (f'MLF condition verified at all {len(transitions)} switches from the recorded '
+                  f'V values (V_end <= V_prev_end + {abs_tol:g} + {rel_tol:g} |V_prev_end|)')
+
+
+def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None):
+    values = shared_values(config_dir)
+    robot, scenario = RobotParams.from_values(values), ScenarioParams.from_values(values)
+    run = load_run(bag, robot.d, trajectory, scheme)
+    metrics = compute_metrics(run, scenario.goal_tolerance, scenario.corner_window)
+    return run, metrics
+
+
+def mlf_tolerances(config_dir: str, scheme) -> tuple[float, float]:
+    path = os.path.join(config_dir, f'supervisor_scheme{scheme}.yaml')
+    raw = load_parameter_files([path], 'supervisor') if os.path.isfile(path) else {}
+    return float(raw.get('mlf.abs_tolerance', 1e-6)), float(raw.get('mlf.rel_tolerance', 1e-3))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='analyze', description='The figures of a recorded run.')
+    parser.add_argument('bag', help='bag directory (or .mcap file)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--plots', metavar='DIR', help='write the PNG figures into DIR')
+    parser.add_argument('--trajectory', help='label (default: from scenario.yaml beside the bag)')
+    parser.add_argument('--scheme', help='label (default: from scenario.yaml beside the bag)')
+    parser.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
+    args = parser.parse_args(argv)
+    config_dir = args.config or default_config_dir()
+    scheme = int(args.scheme) if args.scheme and args.scheme.isdigit() else args.scheme
+    try:
+        run, metrics = analyze_bag(args.bag, config_dir, args.trajectory, scheme)
+    except (BagReadError, ConfigError) as exc:
+        print(f'analyze: error: {exc}', file=sys.stderr)
+        return 2
+    held, message = check_mlf(run.transitions, *mlf_tolerances(config_dir, run.scheme))
+    metrics['mlf_verified'] = held
+    metrics['faults'] = run.faults
+    if args.plots:
+        write_figures([run], args.plots)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(print_table([metrics]))
+        print(message)
+        for fault in run.faults[:5]:
+            print(f"fault at t={fault['stamp']:.3f}: {fault['message']}")
+        if args.plots:
+            print(f'figures: {args.plots}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
