@@ -1,6 +1,10 @@
 """The paper's experiment: Scheme 1 and Scheme 2 on the sparse and dense staircases (Fig. 5), with
 the same limits and friction, and a report beside the paper's figures.
 
+``python -m wmr_analysis.experiment graph --out DIR`` (the main job, ``scripts/experiment.sh``) runs
+each scenario as a separate multi-process node graph through ``scripts/run_scenario.sh``, recorded
+to a bag, analyses the four bags, and checks them against the offline runner.
+
 ``python -m wmr_analysis.experiment offline --out DIR`` composes the cores without ROS (the offline
 runner); it also runs the variants that explain the differences from the paper (the turn on the
 spot not held to 3 rad/s^2; the controllers without disturbance compensation) and the convergence
@@ -94,6 +98,57 @@ def run_offline(out: str, config_dir: str, with_variants: bool = True) -> int:
     return 0
 
 
+def run_graph(out: str, config_dir: str, root: str, timeout: float) -> int:
+    """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags."""
+    import subprocess
+    from .analyze import analyze_bag, check_mlf, mlf_tolerances
+    os.makedirs(out, exist_ok=True)
+    print(f'[experiment] report folder: {out}', flush=True)
+    metrics, data, failures, walls = [], [], [], {}
+    for i, (trajectory, scheme) in enumerate(RUNS, 1):
+        run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
+        print(f'[experiment] run {i}/{len(RUNS)}: {trajectory}, scheme {scheme} -> {run_dir}', flush=True)
+        started = time.perf_counter()
+        status = subprocess.call(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'),
+                                  '--trajectory', trajectory, '--scheme', str(scheme),
+                                  '--out', run_dir], timeout=timeout)
+        walls[f'{trajectory}-{scheme}'] = time.perf_counter() - started
+        if status != 0:
+            failures.append(f'{trajectory} scheme {scheme}: run_scenario.sh exited {status}')
+            continue
+        run, m = analyze_bag(os.path.join(run_dir, 'bag'), config_dir, trajectory, scheme)
+        m['mlf_verified'], _ = check_mlf(run.transitions, *mlf_tolerances(config_dir, scheme))
+        metrics.append(m)
+        data.append(run)
+    print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
+    offline, _ = offline_runs(config_dir, progress=lambda line: print(line, flush=True))
+    notes = ['Each run: a separate multi-process node graph (scripts/run_scenario.sh), lockstep, '
+             'recorded to `<run>/bag`; figures computed from the bags.', '',
+             'Wall time per run: ' + ', '.join(f'{k} {v:.0f} s' for k, v in walls.items()) + '.', '',
+             '## The same scenarios offline (no ROS)', '', comparison_table(offline)]
+    agreement = []
+    for m in metrics:
+        o = next(x for x in offline if (x['trajectory'], x['scheme']) == (m['trajectory'], m['scheme']))
+        diffs = {k: abs((m[k] or 0) - (o[k] or 0)) for k in METRIC_KEYS
+                 if isinstance(o[k], (int, float)) and not isinstance(o[k], bool)}
+        agreement.append(f"{m['trajectory']} scheme {m['scheme']}: largest difference graph - offline "
+                         f'{max(diffs.values()):.3g}')
+    notes += ['', '## Graph against offline', ''] + [f'- {a}' for a in agreement]
+    if failures:
+        notes += ['', '## Failed runs', ''] + [f'- {f}' for f in failures]
+    report = write_report(out, metrics, data, 'The paper\'s experiment on the node graph',
+                          '\n'.join(notes))
+    print()
+    if metrics:
+        print(print_table(metrics))
+    for a in agreement:
+        print(f'[experiment] {a}')
+    for f in failures:
+        print(f'[experiment] FAILED: {f}', file=sys.stderr)
+    print(f'\nreport: {report}')
+    return 1 if failures else 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='mode', required=True)
@@ -101,9 +156,17 @@ def main(argv=None) -> int:
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     off.add_argument('--no-variants', action='store_true', help='only the four main runs')
+    graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
+    graph.add_argument('--out', required=True, help='report directory')
+    graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
+    graph.add_argument('--timeout', type=float, default=3600.0, help='wall seconds per run')
     args = parser.parse_args(argv)
+    config_dir = args.config or default_config_dir()
     try:
-        return run_offline(args.out, args.config or default_config_dir(), not args.no_variants)
+        if args.mode == 'graph':
+            root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
+            return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout)
+        return run_offline(args.out, config_dir, not args.no_variants)
     except ConfigError as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2
