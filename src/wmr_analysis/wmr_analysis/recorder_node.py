@@ -1,0 +1,341 @@
+"""The recorder: subscribes to the graph's topics and writes every message it receives, as the
+serialized bytes received, to a rosbag2-compatible MCAP bag (``wmr_analysis.bag_format``).
+
+Topics: with ``topics`` empty, every topic of the graph that has a publisher, except hidden ones
+(a name part starting with ``_``) -- what ``ros2 bag record --all-topics`` records, ``/rosout``
+and ``/parameter_events`` included; otherwise the topics listed. The graph is polled every 0.1 s
+(wall clock) and a topic is subscribed as soon as its type is known. The subscription QoS adapts
+to what the publishers offer (:func:`wmr_analysis.bag_format.adapt_request_to_offers`).
+
+Time: with ``use_sim_time`` (how the graph runs), recording starts once ``/clock`` has started,
+as rosbag2 does; each message's log time is the node's ROS clock when it is received (simulation
+time), its publish time the publisher's source timestamp from the middleware (wall clock), as
+rosbag2 Jazzy records them.
+
+SIGINT or SIGTERM: the spin ends, messages already delivered to the subscriptions are taken and
+written, the MCAP summary and ``metadata.yaml`` are written, the per-topic counts logged, exit 0.
+"""
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import time
+from typing import Optional
+
+import rclpy.logging
+from rclpy.clock import Clock, ClockType
+from rclpy.expand_topic_name import expand_topic_name
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+from wmr_common.node_support import EXIT_CONFIG, declare_schema, run_node
+from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
+
+from .bag_format import (COMPRESSIONS, DEFAULT_ROS_DISTRO, BagFormatError, BagWriter,
+                         MessageDefinition, QosProfile, adapt_request_to_offers,
+                         check_new_bag_directory, message_definition, share_lookup)
+from .bag_reader import BagReadError, message_class
+
+RECORDER_SCHEMA = (
+    Param('output', STRING, '', 'bag directory to create; it must not exist yet (or be an empty '
+          'directory). The MCAP file inside is <basename>_0.mcap'),
+    Param('topics', STRING_ARRAY, [], 'topics to record; empty: every published, non-hidden topic '
+          'of the graph'),
+    Param('compression', STRING, 'zstd', 'MCAP chunk compression', choices=COMPRESSIONS),
+    Param('chunk_size', INTEGER, 1024 * 1024, 'uncompressed size at which a chunk is closed, '
+          'compressed and written to disk (what a SIGKILL can lose at most)', 'bytes',
+          low=0, low_open=True),
+)
+
+DISCOVERY_PERIOD = 0.1      # s, wall clock
+MIN_HISTORY_DEPTH = 1000    # subscription depth: the recorder may fall this far behind
+DRAIN_QUIET = 0.2           # s without a new message that ends the drain at shutdown
+DRAIN_LIMIT = 2.0           # s, longest drain
+
+
+def _share_directory(package: str) -> Optional[str]:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return get_package_share_directory(package)
+    except (PackageNotFoundError, ValueError, LookupError):
+        return None
+
+
+def qos_profile_of(qos: QoSProfile) -> QosProfile:
+    """The bag's record of an rclpy QoS profile (as ``TopicEndpointInfo`` reports an offer)."""
+    return QosProfile.from_policy_values(
+        int(qos.history), int(qos.depth), int(qos.reliability), int(qos.durability),
+        qos.deadline.nanoseconds, qos.lifespan.nanoseconds, int(qos.liveliness),
+        qos.liveliness_lease_duration.nanoseconds, qos.avoid_ros_namespace_conventions)
+
+
+def _type_hash(endpoints) -> tuple[str, bool]:
+    """The type hash all publishers agree on ('' if none gives one), and whether they conflict."""
+    hashes = {str(e.topic_type_hash) for e in endpoints if e.topic_type_hash.version > 0}
+    if len(hashes) == 1:
+        return hashes.pop(), False
+    return '', len(hashes) > 1
+
+
+class RecorderNode(Node):
+    """Records the graph's topics into one bag; :meth:`finish` closes it."""
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        values = declare_schema(self, RECORDER_SCHEMA)
+        self._wanted = self._requested_topics(values['topics'])
+        output = values['output']
+        try:
+            check_new_bag_directory(output)
+        except BagFormatError as exc:
+            raise ConfigError('output', str(exc), self.get_name()) from None
+        try:
+            self._bag = BagWriter(output, compression=values['compression'],
+                                  chunk_size=values['chunk_size'],
+                                  ros_distro=os.environ.get('ROS_DISTRO') or DEFAULT_ROS_DISTRO)
+        except BagFormatError as exc:
+            raise ConfigError('output', str(exc), self.get_name()) from None
+        except OSError as exc:
+            raise ConfigError('output', f"cannot create '{output}': {exc.strerror}",
+                              self.get_name()) from None
+        self._lookup = share_lookup(_share_directory)
+        self._definitions: dict[str, MessageDefinition] = {}
+        self._recorded: dict[str, object] = {}
+        self._lost: dict[str, int] = {}
+        self._not_recorded: set[str] = set()   # topics that cannot be recorded (logged once)
+        self._warned: set[str] = set()
+        self._waiting_logged = False
+        self._finished = False
+        self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        what = 'all topics' if self._wanted is None else ', '.join(sorted(self._wanted))
+        self.get_logger().info(f"recording {what} to '{self._bag.path}' "
+                               f"({values['compression']} chunks of {values['chunk_size']} bytes)")
+
+    # configuration
+    def _requested_topics(self, names: list[str]) -> Optional[frozenset[str]]:
+        if not names:
+            return None
+        full = set()
+        for name in names:
+            try:
+                expanded = expand_topic_name(name, self.get_name(), self.get_namespace())
+                validate_full_topic_name(expanded)
+            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
+                raise ConfigError('topics', f'{name!r} is not a valid topic name ({exc})',
+                                  self.get_name()) from None
+            full.add(expanded)
+        return frozenset(full)
+
+    # state
+    @property
+    def bag_path(self) -> str:
+        return self._bag.path
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, by topic."""
+        return self._bag.counts
+
+    @property
+    def subscribed_topics(self) -> list[str]:
+        return list(self._recorded)
+
+    # discovery
+    def _clock_started(self) -> bool:
+        return not self._use_sim_time or self.get_clock().now().nanoseconds > 0
+
+    def _discover(self) -> None:
+        if self._finished:
+            return
+        if not self._clock_started():
+            if not self._waiting_logged:
+                self.get_logger().info('use_sim_time is set: waiting for /clock before recording')
+                self._waiting_logged = True
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._recorded or name in self._not_recorded:
+                continue
+            if self._wanted is None:
+                if topic_or_service_is_hidden(name):
+                    continue
+            elif name not in self._wanted:
+                continue
+            if len(types) != 1:
+                self._warn_once(name, f"topic '{name}' has several types ({', '.join(types)}); "
+                                'not recorded while they differ')
+                continue
+            publishers = self.get_publishers_info_by_topic(name)
+            if not publishers:
+                continue  # no publisher yet: nothing to record, and no offer to adapt to
+            self._subscribe(name, types[0], publishers)
+        self._check_new_publishers()
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warn(text)
+
+    def _definition(self, type_name: str) -> MessageDefinition:
+        if type_name not in self._definitions:
+            definition = message_definition(type_name, self._lookup)
+            if definition.encoding == 'unknown':
+                self.get_logger().warn(f"no .msg or .idl definition found for '{type_name}': its "
+                                       'schema is left empty (readers cannot decode it)')
+            self._definitions[type_name] = definition
+        return self._definitions[type_name]
+
+    def _subscribe(self, name: str, type_name: str, publishers) -> None:
+        try:
+            msg_type = message_class(type_name)
+        except BagReadError as exc:
+            self._not_recorded.add(name)
+            self.get_logger().error(f"topic '{name}' not recorded: {exc}")
+            return
+        offers = [qos_profile_of(p.qos_profile) for p in publishers]
+        request = adapt_request_to_offers(name, offers, MIN_HISTORY_DEPTH)
+        for warning in request.warnings:
+            self.get_logger().warn(warning)
+        type_hash, conflict = _type_hash(publishers)
+        if conflict:
+            self.get_logger().warn(f"publishers of '{name}' give different type hashes; "
+                                   'topic_type_hash left empty')
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=request.depth,
+            reliability=ReliabilityPolicy.RELIABLE if request.reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if request.transient_local
+                        else DurabilityPolicy.VOLATILE))
+        # The channel exists before the subscription can deliver anything.
+        self._bag.add_topic(name, type_name, self._definition(type_name), offers, type_hash)
+        callback = functools.partial(self._on_message, name)
+        self._lost[name] = 0
+        try:
+            from rclpy.event_handler import SubscriptionEventCallbacks
+            events = SubscriptionEventCallbacks(
+                message_lost=functools.partial(self._on_lost, name))
+            subscription = self.create_subscription(msg_type, name, callback, qos, raw=True,
+                                                    event_callbacks=events)
+        except Exception:  # noqa: BLE001 - the middleware may not report lost messages
+            subscription = self.create_subscription(msg_type, name, callback, qos, raw=True)
+        self._recorded[name] = subscription
+        self.get_logger().info(
+            f"subscribed to '{name}' ({type_name}; "
+            f"{'reliable' if request.reliable else 'best effort'}, "
+            f"{'transient local' if request.transient_local else 'volatile'}, depth {request.depth})")
+        if self._wanted is not None and self._wanted <= set(self._recorded):
+            self.get_logger().info('all requested topics are subscribed')
+
+    def _check_new_publishers(self) -> None:
+        """Warn once per topic about a publisher that joined with a QoS the subscription cannot
+        receive from (its messages are not recorded)."""
+        for name, subscription in self._recorded.items():
+            if ('incompatible', name) in self._warned:
+                continue
+            actual = subscription.qos_profile
+            for info in self.get_publishers_info_by_topic(name):
+                offer = info.qos_profile
+                if (offer.reliability == ReliabilityPolicy.BEST_EFFORT
+                        and actual.reliability == ReliabilityPolicy.RELIABLE) or (
+                        offer.durability == DurabilityPolicy.VOLATILE
+                        and actual.durability == DurabilityPolicy.TRANSIENT_LOCAL):
+                    self._warned.add(('incompatible', name))
+                    self.get_logger().warn(
+                        f"a new publisher on '{name}' offers a QoS the recorder's subscription "
+                        'does not accept; its messages are not recorded')
+                    break
+
+    # messages
+    def _on_message(self, topic: str, data: bytes, info) -> None:
+        if self._bag.closed:
+            return
+        log_time = self.get_clock().now().nanoseconds
+        publish_time = info.get('source_timestamp') or log_time
+        self._bag.write(topic, data, log_time, publish_time)
+
+    def _on_lost(self, topic: str, event) -> None:
+        self._lost[topic] = self._lost.get(topic, 0) + int(event.total_count_change)
+        self.get_logger().error(f"'{topic}': {event.total_count_change} messages lost in transport "
+                                f'(total {self._lost[topic]})')
+
+    def _drain(self) -> int:
+        """Take and write what the subscriptions have received but not yet delivered."""
+        taken = 0
+        start = last = time.monotonic()
+        while time.monotonic() - start < DRAIN_LIMIT:
+            got = 0
+            for topic, subscription in self._recorded.items():
+                while True:
+                    try:
+                        with subscription.handle:
+                            result = subscription.handle.take_message(subscription.msg_type, True)
+                    except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
+                        break
+                    if result is None:
+                        break
+                    self._on_message(topic, result[0], result[1])
+                    got += 1
+            taken += got
+            now = time.monotonic()
+            if got:
+                last = now
+            elif now - last >= DRAIN_QUIET:
+                break
+            else:
+                time.sleep(0.01)
+        return taken
+
+    def finish(self) -> int:
+        """Stop recording, write what was received, finalize the bag; return the exit status."""
+        if self._finished:
+            return 0
+        self._finished = True
+        self._timer.cancel()
+        drained = self._drain()
+        for subscription in self._recorded.values():  # nothing more arrives for a closed bag
+            self.destroy_subscription(subscription)
+        try:
+            summary = self._bag.close()
+        except OSError as exc:
+            self.get_logger().error(f"could not finalize '{self._bag.path}': {exc}")
+            return 1
+        # After a signal the context is shut down and /rosout cannot be published to: the summary
+        # goes to the console through a logger that is not the node's.
+        log = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
+            f'{self.get_name()}.summary')
+        for topic in summary.topics:
+            lost = self._lost.get(topic.name, 0)
+            log.info(f'{topic.name}: {topic.message_count} messages ({topic.type})'
+                     + (f', {lost} lost in transport' if lost else ''))
+        log.info(f"bag '{self._bag.path}' closed: {summary.message_count} messages on "
+                 f'{len(summary.topics)} topics ({drained} taken after the spin ended)')
+        return 0
+
+
+def main(args=None) -> int:
+    """``ros2 run wmr_analysis recorder --ros-args -p output:=DIR [-p topics:=[...]]``."""
+    from rclpy._rclpy_pybind11 import RCLError
+    outcome: dict[str, int] = {}
+
+    def after_spin(node: RecorderNode) -> int:
+        outcome['status'] = node.finish()
+        return outcome['status']
+
+    try:
+        return run_node(RecorderNode, args=args, after_spin=after_spin)
+    except RCLError as exc:
+        # A signal that shuts the context down while the executor is between two waits makes
+        # rclpy raise RCLError ("context is not valid") instead of ExternalShutdownException.
+        # The bag has been finalized by then (after_spin ran): that is a normal end.
+        if 'status' in outcome:
+            return outcome['status']
+        # Before the node ran: unparsable --ros-args, or a signal during start-up.
+        print(f'[recorder] error: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return EXIT_CONFIG
+
+
+if __name__ == '__main__':
+    sys.exit(main())
