@@ -1,0 +1,379 @@
+"""The controller node on a real rclpy graph: one private context, one executor, the node under test
+and a test node that plays the plant and the generator (publishes /odom, /wheel_states and
+/reference for hand-made stamps) and the supervisor (calls ~/enable).
+
+Expected torques come from a controller core built here from the parameter files through the
+offline route (``load_parameter_files`` + ``validate``), not through the node.
+"""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import subprocess
+import time
+
+import pytest
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Transform, Twist
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from wmr_common.conventions import Measurement, reference_from_fields, yaw_to_quaternion
+from wmr_common.node_support import STEP_QOS
+from wmr_common.params import ConfigError, load_parameter_files, validate
+from wmr_common.shared import SHARED, Limits, RobotParams
+from wmr_controllers.controller_node import ControllerNode
+from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+CONFIG = ROOT / 'config'
+FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
+
+
+def config_values(node_name, schema=CONTROLLER_SCHEMA + SHARED):
+    """What the parameter files give ``node_name``, read without rclpy."""
+    raw = load_parameter_files([str(CONFIG / name) for name in FILES], node_name)
+    return validate(schema, raw, node_name)
+
+
+PERIOD_NS = round(config_values('position_controller')['control_period'] * 1e9)
+
+
+def ros_args(files=FILES):
+    args = ['--ros-args']
+    for name in files:
+        args += ['--params-file', str(CONFIG / name)]
+    return args
+
+
+def expected_core(node_name, **overrides):
+    """The controller core of ``node_name`` built from the parameter files, without the node."""
+    values = {**config_values(node_name), **overrides}
+    return make_controller(values['kind'], RobotParams.from_values(values),
+                           Limits.from_values(values), values['kp'], values['kd'],
+                           values['control_period'], values['disturbance_compensation'],
+                           values['disturbance_gain'])
+
+
+def stamp_of(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def wheels_msg(ns, omega_r, omega_l, applied):
+    msg = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[0.0, 0.0],
+                     velocity=[omega_r, omega_l], effort=list(applied))
+    msg.header.stamp = stamp_of(ns)
+    return msg
+
+
+def odom_msg(ns, x, y, yaw, v, omega):
+    msg = Odometry()
+    msg.header.stamp = stamp_of(ns)
+    msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
+    q = msg.pose.pose.orientation
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(yaw)
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, omega
+    return msg
+
+
+def reference_msg(ns, x, y, yaw, vx=0.0, vy=0.0, yaw_rate=0.0, ax=0.0, ay=0.0, yaw_accel=0.0,
+                  progress=0.0):
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = stamp_of(ns)
+    msg.header.frame_id = 'odom'
+    msg.joint_names = ['reference']
+    point = MultiDOFJointTrajectoryPoint()
+    pose = Transform()
+    pose.translation.x, pose.translation.y = x, y
+    r = pose.rotation
+    r.x, r.y, r.z, r.w = yaw_to_quaternion(yaw)
+    vel, acc = Twist(), Twist()
+    vel.linear.x, vel.linear.y, vel.angular.z = vx, vy, yaw_rate
+    acc.linear.x, acc.linear.y, acc.angular.z = ax, ay, yaw_accel
+    point.transforms, point.velocities, point.accelerations = [pose], [vel], [acc]
+    point.time_from_start.sec = int(progress)
+    point.time_from_start.nanosec = round((progress - int(progress)) * 1e9)
+    msg.points = [point]
+    return msg
+
+
+def seconds(stamp):
+    """Float seconds as the offline runner computes them for a step: integer ns times 1e-9."""
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) * 1e-9
+
+
+def observe(core, wheels: JointState):
+    core.observe(seconds(wheels.header.stamp), wheels.velocity[0], wheels.velocity[1],
+                 tuple(wheels.effort))
+
+
+def expected_inputs(odom: Odometry, ref: MultiDOFJointTrajectory):
+    """The (Measurement, Reference) the messages carry, read field by field here."""
+    stamp = seconds(odom.header.stamp)
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    m = Measurement.from_odom_fields(stamp, p.x, p.y, q.x, q.y, q.z, q.w,
+                                     odom.twist.twist.linear.x, odom.twist.twist.angular.z)
+    pt = ref.points[0]
+    t, r = pt.transforms[0].translation, pt.transforms[0].rotation
+    v, a = pt.velocities[0], pt.accelerations[0]
+    progress = seconds(pt.time_from_start)
+    reference = reference_from_fields(stamp, progress, False, t.x, t.y, r.x, r.y, r.z, r.w,
+                                      v.linear.x, v.linear.y, v.angular.z,
+                                      a.linear.x, a.linear.y, a.angular.z)
+    return m, reference
+
+
+class Graph:
+    """A private context with one executor; spin until a condition with a wall timeout."""
+
+    def __init__(self, args):
+        self.context = Context()
+        rclpy.init(args=args, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def spin_until(self, condition, timeout=5.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, seconds)
+
+    def call(self, client, request, timeout=5.0):
+        assert self.spin_until(client.service_is_ready, timeout), f'{client.srv_name} not available'
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), f'no answer from {client.srv_name}'
+        return future.result()
+
+    def close(self):
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
+class FakeSupervisorPlant(Node):
+    """Publishes /odom, /wheel_states and /reference, records /wheel_torque_cmd, calls the
+    controller's enable."""
+
+    def __init__(self, controller, **kwargs):
+        super().__init__('fake_plant', **kwargs)
+        self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
+        self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
+        self.reference = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
+        self.command = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
+        self.commands = []
+        self.create_subscription(JointState, 'wheel_torque_cmd', self.commands.append, STEP_QOS)
+        self.enable = self.create_client(SetBool, f'/{controller}/enable')
+
+    def stamps(self):
+        return [c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec for c in self.commands]
+
+
+@pytest.fixture
+def graph():
+    g = Graph(ros_args())
+    yield g
+    g.close()
+
+
+def setup_controller(graph, kind='position', **kwargs):
+    controller = graph.add(ControllerNode(kind, context=graph.context, **kwargs))
+    fake = graph.add(FakeSupervisorPlant(f'{kind}_controller', context=graph.context))
+    assert graph.spin_until(lambda: fake.odom.get_subscription_count() >= 1
+                            and fake.reference.get_subscription_count() >= 1
+                            and fake.wheels.get_subscription_count() >= 1
+                            and controller.count_subscribers('wheel_torque_cmd') >= 2)
+    return controller, fake
+
+
+def set_enabled(graph, fake, value):
+    return graph.call(fake.enable, SetBool.Request(data=value))
+
+
+def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None):
+    fake.odom.publish(odom or odom_msg(ns, 0.0, 0.0, 0.0, 0.0, 0.0))
+    fake.wheels.publish(wheels or wheels_msg(ns, 0.0, 0.0, (0.0, 0.0)))
+    fake.reference.publish(ref or reference_msg(ns, 0.01, 0.0, 0.0))
+
+
+def test_enable_is_idempotent_and_always_succeeds(graph):
+    controller, fake = setup_controller(graph)
+    assert controller.enabled is False
+    answers = [set_enabled(graph, fake, value) for value in (False, True, True, False, False)]
+    assert [a.success for a in answers] == [True] * 5
+    assert [a.message for a in answers] == ['already disabled', 'enabled', 'already enabled',
+                                            'disabled', 'already disabled']
+    assert controller.enabled is False
+
+
+def test_publishes_only_while_enabled_once_per_stamp(graph):
+    controller, fake = setup_controller(graph)
+    a, b, c, d, e = (k * PERIOD_NS for k in range(1, 6))
+
+    publish_step(graph, fake, a)  # disabled: keeps the messages, publishes nothing
+    graph.spin_for(0.3)
+    assert fake.commands == []
+
+    set_enabled(graph, fake, True)  # the pending step has no command yet: answered at once
+    assert graph.spin_until(lambda: len(fake.commands) == 1)
+    assert fake.stamps() == [a]
+
+    publish_step(graph, fake, b)
+    assert graph.spin_until(lambda: len(fake.commands) == 2)
+    fake.odom.publish(odom_msg(b, 0.0, 0.0, 0.0, 0.0, 0.0))  # the same stamp again
+    fake.reference.publish(reference_msg(b, 0.01, 0.0, 0.0))
+    set_enabled(graph, fake, True)
+    graph.spin_for(0.3)
+    assert fake.stamps() == [a, b]
+
+    set_enabled(graph, fake, False)
+    publish_step(graph, fake, c)
+    graph.spin_for(0.3)
+    assert fake.stamps() == [a, b]
+
+    # a switch: the outgoing controller has answered step d; enabling this one must not answer it
+    publish_step(graph, fake, d)
+    other = JointState(name=['right_wheel_joint', 'left_wheel_joint'], effort=[0.0, 0.0])
+    other.header.stamp = stamp_of(d)
+    fake.command.publish(other)
+    assert graph.spin_until(lambda: d in fake.stamps())
+    graph.spin_for(0.1)
+    set_enabled(graph, fake, True)
+    graph.spin_for(0.3)
+    assert fake.stamps() == [a, b, d]
+
+    publish_step(graph, fake, e)
+    assert graph.spin_until(lambda: len(fake.commands) == 4)
+    graph.spin_for(0.2)
+    assert fake.stamps() == [a, b, d, e]
+    assert controller.commands_published == 3
+    for command in fake.commands:
+        assert list(command.name) == ['right_wheel_joint', 'left_wheel_joint']
+        assert len(command.effort) == 2
+
+
+CASES = [  # (odom, wheel rates and torques applied over the last period, reference)
+    ((0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, (0.0, 0.0)), dict(x=0.2, y=0.1, yaw=0.0, vx=1.0)),
+    ((1.0, -0.5, 0.7, 0.4, -0.3), (14.0, 12.5, (0.05, -0.02)),
+     dict(x=1.1, y=-0.4, yaw=0.9, vx=0.3, vy=0.5, yaw_rate=0.2, ax=0.1, ay=-0.2, progress=1.25)),
+    ((-2.0, 3.0, -2.5, -0.2, 1.5), (-3.0, -10.0, (-0.1, 0.2)),
+     dict(x=-1.9, y=3.2, yaw=3.0, vx=-0.1, vy=0.9, yaw_rate=-1.0, ax=2.0, ay=1.0,
+          yaw_accel=0.5, progress=7.0)),
+]
+
+
+def case_messages(k, odom, wheels, fields):
+    ns = k * PERIOD_NS
+    return odom_msg(ns, *odom), wheels_msg(ns, *wheels), reference_msg(ns, **fields)
+
+
+@pytest.mark.parametrize('kind', ['position', 'heading'])
+def test_torques_equal_the_core_for_the_same_inputs(graph, kind):
+    """Consecutive steps with changing wheel states: the node's command is the core's, with the
+    disturbance observer fed the same /wheel_states."""
+    controller, fake = setup_controller(graph, kind)
+    assert controller.get_parameter('kp').value == config_values(f'{kind}_controller')['kp']
+    core = expected_core(f'{kind}_controller')
+    set_enabled(graph, fake, True)
+    for k, case in enumerate(CASES, start=1):
+        odom, wheels, ref = case_messages(k, *case)
+        count = len(fake.commands)
+        fake.reference.publish(ref)  # reference first this time: the order must not matter
+        fake.wheels.publish(wheels)
+        fake.odom.publish(odom)
+        assert graph.spin_until(lambda: len(fake.commands) == count + 1)
+        command = fake.commands[-1]
+        assert (command.header.stamp.sec, command.header.stamp.nanosec) == \
+            (odom.header.stamp.sec, odom.header.stamp.nanosec)
+        observe(core, wheels)
+        tau = core.torques(*expected_inputs(odom, ref))
+        assert tuple(command.effort) == tau
+        assert all(math.isfinite(t) for t in tau) and tau != (0.0, 0.0)
+    assert core.observer.estimate != (0.0, 0.0)  # the observer did take part
+
+
+def test_observer_follows_the_wheels_while_disabled(graph):
+    """Disabled, the node still feeds /wheel_states to its observer, so the first command after
+    enable(true) is that of a core that saw every step."""
+    controller, fake = setup_controller(graph)
+    core = expected_core('position_controller')
+    for k, case in enumerate(CASES, start=1):
+        odom, wheels, ref = case_messages(k, *case)
+        fake.wheels.publish(wheels)
+        fake.odom.publish(odom)
+        fake.reference.publish(ref)
+        observe(core, wheels)
+    assert graph.spin_until(lambda: controller.core.observer.estimate == core.observer.estimate)
+    assert fake.commands == []
+    set_enabled(graph, fake, True)
+    assert graph.spin_until(lambda: len(fake.commands) == 1)
+    assert tuple(fake.commands[0].effort) == core.torques(*expected_inputs(odom, ref))
+
+
+def test_with_compensation_the_step_waits_for_its_wheel_states(graph):
+    controller, fake = setup_controller(graph)
+    set_enabled(graph, fake, True)
+    ns = PERIOD_NS
+    fake.odom.publish(odom_msg(ns, 0.0, 0.0, 0.0, 0.0, 0.0))
+    fake.reference.publish(reference_msg(ns, 0.01, 0.0, 0.0))
+    graph.spin_for(0.3)
+    assert fake.commands == []
+    fake.wheels.publish(wheels_msg(ns, 0.0, 0.0, (0.0, 0.0)))
+    assert graph.spin_until(lambda: fake.stamps() == [ns])
+
+
+def test_without_compensation_no_wheel_states_are_needed(graph):
+    controller, fake = setup_controller(
+        graph, parameter_overrides=[Parameter('disturbance_compensation', value=False)])
+    set_enabled(graph, fake, True)
+    odom, wheels, ref = case_messages(1, *CASES[1])
+    fake.odom.publish(odom)
+    fake.reference.publish(ref)
+    assert graph.spin_until(lambda: len(fake.commands) == 1)
+    core = expected_core('position_controller', disturbance_compensation=False)
+    assert tuple(fake.commands[0].effort) == core.torques(*expected_inputs(odom, ref))
+
+
+def test_kind_that_is_not_the_executables_is_refused(graph):
+    with pytest.raises(ConfigError) as caught:
+        ControllerNode('heading', node_name='position_controller', context=graph.context)
+    assert caught.value.parameter == 'kind'
+
+
+@pytest.mark.parametrize('name, value', [('kp', [-1.0, 1.0]), ('kd', [0.0, 8.0]), ('kp', [1.0])])
+def test_bad_gains_are_refused(graph, name, value):
+    with pytest.raises(ConfigError) as caught:
+        ControllerNode('position', context=graph.context,
+                       parameter_overrides=[Parameter(name, value=value)])
+    assert caught.value.parameter == name
+
+
+def test_ros2_run_with_bad_gains_exits_non_zero_with_one_line():
+    command = ('source scripts/env.sh >/dev/null && '
+               'exec ros2 run wmr_controllers position_controller --ros-args -p "kp:=[-1.0,1.0]"')
+    done = subprocess.run(['bash', '-c', command], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60, env=dict(os.environ))
+    assert done.returncode != 0
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "'kp'" in lines[0] and 'Traceback' not in done.stderr

@@ -1,0 +1,426 @@
+"""The supervisor node on a real rclpy graph: the two controller nodes, the supervisor and a test node
+that fakes the plant and the trajectory generator (publishes /odom and /reference for hand-made
+stamps with their /wheel_states, offers /trajectory_generator/hold) -- all in one private context,
+one executor.
+
+Every service call and every state publication is recorded in one list, in the order in which
+they happen, so that the switching protocol (docs/architecture.md, lockstep step 4) can be checked.
+Expected values are derived here: the heading error by hand, V and the torques from controller cores
+built from the parameter files through the offline route.
+"""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import subprocess
+import time
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Transform, Twist
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from wmr_common.conventions import Measurement, reference_from_fields, yaw_to_quaternion
+from wmr_common.node_support import STEP_QOS
+from wmr_common.params import load_parameter_files, validate
+from wmr_common.shared import SHARED, Limits, RobotParams
+from wmr_controllers.controller_node import ControllerNode
+from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+from wmr_supervisor.signals import BASE_SIGNALS
+from wmr_supervisor.supervisor_node import SupervisorNode
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+CONFIG = ROOT / 'config'
+FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
+
+
+def config_values(node_name):
+    """What the parameter files give ``node_name`` (unvalidated), read without rclpy."""
+    return load_parameter_files([str(CONFIG / name) for name in FILES], node_name)
+
+
+SUPERVISOR = config_values('supervisor')
+PERIOD_NS = round(SUPERVISOR['control_period'] * 1e9)
+D = SUPERVISOR['robot.d']  # P_c is D ahead of P_o
+
+
+# --- messages and expectations -------------------------------------------------------------------
+def stamp_of(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ns_of(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def odom_msg(ns, x, y, yaw, v=0.0, omega=0.0):
+    msg = Odometry()
+    msg.header.stamp = stamp_of(ns)
+    msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    q = msg.pose.pose.orientation
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(yaw)
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, omega
+    return msg
+
+
+def reference_msg(ns, x, y, yaw, progress):
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = stamp_of(ns)
+    msg.header.frame_id = 'odom'
+    msg.joint_names = ['reference']
+    point = MultiDOFJointTrajectoryPoint()
+    pose = Transform()
+    pose.translation.x, pose.translation.y = x, y
+    r = pose.rotation
+    r.x, r.y, r.z, r.w = yaw_to_quaternion(yaw)
+    point.transforms, point.velocities, point.accelerations = [pose], [Twist()], [Twist()]
+    point.time_from_start.sec = int(progress)
+    point.time_from_start.nanosec = round((progress - int(progress)) * 1e9)
+    msg.points = [point]
+    return msg
+
+
+def seconds(stamp):
+    """Float seconds as the offline runner computes them for a step: integer ns times 1e-9."""
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) * 1e-9
+
+
+def wheels_msg(ns, omega_r=0.0, omega_l=0.0, applied=(0.0, 0.0)):
+    msg = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[0.0, 0.0],
+                     velocity=[omega_r, omega_l], effort=list(applied))
+    msg.header.stamp = stamp_of(ns)
+    return msg
+
+
+def inputs(odom, ref):
+    """(Measurement, Reference) of two messages, read field by field."""
+    stamp = seconds(odom.header.stamp)
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    m = Measurement.from_odom_fields(stamp, p.x, p.y, q.x, q.y, q.z, q.w,
+                                     odom.twist.twist.linear.x, odom.twist.twist.angular.z)
+    pt = ref.points[0]
+    t, r = pt.transforms[0].translation, pt.transforms[0].rotation
+    v, a = pt.velocities[0], pt.accelerations[0]
+    progress = seconds(pt.time_from_start)
+    return m, reference_from_fields(stamp, progress, False, t.x, t.y, r.x, r.y, r.z, r.w,
+                                    v.linear.x, v.linear.y, v.angular.z,
+                                    a.linear.x, a.linear.y, a.angular.z)
+
+
+def core(node_name):
+    values = validate(CONTROLLER_SCHEMA + SHARED, config_values(node_name), node_name)
+    return make_controller(values['kind'], RobotParams.from_values(values),
+                           Limits.from_values(values), values['kp'], values['kd'],
+                           values['control_period'], values['disturbance_compensation'],
+                           values['disturbance_gain'])
+
+
+def values_of(state: DiagnosticArray) -> dict:
+    return {kv.key: kv.value for kv in state.status[0].values}
+
+
+# --- the graph ------------------------------------------------------------------------------------
+class Graph:
+    """A private context with one executor; spin until a condition with a wall timeout."""
+
+    def __init__(self, args):
+        self.context = Context()
+        rclpy.init(args=args, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def spin_until(self, condition, timeout=10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, seconds)
+
+    def close(self):
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
+class RecordingController(ControllerNode):
+    """A controller node that records each enable call it serves."""
+
+    def __init__(self, kind, events, **kwargs):
+        self.events = events
+        super().__init__(kind, **kwargs)
+
+    def _on_enable(self, request, response):
+        self.events.append(('enable', self.get_name(), request.data))
+        return super()._on_enable(request, response)
+
+
+class FakePlantGenerator(Node):
+    """Publishes /odom, /wheel_states and /reference; serves /trajectory_generator/hold; records
+    the commands and the states."""
+
+    def __init__(self, events, hold_succeeds=True, **kwargs):
+        super().__init__('fake_plant_generator', **kwargs)
+        self.events = events
+        self.hold_succeeds = hold_succeeds
+        self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
+        self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
+        self.reference = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
+        self.commands, self.states = [], []
+        self.create_subscription(JointState, 'wheel_torque_cmd', self.commands.append, STEP_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self.states.append, STEP_QOS)
+        self.create_service(SetBool, 'trajectory_generator/hold', self._on_hold)
+
+    def _on_hold(self, request, response):
+        self.events.append(('hold', request.data))
+        response.success = self.hold_succeeds
+        response.message = 'held' if request.data else 'released'
+        if not self.hold_succeeds:
+            response.message = 'refused by the test'
+        return response
+
+    def step(self, ns, odom, ref, wheels=None):
+        self.odom.publish(odom)
+        self.wheels.publish(wheels or wheels_msg(ns))
+        self.reference.publish(ref)
+
+    def state_at(self, ns):
+        found = [s for s in self.states if ns_of(s.header.stamp) == ns]
+        return found[-1] if found else None
+
+    def commands_at(self, ns):
+        return [c for c in self.commands if ns_of(c.header.stamp) == ns]
+
+
+def record_publications(supervisor, events):
+    """Record each /supervisor/state at the moment the supervisor publishes it (its publisher
+    exists once the start-up is over)."""
+    publisher = supervisor._state_publisher
+    publish = publisher.publish
+
+    def recording(msg):
+        events.append(('state', ns_of(msg.header.stamp), values_of(msg).get('next_mode')))
+        publish(msg)
+
+    publisher.publish = recording
+
+
+def make_graph(events, controllers=('position', 'heading'), hold_succeeds=True, timeout=2.0):
+    graph = Graph(['--ros-args'] + [arg for name in FILES
+                                    for arg in ('--params-file', str(CONFIG / name))])
+    nodes = {kind: graph.add(RecordingController(kind, events, context=graph.context))
+             for kind in controllers}
+    fake = graph.add(FakePlantGenerator(events, hold_succeeds, context=graph.context))
+    supervisor = graph.add(SupervisorNode(
+        context=graph.context, parameter_overrides=[Parameter('service_timeout', value=timeout)]))
+    return graph, nodes, fake, supervisor
+
+
+@pytest.fixture
+def events():
+    return []
+
+
+@pytest.fixture
+def scheme1(events):
+    graph, nodes, fake, supervisor = make_graph(events)
+    yield graph, nodes, fake, supervisor
+    graph.close()
+
+
+def run_step(graph, fake, ns, odom, ref, wheels=None):
+    fake.step(ns, odom, ref, wheels)
+    assert graph.spin_until(lambda: fake.state_at(ns) is not None), f'no state for stamp {ns}'
+    return fake.state_at(ns)
+
+
+STEP_KEYS = ({'mode', 'controller', 'next_mode', 'reference_held', 'V.track', 'V.turn'}
+             | {f'signal.{name}' for name in BASE_SIGNALS + ('V', 'time_in_mode', 'mlf')})
+TRANSITION_KEYS = {'transition.edge', 'transition.source', 'transition.target', 'transition.guard',
+                   'mlf.v_end', 'mlf.v_prev_end', 'mlf.held'}
+
+
+def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
+    graph, nodes, fake, supervisor = scheme1
+    assert graph.spin_until(lambda: supervisor.started)
+    record_publications(supervisor, events)
+    # start-up: every controller but the initial mode's disabled, then the initial one enabled
+    assert events == [('enable', 'heading_controller', False),
+                      ('enable', 'position_controller', True)]
+    assert nodes['position'].enabled and not nodes['heading'].enabled
+    position, heading = core('position_controller'), core('heading_controller')
+
+    # step 0: on the reference, heading 0, at rest: stay in track
+    t0, t1, t2, t3 = (k * PERIOD_NS for k in range(4))
+    odom0, ref0 = odom_msg(t0, 0.0, 0.0, 0.0), reference_msg(t0, D, 0.0, 0.0, 0.0)
+    state = run_step(graph, fake, t0, odom0, ref0)
+    status = state.status[0]
+    assert (status.level, status.name, status.hardware_id, status.message) == \
+        (DiagnosticStatus.OK, 'supervisor', 'wmr', 'track')
+    kv = values_of(state)
+    assert set(kv) == STEP_KEYS
+    assert (kv['mode'], kv['controller'], kv['next_mode'], kv['reference_held']) == \
+        ('track', 'position_controller', 'track', 'false')
+    assert kv['V.track'] == repr(position.lyapunov(*inputs(odom0, ref0)))
+    assert kv['V.turn'] == repr(heading.lyapunov(*inputs(odom0, ref0)))
+
+    # step 1: the reference heading jumps by 90 degrees (a corner): track -> turn, hold
+    mark = len(events)
+    odom1, ref1 = odom_msg(t1, 0.0, 0.0, 0.0), reference_msg(t1, D, 0.0, math.pi / 2, 0.005)
+    state = run_step(graph, fake, t1, odom1, ref1)
+    kv = values_of(state)
+    assert set(kv) == STEP_KEYS | TRANSITION_KEYS
+    assert (kv['mode'], kv['next_mode'], kv['reference_held']) == ('track', 'turn', 'true')
+    assert math.isclose(float(kv['signal.abs_heading_error']), math.pi / 2, rel_tol=1e-12)
+    assert (kv['transition.edge'], kv['transition.source'], kv['transition.target']) == \
+        ('corner', 'track', 'turn')
+    assert kv['transition.guard'] == '; '.join(SUPERVISOR['automaton.edge.corner.guard'])
+    v_track = position.lyapunov(*inputs(odom1, ref1))
+    assert kv['mlf.v_end'] == kv['V.track'] == repr(v_track)
+    assert (kv['mlf.v_prev_end'], kv['mlf.held']) == ('none', 'true')
+    # the outgoing controller disabled, the incoming enabled, the reference held -- in this
+    # order -- and only then the state published
+    assert events[mark:] == [('enable', 'position_controller', False),
+                             ('enable', 'heading_controller', True), ('hold', True),
+                             ('state', t1, 'turn')]
+
+    # step 2: aligned with the new heading and at rest: turn -> track, release
+    mark = len(events)
+    odom2 = odom_msg(t2, 0.0, 0.0, math.pi / 2)
+    ref2 = reference_msg(t2, D, 0.0, math.pi / 2, 0.005)  # held: the progress has not moved
+    state = run_step(graph, fake, t2, odom2, ref2)
+    kv = values_of(state)
+    assert (kv['mode'], kv['controller'], kv['next_mode'], kv['reference_held']) == \
+        ('turn', 'heading_controller', 'track', 'false')
+    assert kv['signal.reference_held'] == '1.0'
+    assert (kv['transition.edge'], kv['transition.source'], kv['transition.target']) == \
+        ('aligned', 'turn', 'track')
+    assert kv['mlf.v_end'] == repr(heading.lyapunov(*inputs(odom2, ref2)))
+    assert events[mark:] == [('enable', 'heading_controller', False),
+                             ('enable', 'position_controller', True), ('hold', False),
+                             ('state', t2, 'track')]
+
+    # step 3: back in track, no transition
+    odom3, ref3 = odom_msg(t3, 0.0, 0.0, math.pi / 2), reference_msg(t3, 0.0, D, math.pi / 2, 0.01)
+    kv = values_of(run_step(graph, fake, t3, odom3, ref3))
+    assert (kv['mode'], kv['next_mode']) == ('track', 'track') and 'transition.edge' not in kv
+
+    # one command per step, from the controller of that step's mode
+    assert graph.spin_until(lambda: len(fake.commands_at(t3)) == 1)
+    graph.spin_for(0.2)
+    expected = [(t0, position, odom0, ref0), (t1, position, odom1, ref1),
+                (t2, heading, odom2, ref2), (t3, position, odom3, ref3)]
+    for ns, controller, odom, ref in expected:
+        for each in (position, heading):  # every controller follows /wheel_states (all at rest)
+            each.observe(ns * 1e-9, 0.0, 0.0, (0.0, 0.0))
+        commands = fake.commands_at(ns)
+        assert len(commands) == 1, f'stamp {ns}: {len(commands)} commands'
+        assert tuple(commands[0].effort) == controller.torques(*inputs(odom, ref))
+    assert [(r.edge, r.source, r.target) for r in supervisor.transitions] == \
+        [('corner', 'track', 'turn'), ('aligned', 'turn', 'track')]
+    assert not supervisor.supervisor.faulted and supervisor.exit_status() == 0
+
+
+def test_failed_reset_is_a_published_fault_and_the_steps_go_on(events):
+    graph, nodes, fake, supervisor = make_graph(events, hold_succeeds=False)
+    try:
+        assert graph.spin_until(lambda: supervisor.started)
+        t0, t1, t2 = (k * PERIOD_NS for k in range(3))
+        run_step(graph, fake, t0, odom_msg(t0, 0.0, 0.0, 0.0), reference_msg(t0, D, 0.0, 0.0, 0.0))
+        state = run_step(graph, fake, t1, odom_msg(t1, 0.0, 0.0, 0.0),
+                         reference_msg(t1, D, 0.0, math.pi / 2, 0.005))
+        status = state.status[0]
+        assert status.level == DiagnosticStatus.ERROR
+        assert status.message.startswith('fault: hold_reference') and 'refused' in status.message
+        kv = values_of(state)
+        assert (kv['next_mode'], kv['reference_held']) == ('turn', 'false')
+        # in fault: a state every step, never a switch (the aligned guard holds here)
+        state = run_step(graph, fake, t2, odom_msg(t2, 0.0, 0.0, math.pi / 2),
+                         reference_msg(t2, D, 0.0, math.pi / 2, 0.01))
+        kv = values_of(state)
+        assert state.status[0].level == DiagnosticStatus.ERROR
+        assert (kv['mode'], kv['next_mode']) == ('turn', 'turn') and 'transition.edge' not in kv
+        assert supervisor.exit_status() == 1
+    finally:
+        graph.close()
+
+
+def test_missing_controller_is_a_fault_state(events):
+    graph, nodes, fake, supervisor = make_graph(events, controllers=('position',), timeout=0.5)
+    try:
+        t0 = 0
+        state = run_step(graph, fake, t0, odom_msg(t0, 0.0, 0.0, 0.0),
+                         reference_msg(t0, D, 0.0, 0.0, 0.0))
+        status = state.status[0]
+        assert status.level == DiagnosticStatus.ERROR
+        assert status.message.startswith('fault: start-up')
+        assert 'heading_controller' in status.message
+        assert values_of(state)['V.turn'] == 'nan'
+        assert not supervisor.started and supervisor.exit_status() == 1
+        assert not nodes['position'].enabled
+        assert [e for e in events if e[0] == 'enable'] == []
+    finally:
+        graph.close()
+
+
+def run_supervisor(*ros_args, timeout=60):
+    files = ' '.join(f'--params-file config/{name}' for name in FILES)
+    command = (f'source scripts/env.sh >/dev/null && exec ros2 run wmr_supervisor supervisor '
+               f'--ros-args {files} ' + ' '.join(ros_args))
+    return subprocess.run(['bash', '-c', command], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout, env=dict(os.environ))
+
+
+def test_edge_to_unknown_mode_exits_non_zero_naming_the_parameter():
+    done = run_supervisor('-p supervisor:automaton.edge.corner.to:=nowhere')
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "'automaton.edge.corner.to'" in lines[0] and "'nowhere'" in lines[0]
+    assert 'Traceback' not in done.stderr
+
+
+def test_supervisor_without_controllers_exits_1_after_a_fault_state():
+    graph = Graph(['--ros-args'])
+    states = []
+    listener = graph.add(Node('listener', context=graph.context))
+    listener.create_subscription(DiagnosticArray, 'supervisor/state', states.append, STEP_QOS)
+    files = ' '.join(f'--params-file config/{name}' for name in FILES)
+    command = ('source scripts/env.sh >/dev/null && exec ros2 run wmr_supervisor supervisor '
+               f'--ros-args {files} -p supervisor:service_timeout:=4.0')  # discovery here: ~2 s
+    process = subprocess.Popen(['bash', '-c', command], cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        assert graph.spin_until(lambda: process.poll() is not None, timeout=30)
+        graph.spin_until(lambda: states, timeout=1.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        graph.close()
+    stderr = process.stderr.read()
+    assert process.returncode == 1, stderr
+    assert 'position_controller' in stderr and 'fault' in stderr and 'Traceback' not in stderr
+    assert states, 'no fault state received'
+    status = states[-1].status[0]
+    assert status.level == DiagnosticStatus.ERROR and 'position_controller' in status.message

@@ -1,0 +1,443 @@
+"""The supervisor node: runs the hybrid automaton (``wmr_supervisor.automaton``) on the graph and
+enables one controller at a time by calling its ``enable`` service.
+
+Start-up (a coroutine on the executor; nothing blocks it):
+
+1. for every controller the modes name, read ``kind``, ``kp``, ``kd`` from that node's own
+   parameters (``/<controller>/get_parameters``) and build a local controller core from them, used
+   only to evaluate the Lyapunov functions ``V.<mode>`` -- the gains have one home;
+2. wait for every ``/<controller>/enable`` service and, when an edge carries a reset, for
+   ``/trajectory_generator/hold``;
+3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
+
+Each wait and each call is allowed ``service_timeout`` s of wall time. Only then are steps
+processed, strictly in stamp order, one at a time (docs/architecture.md, lockstep step 4). A
+start-up that fails is a fault: published, logged, and -- when the node runs as its own process --
+the end of it, with exit status 1. A call that fails or times out later is a fault too: the automaton
+stops switching, ``/supervisor/state`` says ``fault: <reason>`` with level ERROR, and the node
+keeps publishing its state every step so that the graph does not stall. docs/nodes_control.md has
+the details.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Awaitable
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import GetParameters
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from wmr_common.node_support import STEP_QOS, declare_schema, run_node
+from wmr_common.params import ConfigError, validate
+from wmr_common.shared import SHARED, Limits, RobotParams
+from wmr_controllers.controller_node import (measurement_from_odom, reference_from_message,
+                                             stamp_nanoseconds)
+from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+
+from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
+from .signals import RESETS, SignalComputer, signal_names
+
+# Exit status after a fault (a start-up that could not complete, or a fault during the run).
+EXIT_FAULT = 1
+HOLD_SERVICE = 'trajectory_generator/hold'
+# What each reset asks of the trajectory generator's hold service.
+RESET_HOLD = {'hold_reference': True, 'release_reference': False}
+GAIN_PARAMETERS = ('kind', 'kp', 'kd')
+_POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service
+_MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
+
+
+class _Unavailable:
+    """Stands in for a controller whose gains could not be read: its V is NaN."""
+
+    @staticmethod
+    def lyapunov(measurement, reference) -> float:
+        return math.nan
+
+
+def _text(value: float) -> str:
+    return repr(float(value))
+
+
+def _flag(value: bool) -> str:
+    return 'true' if value else 'false'
+
+
+class SupervisorNode(Node):
+    """The automaton of the supervisor's parameters, driven by ``/odom`` + ``/reference``.
+
+    Parameters
+    ----------
+    node_name : default ``supervisor``.
+    exit_on_startup_failure : if True (what ``main`` passes), a start-up that fails publishes one
+        fault state and shuts the node's context down, so that the process exits with status 1.
+        If False (a node embedded in a larger process, e.g. a test), the node stays up in the
+        fault mode and publishes a fault state every step.
+    **kwargs : passed to :class:`rclpy.node.Node` (context, parameter_overrides, ...).
+
+    Attributes
+    ----------
+    supervisor : the :class:`~wmr_supervisor.automaton.Supervisor` core.
+    transitions : every TransitionRecord taken, oldest first.
+    started : True once the start-up sequence has completed.
+
+    Raises
+    ------
+    ConfigError for a bad parameter (an automaton that names an unknown mode, signal or reset, ...).
+    """
+
+    def __init__(self, node_name: str = 'supervisor', *, exit_on_startup_failure: bool = False,
+                 **kwargs):
+        super().__init__(node_name, **kwargs)
+        name = self.get_name()
+        raw = {key: parameter.value for key, parameter in self._parameter_overrides.items()}
+        values = declare_schema(self, supervisor_schema(raw, name) + SHARED)
+        signals = signal_names(values['automaton.modes'])
+        self.automaton = load_automaton(values, signals, RESETS, name)
+        self._period = values['control_period']
+        self.supervisor = Supervisor(self.automaton, values['mlf.abs_tolerance'],
+                                     values['mlf.rel_tolerance'], self._period)
+        self._robot = RobotParams.from_values(values)
+        self._limits = Limits.from_values(values)
+        self._timeout = values['service_timeout']
+        self._exit_on_startup_failure = exit_on_startup_failure
+        self.transitions: list[TransitionRecord] = []
+        self.started = False
+        self._held = False
+        self._cores: dict[str, object] = {}
+        self._signals: SignalComputer | None = None
+        self._odom: dict[int, Odometry] = {}
+        self._reference: dict[int, MultiDOFJointTrajectory] = {}
+        self._commands: set[int] = set()
+        self._command_waiters: dict[int, Future] = {}
+        self._last_ns = -1
+        self._wake: Future | None = None
+        self._latest_stamp = None
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+
+        self._enable = {}
+        self._get_parameters = {}
+        for mode in self.automaton.modes.values():
+            controller = mode.controller
+            if controller in self._enable:
+                continue
+            try:
+                self._enable[controller] = self.create_client(SetBool, f'{controller}/enable')
+                self._get_parameters[controller] = self.create_client(
+                    GetParameters, f'{controller}/get_parameters')
+            except NameValidationException as exc:
+                raise ConfigError(f'automaton.mode.{mode.name}.controller',
+                                  f'{controller!r} is not a valid node name ({exc})',
+                                  name) from None
+        uses_generator = any(edge.reset for edge in self.automaton.edges)
+        self._hold = self.create_client(SetBool, HOLD_SERVICE) if uses_generator else None
+        # /supervisor/state gets its publisher when the start-up is over: the plant starts the first
+        # step's timeout only once that topic has a publisher.
+        self._state_publisher = None
+        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
+        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS)
+        # The coroutine that runs start-up and then the steps; its own (reentrant) group, so that
+        # the service responses and messages it awaits are handled while it is suspended.
+        self._start_timer = self.create_timer(0.0, self._run, clock=self._wall,
+                                              callback_group=ReentrantCallbackGroup())
+
+    # --- messages --------------------------------------------------------------------------------
+    def _on_odom(self, msg: Odometry) -> None:
+        ns = stamp_nanoseconds(msg.header.stamp)
+        if ns > self._last_ns:
+            self._odom[ns] = msg
+            self._latest_stamp = msg.header.stamp
+            if len(self._odom) > _MAX_PENDING:
+                del self._odom[min(self._odom)]
+            self._wake_up()
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        ns = stamp_nanoseconds(msg.header.stamp)
+        if ns > self._last_ns:
+            self._reference[ns] = msg
+            if len(self._reference) > _MAX_PENDING:
+                del self._reference[min(self._reference)]
+            self._wake_up()
+
+    def _on_command(self, msg: JointState) -> None:
+        ns = stamp_nanoseconds(msg.header.stamp)
+        if ns < self._last_ns:
+            return
+        self._commands.add(ns)
+        if len(self._commands) > _MAX_PENDING:
+            self._commands = {s for s in self._commands if s >= self._last_ns}
+        waiter = self._command_waiters.get(ns)
+        if waiter is not None and not waiter.done():
+            waiter.set_result(True)
+
+    def _wake_up(self) -> None:
+        if self._wake is not None and not self._wake.done():
+            self._wake.set_result(None)
+
+    # --- the coroutine ---------------------------------------------------------------------------
+    async def _run(self) -> None:
+        self._start_timer.cancel()
+        reason = await self._start_up()
+        self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+        self._signals = SignalComputer(self._robot.d, self._period, {
+            name: self._cores.get(mode.controller, _Unavailable())
+            for name, mode in self.automaton.modes.items()})
+        if reason is not None:
+            self._fault(f'start-up: {reason}')
+            if self._exit_on_startup_failure:
+                self._publish_startup_fault()
+                self.context.try_shutdown()
+                return
+        else:
+            self.started = True
+            self.get_logger().info(
+                f'started in mode {self.automaton.initial_mode!r} '
+                f'({self.automaton.modes[self.automaton.initial_mode].controller} enabled)')
+        while True:
+            ready = self._odom.keys() & self._reference.keys()
+            if not ready:
+                self._wake = Future()
+                await self._wake
+                continue
+            await self._step(min(ready))
+
+    async def _start_up(self) -> str | None:
+        """The start-up sequence; the reason it failed, or None."""
+        for controller in self._enable:
+            reason = await self._read_controller(controller)
+            if reason is not None:
+                return reason
+        for controller, client in self._enable.items():
+            if not await self._wait_for_service(client):
+                return self._absent(f'controller {controller!r}', client)
+        if self._hold is not None and not await self._wait_for_service(self._hold):
+            return self._absent('the trajectory generator', self._hold)
+        initial = self.automaton.modes[self.automaton.initial_mode].controller
+        for controller in self._enable:
+            if controller != initial:
+                reason = await self._set(self._enable[controller], False,
+                                         f'enable(false) on {controller}')
+                if reason is not None:
+                    return reason
+        return await self._set(self._enable[initial], True, f'enable(true) on {initial}')
+
+    async def _read_controller(self, controller: str) -> str | None:
+        """Read the controller's kind and gains from its node and build its core (for V)."""
+        client = self._get_parameters[controller]
+        if not await self._wait_for_service(client):
+            return self._absent(f'controller {controller!r}', client)
+        future = client.call_async(GetParameters.Request(names=list(GAIN_PARAMETERS)))
+        if not await self._wait_for(future, self._timeout):
+            client.remove_pending_request(future)
+            return (f'controller {controller!r}: no answer from {self._service(client)} within '
+                    f'{self._timeout:g} s')
+        got = {name: parameter_value_to_python(value)
+               for name, value in zip(GAIN_PARAMETERS, future.result().values)}
+        missing = [name for name in GAIN_PARAMETERS if got.get(name) is None]
+        if missing:
+            return f"controller {controller!r} has no parameter {', '.join(missing)}"
+        try:
+            gains = validate(CONTROLLER_SCHEMA, got, controller)
+        except ConfigError as exc:
+            return f'controller {controller!r}: {exc}'
+        self._cores[controller] = make_controller(gains['kind'], self._robot, self._limits,
+                                                  gains['kp'], gains['kd'], self._period)
+        return None
+
+    # --- one step --------------------------------------------------------------------------------
+    async def _step(self, ns: int) -> None:
+        odom = self._odom.pop(ns)
+        reference = self._reference.pop(ns)
+        self._last_ns = ns
+        for pending in (self._odom, self._reference):  # older ones can no longer be matched
+            for stale in [s for s in pending if s < ns]:
+                del pending[stale]
+        measurement = measurement_from_odom(odom)
+        signals = self._signals.compute(measurement, reference_from_message(reference), self._held)
+        if not self.supervisor.faulted:
+            active = self.automaton.modes[self.supervisor.mode].controller
+            if not self._enable[active].service_is_ready():
+                self._fault(f'controller {active!r} is gone: service '
+                            f'{self._service(self._enable[active])} is no longer available')
+        decision = self.supervisor.step(measurement.stamp, signals)
+        if decision.transition is not None:
+            self.transitions.append(decision.transition)
+            self._log_transition(decision.transition)
+            reason = await self._switch(ns, decision)
+            if reason is not None:
+                self._fault(reason)
+        self._state_publisher.publish(self._state(odom.header.stamp, decision))
+
+    async def _switch(self, ns: int, decision: Decision) -> str | None:
+        """Carry out a transition decided at step ``ns``; the reason it failed, or None."""
+        source = self.automaton.modes[decision.mode].controller
+        target = self.automaton.modes[decision.next_mode].controller
+        if not await self._command_arrived(ns):
+            return (f'no /wheel_torque_cmd for stamp {decision.stamp!r} from {source} within '
+                    f'{self._timeout:g} s')
+        if source != target:
+            reason = await self._set(self._enable[source], False, f'enable(false) on {source}')
+            if reason is not None:
+                return reason
+            reason = await self._set(self._enable[target], True, f'enable(true) on {target}')
+            if reason is not None:
+                return reason
+        for reset in decision.resets:
+            hold = RESET_HOLD[reset]
+            reason = await self._set(self._hold, hold, f'{reset}: hold({_flag(hold)})')
+            if reason is not None:
+                return reason
+            self._held = hold
+        return None
+
+    def _state(self, stamp, decision: Decision) -> DiagnosticArray:
+        """``/supervisor/state`` for one step (docs/architecture.md)."""
+        faulted = self.supervisor.faulted
+        pairs = [('mode', decision.mode),
+                 ('controller', self.automaton.modes[decision.mode].controller),
+                 ('next_mode', decision.next_mode),
+                 ('reference_held', _flag(self._held))]
+        signals = decision.signals
+        pairs += [(f'V.{mode}', _text(signals[f'V.{mode}'])) for mode in self.automaton.modes]
+        pairs += [(f'signal.{name}', _text(value)) for name, value in signals.items()
+                  if not name.startswith('V.')]
+        record = decision.transition
+        if record is not None:
+            pairs += [('transition.edge', record.edge), ('transition.source', record.source),
+                      ('transition.target', record.target),
+                      ('transition.guard', '; '.join(record.guard)),
+                      ('mlf.v_end', _text(record.v_end)),
+                      ('mlf.v_prev_end',
+                       'none' if record.v_prev_end is None else _text(record.v_prev_end)),
+                      ('mlf.held', _flag(record.mlf_held))]
+        return self._array(stamp, decision.mode, faulted, pairs)
+
+    def _array(self, stamp, mode: str, faulted: bool, pairs) -> DiagnosticArray:
+        status = DiagnosticStatus()
+        status.level = DiagnosticStatus.ERROR if faulted else DiagnosticStatus.OK
+        status.name = 'supervisor'
+        status.hardware_id = 'wmr'
+        status.message = f'fault: {self.supervisor.fault_reason}' if faulted else mode
+        status.values = [KeyValue(key=key, value=value) for key, value in pairs]
+        msg = DiagnosticArray()
+        msg.header.stamp = stamp
+        msg.status = [status]
+        return msg
+
+    def _publish_startup_fault(self) -> None:
+        """The one state a supervisor that failed to start publishes before it exits: stamped with
+        the newest /odom seen (zero if none), the initial mode, no V or signal values."""
+        mode = self.supervisor.mode
+        pairs = [('mode', mode), ('controller', self.automaton.modes[mode].controller),
+                 ('next_mode', mode), ('reference_held', _flag(self._held))]
+        msg = self._array(self._latest_stamp or Time(), mode, True, pairs)
+        self._state_publisher.publish(msg)
+        self._state_publisher.wait_for_all_acked(Duration(seconds=1.0))
+
+    # --- faults and logs -------------------------------------------------------------------------
+    def _fault(self, reason: str) -> None:
+        if not self.supervisor.faulted:
+            self.supervisor.fault(reason)
+            self.get_logger().error(f'fault: {reason} -- no further switching')
+
+    def _log_transition(self, record: TransitionRecord) -> None:
+        previous = 'none' if record.v_prev_end is None else f'{record.v_prev_end:.6g}'
+        self.get_logger().info(
+            f't={record.stamp:.3f} s edge {record.edge}: {record.source} -> {record.target} '
+            f'(V_end {record.v_end:.6g} vs V_prev_end {previous}, mlf {_flag(record.mlf_held)})')
+
+    def exit_status(self) -> int:
+        """0, or EXIT_FAULT if the supervisor entered the fault mode (at start-up or later)."""
+        return EXIT_FAULT if self.supervisor.faulted else 0
+
+    def destroy_node(self) -> None:
+        """Destroy the node, then log the count of transitions (after the destruction, so that the
+        line is printed even when a signal has already shut the context down)."""
+        super().destroy_node()
+        text = f'{len(self.transitions)} transitions'
+        if self.supervisor.faulted:
+            self.get_logger().error(f'{text}; ended in fault: {self.supervisor.fault_reason}')
+        else:
+            self.get_logger().info(text)
+
+    # --- waiting without blocking the executor ---------------------------------------------------
+    async def _wait_for(self, future: Future, timeout: float) -> bool:
+        """Await ``future`` for at most ``timeout`` s of wall time; whether it completed."""
+        if future.done():
+            return True
+        wake = Future()
+
+        def on_done(_=None):
+            if not wake.done():
+                wake.set_result(None)
+
+        future.add_done_callback(on_done)
+        timer = self.create_timer(timeout, on_done, clock=self._wall)
+        try:
+            await wake
+        finally:
+            timer.cancel()
+            self.destroy_timer(timer)
+        return future.done()
+
+    async def _wait_until(self, condition, timeout: float) -> bool:
+        """Await ``condition()`` becoming true, polled every 50 ms, for at most ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            await self._wait_for(Future(), min(_POLL, remaining))
+        return True
+
+    def _absent(self, who: str, client) -> str:
+        return (f'{who} did not appear: no service {self._service(client)} within '
+                f'{self._timeout:g} s')
+
+    def _service(self, client) -> str:
+        """The client's fully resolved service name, for messages."""
+        return self.resolve_service_name(client.srv_name)
+
+    def _wait_for_service(self, client) -> Awaitable[bool]:
+        return self._wait_until(client.service_is_ready, self._timeout)
+
+    async def _command_arrived(self, ns: int) -> bool:
+        """Await this step's /wheel_torque_cmd (it may have arrived already)."""
+        if ns in self._commands:
+            return True
+        waiter = self._command_waiters[ns] = Future()
+        try:
+            return await self._wait_for(waiter, self._timeout)
+        finally:
+            self._command_waiters.pop(ns, None)
+
+    async def _set(self, client, value: bool, what: str) -> str | None:
+        """Call a std_srvs/SetBool service and await its answer; the reason it failed, or None."""
+        if not client.service_is_ready():
+            return f'{what}: service {self._service(client)} is not available'
+        future = client.call_async(SetBool.Request(data=value))
+        if not await self._wait_for(future, self._timeout):
+            client.remove_pending_request(future)
+            return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
+        response = future.result()
+        if not response.success:
+            return f'{what}: refused ({response.message})'
+        return None
+
+
+def main(args=None) -> int:
+    return run_node(lambda: SupervisorNode(exit_on_startup_failure=True), args,
+                    after_spin=SupervisorNode.exit_status)
