@@ -226,8 +226,9 @@ def record_publications(supervisor, events):
     publisher.publish = recording
 
 
-def make_graph(events, controllers=('position', 'heading'), hold_succeeds=True, timeout=2.0):
-    graph = Graph(['--ros-args'] + [arg for name in FILES
+def make_graph(events, controllers=('position', 'heading'), hold_succeeds=True, timeout=2.0,
+               files=FILES):
+    graph = Graph(['--ros-args'] + [arg for name in files
                                     for arg in ('--params-file', str(CONFIG / name))])
     nodes = {kind: graph.add(RecordingController(kind, events, context=graph.context))
              for kind in controllers}
@@ -342,6 +343,36 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     assert not supervisor.supervisor.faulted and supervisor.exit_status() == 0
 
 
+def test_switch_between_modes_of_one_controller_calls_no_enable(events):
+    """config/supervisor_three_mode.yaml: settle and track both use position_controller, so
+    settle -> track awaits the step's command and publishes, with no enable call."""
+    graph, nodes, fake, supervisor = make_graph(
+        events, files=FILES[:3] + ('supervisor_three_mode.yaml',))
+    try:
+        assert graph.spin_until(lambda: supervisor.started)
+        record_publications(supervisor, events)
+        t0, t1, t2 = (k * PERIOD_NS for k in range(3))
+        t3 = t2 + PERIOD_NS + 600_000_000  # 0.6 s into settle (its guard: time_in_mode >= 0.5)
+        run_step(graph, fake, t0, odom_msg(t0, 0.0, 0.0, 0.0), reference_msg(t0, D, 0.0, 0.0, 0.0))
+        kv = values_of(run_step(graph, fake, t1, odom_msg(t1, 0.0, 0.0, 0.0),
+                                reference_msg(t1, D, 0.0, math.pi / 2, 0.005)))
+        assert (kv['mode'], kv['next_mode']) == ('track', 'turn')
+        kv = values_of(run_step(graph, fake, t2, odom_msg(t2, 0.0, 0.0, math.pi / 2),
+                                reference_msg(t2, D, 0.0, math.pi / 2, 0.005)))
+        assert (kv['mode'], kv['next_mode'], kv['transition.edge']) == ('turn', 'settle', 'aligned')
+        mark = len(events)
+        kv = values_of(run_step(graph, fake, t3, odom_msg(t3, 0.0, 0.0, math.pi / 2),
+                                reference_msg(t3, D, 0.0, math.pi / 2, 0.6)))
+        assert (kv['mode'], kv['controller'], kv['next_mode'], kv['transition.edge']) == \
+            ('settle', 'position_controller', 'track', 'settled')
+        assert float(kv['signal.time_in_mode']) >= 0.5
+        assert events[mark:] == [('state', t3, 'track')]
+        assert nodes['position'].enabled and not nodes['heading'].enabled
+        assert graph.spin_until(lambda: len(fake.commands_at(t3)) == 1)
+    finally:
+        graph.close()
+
+
 def test_failed_reset_is_a_published_fault_and_the_steps_go_on(events):
     graph, nodes, fake, supervisor = make_graph(events, hold_succeeds=False)
     try:
@@ -408,7 +439,7 @@ def test_supervisor_without_controllers_exits_1_after_a_fault_state():
     listener.create_subscription(DiagnosticArray, 'supervisor/state', states.append, STEP_QOS)
     files = ' '.join(f'--params-file config/{name}' for name in FILES)
     command = ('source scripts/env.sh >/dev/null && exec ros2 run wmr_supervisor supervisor '
-               f'--ros-args {files} -p supervisor:service_timeout:=4.0')  # discovery here: ~2 s
+               f'--ros-args {files} -p supervisor:service_timeout:=6.0')  # discovery: up to ~3 s
     process = subprocess.Popen(['bash', '-c', command], cwd=ROOT, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
