@@ -315,7 +315,8 @@ def test_a_topic_list_records_only_those_topics(tmp_path, domain):
     try:
         recorder = RecorderNode(context=context, parameter_overrides=[
             Parameter('output', value=str(bag)), Parameter('topics', value=['/odom', 'wheel_states']),
-            Parameter('compression', value='lz4')])
+            Parameter('compression', value='lz4'), Parameter('use_sim_time', value=False)])
+        wall_start = time.time_ns()
         source = Node('source', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(recorder)
@@ -331,11 +332,14 @@ def test_a_topic_list_records_only_those_topics(tmp_path, domain):
         joints.publish(make_joints(1))
         spin_until(executor, lambda: recorder.counts.get('/wheel_states') == 1, what='/wheel_states')
         recorder.finish()
+        wall_end = time.time_ns()
         for node in (recorder, source):
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
     assert br.message_counts(str(bag)) == {'/odom': 20, '/wheel_states': 1}
+    # without simulation time, log times are wall-clock times
+    assert all(wall_start <= m.log_time_ns <= wall_end for m in br.iter_raw(str(bag)))
     header, summary = read_summary(bag / 'some_0.mcap')
     assert {i.compression for i in summary.chunk_indexes} == {'lz4'}
 
@@ -458,7 +462,7 @@ def processes(tmp_path, domain):
 def test_signal_finalizes_the_bag_and_exits_0(tmp_path, processes, sig):
     from rosbags.highlevel import AnyReader
     bag = tmp_path / 'bag'
-    recorder = processes.recorder(f'output:={bag}', 'use_sim_time:=true', 'chunk_size:=8192')
+    recorder = processes.recorder(f'output:={bag}', 'chunk_size:=8192')  # simulation time by default
     source = processes.source(300)
     processes.wait_line(source, 'SUBSCRIBED')
     _, clocks, joints = processes.wait_line(source, 'DONE')
@@ -476,7 +480,9 @@ def test_signal_finalizes_the_bag_and_exits_0(tmp_path, processes, sig):
                      for c, _, d in reader.messages([c for c in reader.connections if c.topic == '/wheel_states'])]
     assert counts['/wheel_states'] == int(joints) and counts['/clock'] == int(clocks)
     assert positions == [[float(i), 2.0 * i] for i in range(1, int(joints) + 1)]
-    assert f'/wheel_states: {joints} messages' in log
+    assert f'/wheel_states: {joints} messages' in log and 'log times in simulation time' in log
+    log_times = [m.log_time_ns for m in br.iter_raw(str(bag), ['/wheel_states'])]
+    assert 0 < log_times[0] and log_times[-1] <= int(clocks) * STEP_NS  # the source's /clock
 
 
 def test_sigkill_leaves_complete_chunks_that_recover_salvages(tmp_path, processes):

@@ -7,10 +7,10 @@ and ``/parameter_events`` included; otherwise the topics listed. The graph is po
 (wall clock) and a topic is subscribed as soon as its type is known. The subscription QoS adapts
 to what the publishers offer (:func:`wmr_analysis.bag_format.adapt_request_to_offers`).
 
-Time: with ``use_sim_time`` (how the graph runs), recording starts once ``/clock`` has started,
-as rosbag2 does; each message's log time is the node's ROS clock when it is received (simulation
-time), its publish time the publisher's source timestamp from the middleware (wall clock), as
-rosbag2 Jazzy records them.
+Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's
+``/clock``); recording then starts once ``/clock`` has started, as rosbag2 does. A message's log
+time is the node's ROS clock when it is received (simulation time), its publish time the
+publisher's source timestamp from the middleware (wall clock), as rosbag2 Jazzy records them.
 
 SIGINT or SIGTERM: the spin ends, messages already delivered to the subscriptions are taken and
 written, the MCAP summary and ``metadata.yaml`` are written, the per-topic counts logged, exit 0.
@@ -27,6 +27,7 @@ import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
@@ -54,6 +55,7 @@ DISCOVERY_PERIOD = 0.1      # s, wall clock
 MIN_HISTORY_DEPTH = 1000    # subscription depth: the recorder may fall this far behind
 DRAIN_QUIET = 0.2           # s without a new message that ends the drain at shutdown
 DRAIN_LIMIT = 2.0           # s, longest drain
+BATCH = 100                 # messages of one topic written per callback at most
 
 
 def _share_directory(package: str) -> Optional[str]:
@@ -85,6 +87,10 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
+        if 'use_sim_time' not in self._parameter_overrides:
+            # The graph's time is the plant's /clock: log times are simulation times unless the
+            # recorder is explicitly given use_sim_time:=false.
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         values = declare_schema(self, RECORDER_SCHEMA)
         self._wanted = self._requested_topics(values['topics'])
         output = values['output']
@@ -113,8 +119,10 @@ class RecorderNode(Node):
         self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         what = 'all topics' if self._wanted is None else ', '.join(sorted(self._wanted))
+        clock = 'simulation time (/clock)' if self._use_sim_time else 'wall-clock time'
         self.get_logger().info(f"recording {what} to '{self._bag.path}' "
-                               f"({values['compression']} chunks of {values['chunk_size']} bytes)")
+                               f"({values['compression']} chunks of {values['chunk_size']} bytes, "
+                               f'log times in {clock})')
 
     # configuration
     def _requested_topics(self, names: list[str]) -> Optional[frozenset[str]]:
@@ -249,12 +257,34 @@ class RecorderNode(Node):
                     break
 
     # messages
-    def _on_message(self, topic: str, data: bytes, info) -> None:
-        if self._bag.closed:
-            return
+    def _write(self, topic: str, data: bytes, info) -> None:
         log_time = self.get_clock().now().nanoseconds
         publish_time = info.get('source_timestamp') or log_time
         self._bag.write(topic, data, log_time, publish_time)
+
+    def _take_pending(self, topic: str, limit: Optional[int]) -> int:
+        """Take and write up to ``limit`` (None: all) messages already waiting on ``topic``."""
+        subscription = self._recorded[topic]
+        taken = 0
+        while limit is None or taken < limit:
+            try:
+                with subscription.handle:
+                    result = subscription.handle.take_message(subscription.msg_type, True)
+            except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
+                break
+            if result is None:
+                break
+            self._write(topic, result[0], result[1])
+            taken += 1
+        return taken
+
+    def _on_message(self, topic: str, data: bytes, info) -> None:
+        if self._bag.closed:
+            return
+        self._write(topic, data, info)
+        # A burst is written in this one callback rather than one executor wake-up per message:
+        # the executor's cost per wake-up is several times that of writing a message.
+        self._take_pending(topic, BATCH)
 
     def _on_lost(self, topic: str, event) -> None:
         self._lost[topic] = self._lost.get(topic, 0) + int(event.total_count_change)
@@ -266,18 +296,7 @@ class RecorderNode(Node):
         taken = 0
         start = last = time.monotonic()
         while time.monotonic() - start < DRAIN_LIMIT:
-            got = 0
-            for topic, subscription in self._recorded.items():
-                while True:
-                    try:
-                        with subscription.handle:
-                            result = subscription.handle.take_message(subscription.msg_type, True)
-                    except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
-                        break
-                    if result is None:
-                        break
-                    self._on_message(topic, result[0], result[1])
-                    got += 1
+            got = sum(self._take_pending(topic, None) for topic in self._recorded)
             taken += got
             now = time.monotonic()
             if got:
