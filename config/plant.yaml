@@ -5,7 +5,8 @@ plant:
       enabled: true
       coulomb: 0.01            # N m, Coulomb torque
       viscous: 0.0005          # N m s/rad
-      coulomb_smoothing: 0.01  # rad/s, tanh regularisation of sign(omega): zero torque at rest
+      coulomb_smoothing: 0.5   # rad/s, tanh regularisation of sign(omega): zero torque at rest
+                               # (1.5 cm/s at the rim; docs/derivation.md, "Friction")
     initial:                   # pose of P_o in odom at t = 0, at rest
       x: 0.0
       y: 0.0

@@ -27,4 +27,4 @@ supervisor:
     mlf:
       abs_tolerance: 1.0e-4    # V_end may exceed the previous V_end by abs + rel * V_prev
       rel_tolerance: 1.0e-2
-    service_timeout: 2.0       # s (wall) for each enable / hold call
+    service_timeout: 10.0      # s (wall): waiting for each service at start-up, and each enable / hold call

@@ -7,4 +7,4 @@ supervisor:
       mode:
         track: {controller: position_controller}
       edges: []
-    service_timeout: 2.0
+    service_timeout: 10.0      # s (wall): waiting for each service at start-up, and each call

@@ -36,4 +36,4 @@ supervisor:
     mlf:
       abs_tolerance: 1.0e-6    # V_end may exceed the previous V_end by abs + rel * V_prev (rounding)
       rel_tolerance: 1.0e-3
-    service_timeout: 2.0       # s (wall) for each enable / hold call
+    service_timeout: 10.0      # s (wall): waiting for each service at start-up, and each enable / hold call

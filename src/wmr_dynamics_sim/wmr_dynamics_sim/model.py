@@ -43,7 +43,7 @@ class Friction:
     enabled: bool = True
     coulomb: float = 0.01
     viscous: float = 0.0005
-    coulomb_smoothing: float = 0.01
+    coulomb_smoothing: float = 0.5
 
     def torque(self, omega: float) -> float:
         if not self.enabled:

@@ -19,7 +19,7 @@ PLANT_SCHEMA = (
     Param('friction.coulomb', DOUBLE, 0.01, 'Coulomb friction torque at each wheel', 'N m', low=0.0),
     Param('friction.viscous', DOUBLE, 0.0005, 'viscous friction coefficient at each wheel',
           'N m s/rad', low=0.0),
-    Param('friction.coulomb_smoothing', DOUBLE, 0.01, 'wheel rate over which sign(omega) of the '
+    Param('friction.coulomb_smoothing', DOUBLE, 0.5, 'wheel rate over which sign(omega) of the '
           'Coulomb term is smoothed by tanh', 'rad/s', low=0.0, low_open=True),
     Param('initial.x', DOUBLE, 0.0, 'initial x of P_o in odom', 'm'),
     Param('initial.y', DOUBLE, 0.0, 'initial y of P_o in odom', 'm'),
