@@ -1,0 +1,328 @@
+#!/usr/bin/env bash
+# Runs one scenario on the node graph, each node a separate process started with `ros2 run` through
+# its scripts/run_<node>.sh, and waits for the scenario monitor's verdict (docs/nodes.md).
+#
+#   scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
+#                           [--realtime-factor F] [--params-file EXTRA.yaml ...]
+#
+# Writes DIR/scenario.yaml (this run's overrides), DIR/logs/<node>.log and, when the recorder is
+# installed, the bag DIR/bag. Exit status: 0 the monitor reported completion and every node exited
+# 0; 1 the run failed (the monitor's verdict, a node that failed, stopped early or had to be
+# killed); 2 bad arguments; 3 a node refused its parameters at start-up; 130/143 interrupted.
+set -uo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SCRIPTS="$ROOT/scripts"
+STOP_TIMEOUT=10        # s each node is given to exit after SIGINT, then SIGKILL
+RECORDER_READY=15      # s the recorder is given to report that it records
+GRAPH_READY=30         # s the nodes are given to offer their services before the supervisor starts
+
+# Waits until the services named in argv[3:] are on the graph; argv[1]: timeout [s], argv[2]: the
+# PIDs of the nodes started. Exit status 0: all there; 1: one of the nodes has stopped; 3: timeout.
+WAIT_FOR_SERVICES='
+import os, sys, time
+import rclpy
+from rclpy.node import Node
+timeout, pids, wanted = float(sys.argv[1]), [int(p) for p in sys.argv[2].split()], sys.argv[3:]
+rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
+node = Node("run_scenario_graph_wait", enable_rosout=False, start_parameter_services=False)
+deadline = time.monotonic() + timeout
+def alive(pid):
+    try:
+        os.kill(pid, 0)
+        return True
+    except OSError:
+        return False
+status = 0
+while True:
+    missing = sorted(set(wanted) - {name for name, _ in node.get_service_names_and_types()})
+    if not missing:
+        break
+    if not all(alive(p) for p in pids):
+        status = 1
+        break
+    if time.monotonic() > deadline:
+        print("[run_scenario] still missing after %g s: %s" % (timeout, " ".join(missing)), flush=True)
+        status = 3
+        break
+    rclpy.spin_once(node, timeout_sec=0.1)
+node.destroy_node()
+rclpy.try_shutdown()
+sys.exit(status)
+'
+
+USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
+                              [--realtime-factor F] [--params-file EXTRA.yaml ...]
+  --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
+  --scheme 1|2           1: the hybrid automaton (config/supervisor_scheme1.yaml); 2: Controller 1 only
+  --out DIR              run directory: a new or empty directory
+  --realtime-factor F    0 (default): lockstep; F > 0: the plant paces itself at F x wall time
+  --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)"
+
+say() { echo "[run_scenario] $*"; }
+usage_error() { echo "[run_scenario] error: $*" >&2; echo "$USAGE" >&2; exit 2; }
+
+# --- arguments -------------------------------------------------------------------------------------
+trajectory='' scheme='' out='' rtf='' extras=()
+need_value() { [ "$2" -ge 2 ] || usage_error "$1 needs a value"; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --trajectory) need_value "$1" $#; trajectory="$2"; shift 2 ;;
+    --trajectory=*) trajectory="${1#*=}"; shift ;;
+    --scheme) need_value "$1" $#; scheme="$2"; shift 2 ;;
+    --scheme=*) scheme="${1#*=}"; shift ;;
+    --out) need_value "$1" $#; out="$2"; shift 2 ;;
+    --out=*) out="${1#*=}"; shift ;;
+    --realtime-factor) need_value "$1" $#; rtf="$2"; shift 2 ;;
+    --realtime-factor=*) rtf="${1#*=}"; shift ;;
+    --params-file) need_value "$1" $#; extras+=("$2"); shift 2 ;;
+    --params-file=*) extras+=("${1#*=}"); shift ;;
+    -h|--help) echo "$USAGE"; exit 0 ;;
+    *) usage_error "unknown argument '$1'" ;;
+  esac
+done
+[ -n "$trajectory" ] || usage_error "--trajectory is required"
+[ -n "$scheme" ] || usage_error "--scheme is required"
+[ -n "$out" ] || usage_error "--out is required"
+case "$scheme" in 1|2) ;; *) usage_error "--scheme must be 1 or 2 (got '$scheme')" ;; esac
+if [ -n "$rtf" ]; then
+  [[ "$rtf" =~ ^[0-9]+([.][0-9]+)?$ ]] || usage_error "--realtime-factor must be a number >= 0 (got '$rtf')"
+  awk -v f="$rtf" 'BEGIN { exit !(f <= 100) }' || usage_error "--realtime-factor must be <= 100 (got '$rtf')"
+  [[ "$rtf" == *.* ]] || rtf="$rtf.0"  # a double for the parameter
+fi
+params_abs=()
+for file in "${extras[@]+"${extras[@]}"}"; do
+  [ -f "$file" ] && [ -r "$file" ] || usage_error "--params-file '$file' is not a readable file"
+  params_abs+=("$(cd "$(dirname "$file")" && pwd)/$(basename "$file")")
+done
+if [ -e "$out" ] && { [ ! -d "$out" ] || [ -n "$(ls -A "$out" 2>/dev/null)" ]; }; then
+  usage_error "--out '$out' exists and is not an empty directory"
+fi
+
+if [ "${WMR_ROOT:-}" != "$ROOT" ] || ! command -v ros2 >/dev/null 2>&1; then
+  set +u
+  # shellcheck disable=SC1091
+  source "$SCRIPTS/env.sh"
+  set -u
+fi
+names="$(python -c 'from wmr_trajectory.trajectories import TRAJECTORY_NAMES; print(" ".join(TRAJECTORY_NAMES))')" \
+  || { echo "[run_scenario] error: cannot import wmr_trajectory (run scripts/setup.sh)" >&2; exit 2; }
+case " $names " in
+  *" $trajectory "*) ;;
+  *) usage_error "--trajectory must be one of: $names (got '$trajectory')" ;;
+esac
+
+# --- the run directory -----------------------------------------------------------------------------
+mkdir -p "$out/logs" || { echo "[run_scenario] error: cannot create '$out'" >&2; exit 2; }
+OUT="$(cd "$out" && pwd)"
+LOGS="$OUT/logs"
+{
+  echo "# Written by scripts/run_scenario.sh: the overrides of this run (given to every node after"
+  echo "# the configuration files and any --params-file)."
+  echo "# scenario: trajectory=$trajectory scheme=$scheme realtime_factor=${rtf:-0.0}"
+  echo "trajectory_generator:"
+  echo "  ros__parameters:"
+  echo "    trajectory: $trajectory"
+  if [ -n "$rtf" ]; then
+    echo "plant:"
+    echo "  ros__parameters:"
+    echo "    realtime_factor: $rtf"
+  fi
+} > "$OUT/scenario.yaml"
+PARAMS=()
+for file in "${params_abs[@]+"${params_abs[@]}"}"; do PARAMS+=(--params-file "$file"); done
+PARAMS+=(--params-file "$OUT/scenario.yaml")
+
+# --- processes -------------------------------------------------------------------------------------
+# Job control: every node gets its own process group, so a Ctrl-C reaches this script alone, which
+# then stops the nodes in order (and background jobs do not start with SIGINT ignored).
+set -m
+declare -A PID=() STATUS=() KILLED=()
+STARTED=()          # node names in start order
+STOPPING=0
+
+start() {  # start NAME SCRIPT [ARGS...]: SCRIPT ARGS PARAMS, output to logs/NAME.log
+  local name="$1" script="$2"; shift 2
+  if [ "$name" = scenario_monitor ]; then
+    bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" \
+      > >(trap '' INT TERM; exec tee "$LOGS/$name.log") 2>&1 &
+  else
+    bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" > "$LOGS/$name.log" 2>&1 &
+  fi
+  PID[$name]=$!
+  STARTED+=("$name")
+}
+
+running() { [ -n "${PID[$1]:-}" ] && [ -z "${STATUS[$1]:-}" ] && kill -0 "${PID[$1]}" 2>/dev/null; }
+
+collect() {  # collect NAME: wait for its exit status (once)
+  local name="$1"
+  if [ -z "${STATUS[$name]:-}" ]; then
+    wait "${PID[$name]}" 2>/dev/null
+    STATUS[$name]=$?
+  fi
+}
+
+stop_group() {  # stop_group NAME...: SIGINT to each, wait up to STOP_TIMEOUT s, then SIGKILL
+  local name deadline
+  for name in "$@"; do running "$name" && kill -INT "${PID[$name]}" 2>/dev/null; done
+  deadline=$(( $(date +%s%N) + STOP_TIMEOUT * 1000000000 ))
+  for name in "$@"; do
+    [ -n "${PID[$name]:-}" ] || continue
+    while running "$name" && [ "$(date +%s%N)" -lt "$deadline" ]; do sleep 0.1; done
+    if running "$name"; then
+      kill -KILL "${PID[$name]}" 2>/dev/null
+      KILLED[$name]=1
+      echo "[run_scenario] $name did not exit within ${STOP_TIMEOUT} s of SIGINT: killed" >&2
+    fi
+    collect "$name"
+  done
+}
+
+stop_all() {  # the plant first (no new steps), then the others, the recorder last
+  [ "$STOPPING" = 1 ] && return
+  STOPPING=1
+  local name others=()
+  [ -n "${PID[plant]:-}" ] && stop_group plant
+  for name in "${STARTED[@]+"${STARTED[@]}"}"; do
+    case "$name" in plant|recorder) ;; *) others+=("$name") ;; esac
+  done
+  [ ${#others[@]} -gt 0 ] && stop_group "${others[@]}"
+  [ -n "${PID[recorder]:-}" ] && stop_group recorder
+  wait 2>/dev/null  # the monitor's tee
+}
+
+status_line() {
+  local name line=""
+  for name in "${STARTED[@]+"${STARTED[@]}"}"; do line+=" $name=${STATUS[$name]:-?}"; done
+  say "exit status:$line"
+}
+
+on_signal() {
+  trap '' INT TERM
+  echo "[run_scenario] interrupted: stopping every node" >&2
+  stop_all
+  status_line
+  exit "$1"
+}
+trap 'on_signal 130' INT
+trap 'on_signal 143' TERM
+trap 'stop_all' EXIT
+
+refusal() {  # the one-line message of a node that refused its parameters, or its last line
+  grep -m1 -E '^\[[^]]*\] error: ' "$LOGS/$1.log" 2>/dev/null || tail -n 1 "$LOGS/$1.log" 2>/dev/null
+}
+
+say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }run directory $OUT"
+wall_start=$(date +%s%N)
+
+use_recorder=0
+if ros2 pkg executables wmr_analysis 2>/dev/null | grep -qx 'wmr_analysis recorder' \
+    && python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("wmr_analysis.recorder_node") is None)' 2>/dev/null; then
+  use_recorder=1
+  start recorder run_recorder.sh -p "output:=$OUT/bag"
+  deadline=$(( $(date +%s%N) + RECORDER_READY * 1000000000 ))
+  until grep -q 'recording ' "$LOGS/recorder.log" 2>/dev/null; do
+    if ! running recorder || [ "$(date +%s%N)" -ge "$deadline" ]; then break; fi
+    sleep 0.1
+  done
+else
+  say "no recorder installed: the run is not recorded"
+fi
+if [ "$use_recorder" = 0 ] || running recorder; then
+  start plant run_plant.sh
+  start trajectory_generator run_trajectory_generator.sh
+  start position_controller run_position_controller.sh
+  start heading_controller run_heading_controller.sh
+  start scenario_monitor run_scenario_monitor.sh
+  # The supervisor calls the enable and hold services from its first step: start it once they
+  # are on the graph (or a node has stopped, or GRAPH_READY s have passed: it then reports it).
+  live=()
+  for name in "${STARTED[@]}"; do live+=("${PID[$name]}"); done
+  python -c "$WAIT_FOR_SERVICES" "$GRAPH_READY" "${live[*]}" \
+    /trajectory_generator/hold /position_controller/enable /heading_controller/enable
+  # 0: all there; 3: not within GRAPH_READY s (the supervisor then reports what is missing);
+  # otherwise a node has stopped, which the wait below reports.
+  case $? in 0|3) start supervisor run_supervisor.sh --scheme "$scheme" ;; esac
+fi
+
+# --- wait for the monitor's verdict, or the first node that stops ---------------------------------
+first_exit=''
+while :; do
+  pids=()
+  for name in "${STARTED[@]}"; do [ -z "${STATUS[$name]:-}" ] && pids+=("${PID[$name]}"); done
+  [ ${#pids[@]} -gt 0 ] || break
+  done_pid=''
+  wait -n -p done_pid "${pids[@]}"
+  status=$?
+  [ -n "$done_pid" ] || continue
+  for name in "${STARTED[@]}"; do
+    if [ "${PID[$name]}" = "$done_pid" ]; then STATUS[$name]=$status; first_exit=$name; fi
+  done
+  break
+done
+wall_ns=$(( $(date +%s%N) - wall_start ))
+stop_all
+trap - EXIT
+
+# --- report ----------------------------------------------------------------------------------------
+started_run=0
+grep -q '^\[monitor\] running:' "$LOGS/scenario_monitor.log" 2>/dev/null && started_run=1
+complete=0
+[ "${STATUS[scenario_monitor]:-}" = 0 ] && grep -q '^\[monitor\] complete at' "$LOGS/scenario_monitor.log" && complete=1
+
+monitor_meaning() {
+  case "$1" in
+    0) echo "complete" ;; 1) echo "the supervisor reported a fault" ;;
+    2) echo "refused its parameters" ;; 3) echo "P_c did not settle at the goal in time" ;;
+    4) echo "no verdict within the monitor's wall_timeout" ;; 5) echo "stopped before a verdict" ;;
+    *) echo "status $1" ;;
+  esac
+}
+
+failed=0 refused=0
+for name in "${STARTED[@]}"; do
+  if [ "${STATUS[$name]}" = 2 ] && [ -z "${KILLED[$name]:-}" ]; then
+    echo "[run_scenario] $name refused its parameters: $(refusal "$name")" >&2
+    refused=1
+  fi
+done
+if [ -n "$first_exit" ] && [ "$first_exit" != scenario_monitor ]; then
+  failed=1
+  [ "$refused" = 1 ] || echo "[run_scenario] $first_exit stopped before the end of the run (status ${STATUS[$first_exit]})" >&2
+fi
+if [ "$refused" = 0 ]; then  # after a refusal, the others' statuses are its consequence
+  for name in "${STARTED[@]}"; do
+    st="${STATUS[$name]}"
+    if [ -n "${KILLED[$name]:-}" ]; then
+      echo "[run_scenario] $name: killed (SIGKILL) after ${STOP_TIMEOUT} s; last lines of logs/$name.log:" >&2
+      tail -n 15 "$LOGS/$name.log" | sed 's/^/    /' >&2
+      failed=1
+    elif [ "$name" = scenario_monitor ] && [ "$st" != 0 ]; then
+      echo "[run_scenario] scenario_monitor: $(monitor_meaning "$st") (status $st); last lines of logs/$name.log:" >&2
+      tail -n 5 "$LOGS/$name.log" | sed 's/^/    /' >&2
+      failed=1
+    elif [ "$st" != 0 ]; then
+      echo "[run_scenario] $name exited with status $st; last lines of logs/$name.log:" >&2
+      tail -n 15 "$LOGS/$name.log" | sed 's/^/    /' >&2
+      failed=1
+    fi
+  done
+fi
+if [ "$started_run" = 0 ] && [ -e "$OUT/bag" ]; then
+  rm -rf "$OUT/bag"
+  say "the run never started: removed $OUT/bag"
+fi
+status_line
+wall="$(awk -v ns="$wall_ns" 'BEGIN { printf "%.1f", ns / 1e9 }')"
+if [ "$complete" = 1 ] && [ "$failed" = 0 ] && [ "$refused" = 0 ]; then
+  where="logs in $LOGS"
+  [ "$use_recorder" = 1 ] && where+=", bag $OUT/bag"
+  say "complete in $wall s of wall time; $where"
+  exit 0
+fi
+if [ "$refused" = 1 ]; then
+  say "failed: a node refused its parameters (wall $wall s); logs in $LOGS"
+  exit 3
+fi
+say "failed after $wall s of wall time; logs in $LOGS"
+exit 1

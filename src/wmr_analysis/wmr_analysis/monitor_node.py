@@ -1,0 +1,238 @@
+"""The scenario monitor: watches a running graph, prints its progress, and ends with an exit status
+that says how the run ended (scripts/run_scenario.sh waits for it).
+
+It reads the goal and the trajectory's duration from ``/reference_path`` (the last pose and its
+stamp), the time, the mode, the switches and faults from ``/supervisor/state``, the time held from
+the ``hold``/``release`` events, and, once the ``end`` event has come, the progress from
+``/reference`` (``time_from_start``) and P_c from ``/odom`` (P_o + d (cos yaw, sin yaw)).
+
+Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
+
+* 0 -- complete: the reference has finished (progress >= duration) and P_c is within
+  ``scenario.goal_tolerance`` of the goal;
+* 1 -- the supervisor published level ERROR (its fault is printed);
+* 3 -- not settled: the simulated time exceeded duration + time held + ``scenario.settle_time``
+  without completion;
+* 4 -- ``wall_timeout`` seconds of wall time passed without a verdict (the graph stalled or
+  never started);
+* 5 -- stopped by a signal before a verdict.
+
+After a verdict it prints one ``[monitor]`` line, shuts its context down and exits by itself.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from wmr_common.conventions import Measurement
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.params import DOUBLE, Param
+from wmr_common.shared import SHARED, RobotParams, ScenarioParams
+
+EXIT_COMPLETE = 0
+EXIT_FAULT = 1
+EXIT_NOT_SETTLED = 3
+EXIT_WALL_TIMEOUT = 4
+EXIT_INTERRUPTED = 5
+
+# A progress within this of the duration counts as the end (as wmr_trajectory.trajectories).
+END_TOLERANCE = 1e-12
+NS = 1_000_000_000
+
+MONITOR_SCHEMA = (
+    Param('wall_timeout', DOUBLE, 600.0, 'wall time after which the run is declared failed if it '
+          'has not ended (exit status 4)', 's', low=0.0, low_open=True),
+    Param('progress_period', DOUBLE, 2.0, 'wall time between two progress lines on stdout', 's',
+          low=0.0, low_open=True),
+)
+
+
+def _say(text: str):
+    print(f'[monitor] {text}', flush=True)
+
+
+class ScenarioMonitorNode(Node):
+    """The ``scenario_monitor`` node. ``verdict`` is None while the run goes on, then one of the
+    ``EXIT_*`` codes. With ``exit_on_verdict`` (the default) the node shuts its context down once
+    it has a verdict; in-process tests pass False and read ``verdict``.
+
+    Until the ``end`` event it reads only ``/supervisor/state`` per step (time, mode, switches,
+    faults) and the events (time held); from the ``end`` event on it also subscribes to ``/odom``
+    and ``/reference``, whose history (step QoS) still holds the steps since the end, and judges
+    every step by its ``/odom`` and ``/reference`` of the same stamp."""
+
+    def __init__(self, exit_on_verdict: bool = True, **kwargs):
+        super().__init__('scenario_monitor', **kwargs)
+        values = declare_schema(self, SHARED + MONITOR_SCHEMA)
+        self._d = RobotParams.from_values(values).d
+        self._scenario = ScenarioParams.from_values(values)
+        self._wall_timeout = values['wall_timeout']
+        self._exit_on_verdict = exit_on_verdict
+
+        self.verdict = None
+        self.duration = None          # of the trajectory [s], from /reference_path
+        self.goal = None              # (x, y) [m]
+        self.t = 0.0                  # latest simulation time seen [s]
+        self.progress = None          # progress of the latest /reference [s] (after the end)
+        self.mode = '?'
+        self.switches = 0
+        self.events = []              # names of the /reference_events statuses, in order
+        self._held_ns = 0             # time held in closed hold intervals [ns]
+        self._hold_start_ns = None    # stamp of the current hold [ns], None while running
+        self._ref_ns = -1             # stamp of the latest /reference [ns]
+        self._odom_ns = -2            # stamp of the latest /odom [ns]
+        self._centre = (0.0, 0.0)     # P_c of the latest /odom [m]
+        self._started = False
+        self._watching = False        # /odom and /reference subscribed
+
+        self.create_subscription(Path, '/reference_path', self._on_path, LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, '/reference_events', self._on_events, LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, '/supervisor/state', self._on_supervisor, STEP_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(values['progress_period'], self._on_progress_timer, clock=steady)
+        self.create_timer(self._wall_timeout, self._on_wall_timeout, clock=steady)
+
+    @property
+    def held(self) -> float:
+        """Time the reference has been held so far [s]."""
+        if self.progress is not None:
+            return max(0.0, self._ref_ns * 1e-9 - self.progress)
+        held = self._held_ns
+        if self._hold_start_ns is not None:
+            held += max(0, round(self.t * NS) - self._hold_start_ns)
+        return held * 1e-9
+
+    @property
+    def finished(self) -> bool:
+        return (self.duration is not None and self.progress is not None
+                and self.progress >= self.duration - END_TOLERANCE)
+
+    # --- inputs ---------------------------------------------------------------------------------
+    def _on_path(self, msg: Path):
+        if not msg.poses:
+            return
+        last = msg.poses[-1]
+        self.duration = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
+        self.goal = (last.pose.position.x, last.pose.position.y)
+        self._check()
+
+    def _on_events(self, msg: DiagnosticArray):
+        stamp_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+        for status in msg.status:
+            self.events.append(status.name)
+            if status.name == 'hold' and self._hold_start_ns is None:
+                self._hold_start_ns = stamp_ns
+            elif status.name == 'release' and self._hold_start_ns is not None:
+                self._held_ns += stamp_ns - self._hold_start_ns
+                self._hold_start_ns = None
+            elif status.name == 'end' and not self._watching:
+                self._watching = True
+                self.create_subscription(MultiDOFJointTrajectory, '/reference',
+                                         self._on_reference, STEP_QOS)
+                self.create_subscription(Odometry, '/odom', self._on_odom, STEP_QOS)
+
+    def _on_supervisor(self, msg: DiagnosticArray):
+        stamp = msg.header.stamp
+        t = (stamp.sec * NS + stamp.nanosec) * 1e-9
+        self.t = max(self.t, t)
+        self._announce()
+        for status in msg.status:
+            if status.name != 'supervisor':
+                continue
+            for kv in status.values:
+                if kv.key == 'mode':
+                    self.mode = kv.value
+                elif kv.key == 'transition.edge':
+                    self.switches += 1
+            if status.level == DiagnosticStatus.ERROR:
+                self._decide(EXIT_FAULT, f'supervisor fault at t={t:.9g} s: {status.message}')
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory):
+        if not msg.points:
+            return
+        tfs = msg.points[0].time_from_start
+        self.progress = (tfs.sec * NS + tfs.nanosec) * 1e-9
+        self._ref_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+        self._check()
+
+    def _on_odom(self, msg: Odometry):
+        stamp = msg.header.stamp
+        self._odom_ns = stamp.sec * NS + stamp.nanosec
+        self.t = max(self.t, self._odom_ns * 1e-9)
+        pose = msg.pose.pose
+        q = pose.orientation
+        m = Measurement.from_odom_fields(self._odom_ns * 1e-9, pose.position.x, pose.position.y,
+                                         q.x, q.y, q.z, q.w, msg.twist.twist.linear.x,
+                                         msg.twist.twist.angular.z)
+        self._centre = m.centre_of_mass(self._d)
+        self._check()
+
+    def _announce(self):
+        if not self._started and self.duration is not None:
+            self._started = True
+            _say(f'running: trajectory of {self.duration:g} s, goal ({self.goal[0]:g}, '
+                 f'{self.goal[1]:g}), tolerance {self._scenario.goal_tolerance:g} m')
+
+    def _check(self):
+        """Judge a step once its /odom and /reference (same stamp) and the path are in."""
+        if self.verdict is not None or self.duration is None or self._odom_ns != self._ref_ns:
+            return
+        self._announce()
+        t = self._odom_ns * 1e-9
+        if self.finished:
+            px, py = self._centre
+            distance = math.hypot(px - self.goal[0], py - self.goal[1])
+            if distance <= self._scenario.goal_tolerance:
+                self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (P_c {distance:.4f} m '
+                             f'from the goal, held {self.held:.3f} s, switches {self.switches})')
+                return
+        if t > self.duration + self.held + self._scenario.settle_time:
+            self._decide(EXIT_NOT_SETTLED, f'not settled: t={t:.9g} s > duration '
+                         f'{self.duration:g} s + held {self.held:.3f} s + settle time '
+                         f'{self._scenario.settle_time:g} s, P_c not within '
+                         f'{self._scenario.goal_tolerance:g} m of the goal')
+
+    # --- timers ---------------------------------------------------------------------------------
+    def progress_line(self) -> str:
+        total = f'~{self.duration + self.held:.0f} s' if self.duration is not None else '? s'
+        return f't={self.t:.1f} s / {total}, mode {self.mode}, switches {self.switches}'
+
+    def _on_progress_timer(self):
+        if self.verdict is None:
+            _say(self.progress_line() if self.duration is not None
+                 else 'waiting for /reference_path')
+
+    def _on_wall_timeout(self):
+        if self.verdict is None:
+            self._decide(EXIT_WALL_TIMEOUT, f'no verdict after {self._wall_timeout:g} s of wall '
+                         f'time ({self.progress_line()})')
+
+    # --- verdict --------------------------------------------------------------------------------
+    def _decide(self, code: int, text: str):
+        if self.verdict is not None:
+            return
+        self.verdict = code
+        _say(text)
+        if self._exit_on_verdict:
+            self.context.try_shutdown()
+
+
+def _exit_status(node: ScenarioMonitorNode) -> int:
+    if node.verdict is None:
+        _say(f'stopped before a verdict ({node.progress_line()})')
+        return EXIT_INTERRUPTED
+    return node.verdict
+
+
+def main(args=None):
+    return run_node(ScenarioMonitorNode, args, after_spin=_exit_status)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,298 @@
+"""The plant simulator node: owns simulation time, integrates the WMR model one control period per
+step, publishes ``/clock``, ``/odom`` and ``/wheel_states`` (docs/architecture.md, "Time").
+
+Lockstep (``realtime_factor: 0``): step k is published, then the plant advances once a valid
+command and the supervisor state stamped t_k have both arrived. A 20 ms wall timer handles what
+does not arrive: after ``lockstep_timeout`` without a valid command the step is integrated with
+zero torque (counted, warned); after ``lockstep_timeout`` without the supervisor state the step
+proceeds (counted, logged as an error).
+
+Real time (``realtime_factor`` > 0): after the first step, a wall timer of T / realtime_factor
+integrates each step with its command if it has arrived, else holds the previous torque (a
+deadline miss); after ``command_timeout`` of simulated time without a valid command it applies
+zero torque. It does not wait for the supervisor.
+
+In both modes the first step (t = 0) waits for the graph: its timeout starts once
+``/wheel_torque_cmd`` and ``/supervisor/state`` each have a publisher, so that slow start-up of the
+other processes is not mistaken for a missing command.
+
+A command is valid when it names exactly ``right_wheel_joint`` and ``left_wheel_joint`` (either
+order), carries two finite efforts and is stamped t_k of the pending step. Anything else is never
+integrated, only counted by reason and logged (at most once a second per reason).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from wmr_common.conventions import (BASE_FRAME, LEFT_WHEEL_JOINT, ODOM_FRAME, RIGHT_WHEEL_JOINT,
+                                    WHEEL_JOINTS, step_stamp)
+from wmr_common.node_support import STEP_QOS, declare_schema, run_node
+from wmr_common.shared import SHARED
+
+from .model import OMEGA_L, OMEGA_R, THETA_L, THETA_R, odom_fields
+from .plant_config import PLANT_SCHEMA, PlantConfig
+
+# Wall period of the timer that checks the lockstep timeouts [s].
+WATCHDOG_PERIOD = 0.02
+# Minimum wall time between two log lines about invalid commands of the same reason [s].
+INVALID_LOG_INTERVAL = 1.0
+# Reasons for refusing a command, in the order they are checked.
+INVALID_REASONS = ('joints', 'effort', 'not_finite', 'stale_stamp', 'future_stamp')
+
+TOPICS = ('/clock', '/odom', '/wheel_states')
+# Held back while a step is integrated and published, so that a step is published whole or not at
+# all and the publish counts equal what subscribers (the recorder) receive.
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+_JOINT_SET = frozenset(WHEEL_JOINTS)
+
+
+class PlantNode(Node):
+    """The ``plant`` node. Counters (read by tests and logged on shutdown): ``step`` (k of the
+    pending step), ``publish_counts`` (per topic), ``command_timeouts``, ``invalid_commands`` (by
+    reason), ``duplicate_commands``, ``deadline_misses``, ``supervisor_missing``."""
+
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        values = declare_schema(self, PLANT_SCHEMA + SHARED)
+        self.config = PlantConfig.from_values(values, self.get_name())
+        self._integrator = self.config.integrator()
+        self._robot = self.config.robot
+        self._period_ns = round(self.config.period * 1e9)
+        self._realtime = self.config.realtime_factor > 0.0
+        self._timeout_steps = math.ceil(self.config.command_timeout / self.config.period - 1e-9)
+
+        self.step = 0
+        self.state = [float(v) for v in self.config.initial]
+        self.publish_counts = dict.fromkeys(TOPICS, 0)
+        self.command_timeouts = 0
+        self.invalid_commands = dict.fromkeys(INVALID_REASONS, 0)
+        self.duplicate_commands = 0
+        self.deadline_misses = 0
+        self.supervisor_missing = 0
+
+        self._pending_ns = 0          # stamp of the pending step [ns]
+        self._command = None          # (tau_r, tau_l) for the pending step, once a valid one arrived
+        self._supervisor_seen = False  # the supervisor state of the pending step arrived
+        self._wait_start = None       # wall time from which the pending step's timeout runs
+        self._applied = (0.0, 0.0)    # torque applied over the period that ended at t_k
+        self._last_valid_step = 0     # real time: last step that had a valid command
+        self._invalid_logged = dict.fromkeys(INVALID_REASONS, -math.inf)
+        self._rt_timer = None
+
+        self._stamp = Time()
+        self._clock_msg = ClockMsg()
+        self._odom_msg = Odometry()
+        self._odom_msg.header.frame_id = ODOM_FRAME
+        self._odom_msg.child_frame_id = BASE_FRAME
+        self._wheel_msg = JointState()
+        self._wheel_msg.name = list(WHEEL_JOINTS)
+
+        self._clock_pub = self.create_publisher(ClockMsg, '/clock', STEP_QOS)
+        self._odom_pub = self.create_publisher(Odometry, '/odom', STEP_QOS)
+        self._wheel_pub = self.create_publisher(JointState, '/wheel_states', STEP_QOS)
+        self._command_sub = self.create_subscription(JointState, '/wheel_torque_cmd',
+                                                     self._on_command, STEP_QOS)
+        self._supervisor_sub = self.create_subscription(DiagnosticArray, '/supervisor/state',
+                                                        self._on_supervisor_state, STEP_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog, clock=self._steady)
+
+        mode = (f'real time x{self.config.realtime_factor:g}' if self._realtime else 'lockstep')
+        self.get_logger().info(
+            f'{mode}, T = {self.config.period:g} s ({self.config.substeps} RK4 substeps), '
+            f'initial pose ({self.state[0]:g}, {self.state[1]:g}, {self.state[2]:g})')
+        self._publish_atomically()
+
+    # --- stepping -------------------------------------------------------------------------------
+    def _publish_step(self):
+        """Publish /clock, /odom and /wheel_states of step ``self.step`` and open it for input."""
+        sec, nanosec = step_stamp(self.step, self._period_ns)
+        self._pending_ns = self.step * self._period_ns
+        self._command = None
+        self._supervisor_seen = False
+        self._wait_start = time.monotonic() if self.step > 0 else None
+
+        stamp = self._stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
+        s = self.state
+        x, y, qx, qy, qz, qw, v, omega = odom_fields(self._robot, s)
+
+        self._clock_msg.clock = stamp
+        self._clock_pub.publish(self._clock_msg)
+
+        odom = self._odom_msg
+        odom.header.stamp = stamp
+        pose = odom.pose.pose
+        pose.position.x, pose.position.y = x, y
+        q = pose.orientation
+        q.x, q.y, q.z, q.w = qx, qy, qz, qw
+        odom.twist.twist.linear.x = v
+        odom.twist.twist.angular.z = omega
+        self._odom_pub.publish(odom)
+
+        wheels = self._wheel_msg
+        wheels.header.stamp = stamp
+        wheels.position = [s[THETA_R], s[THETA_L]]
+        wheels.velocity = [s[OMEGA_R], s[OMEGA_L]]
+        wheels.effort = list(self._applied)
+        self._wheel_pub.publish(wheels)
+
+        counts = self.publish_counts
+        counts['/clock'] += 1
+        counts['/odom'] += 1
+        counts['/wheel_states'] += 1
+
+    def _advance(self, tau_r: float, tau_l: float):
+        """Integrate one period under (tau_r, tau_l) and publish the next step."""
+        self._publish_atomically(tau_r, tau_l)
+
+    def _publish_atomically(self, *tau):
+        """With SIGINT and SIGTERM held back: integrate under ``tau`` (if given), publish the step."""
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            if tau:
+                self.state = self._integrator.step(self.state, *tau).tolist()
+                self._applied = tau
+                self.step += 1
+            self._publish_step()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+    def _try_advance(self):
+        """Lockstep (and the first step in real time): advance once the step's inputs are in."""
+        if self._command is None:
+            return
+        if self._realtime:
+            if self.step == 0:
+                self._start_realtime()
+            return
+        if self._supervisor_seen:
+            self._advance(*self._command)
+
+    def _start_realtime(self):
+        """Integrate the first step and pace the following ones on a wall timer."""
+        tau = self._command if self._command is not None else (0.0, 0.0)
+        self._last_valid_step = 0
+        self._advance(*tau)
+        period = self.config.period / self.config.realtime_factor
+        self._rt_timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
+
+    def _on_realtime_tick(self):
+        if self._command is not None:
+            tau = self._command
+            self._last_valid_step = self.step
+        else:
+            self.deadline_misses += 1
+            if self.step - self._last_valid_step >= self._timeout_steps:
+                tau = (0.0, 0.0)
+            else:
+                tau = self._applied
+        self._advance(*tau)
+
+    def _on_watchdog(self):
+        if self._rt_timer is not None:
+            return
+        if self._wait_start is None:  # the first step: wait for the graph to be there
+            if (self._command_sub.get_publisher_count() > 0
+                    and self._supervisor_sub.get_publisher_count() > 0):
+                self._wait_start = time.monotonic()
+            return
+        if time.monotonic() - self._wait_start < self.config.lockstep_timeout:
+            return
+        t = self._pending_ns * 1e-9
+        if self._realtime:  # the first step in real time: no command arrived
+            self.command_timeouts += 1
+            self.get_logger().warn(f'no valid /wheel_torque_cmd for t = {t:.3f} s within '
+                                   f'{self.config.lockstep_timeout:g} s: zero torque')
+            self._start_realtime()
+            return
+        tau = self._command
+        if tau is None:
+            self.command_timeouts += 1
+            tau = (0.0, 0.0)
+            self.get_logger().warn(
+                f'no valid /wheel_torque_cmd for t = {t:.3f} s within '
+                f'{self.config.lockstep_timeout:g} s: zero torque for this step '
+                f'({self.command_timeouts} so far)')
+        if not self._supervisor_seen:
+            self.supervisor_missing += 1
+            self.get_logger().error(
+                f'no /supervisor/state for t = {t:.3f} s within {self.config.lockstep_timeout:g} '
+                f's: proceeding without it ({self.supervisor_missing} so far)')
+        self._advance(*tau)
+
+    # --- inputs ---------------------------------------------------------------------------------
+    def _on_command(self, msg: JointState):
+        names, effort = msg.name, msg.effort
+        if len(names) != 2 or set(names) != _JOINT_SET:
+            return self._refuse('joints', f'joints {list(names)}')
+        if len(effort) != 2:
+            return self._refuse('effort', f'{len(effort)} efforts')
+        if names[0] == RIGHT_WHEEL_JOINT:
+            tau_r, tau_l = effort[0], effort[1]
+        else:
+            tau_r, tau_l = effort[1], effort[0]
+        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
+            return self._refuse('not_finite', f'effort {list(effort)}')
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp_ns != self._pending_ns:
+            reason = 'stale_stamp' if stamp_ns < self._pending_ns else 'future_stamp'
+            return self._refuse(reason, f'stamp {stamp_ns * 1e-9:.9f} s')
+        if self._command is not None:
+            self.duplicate_commands += 1
+            return None
+        self._command = (float(tau_r), float(tau_l))
+        self._try_advance()
+        return None
+
+    def _refuse(self, reason: str, detail: str):
+        self.invalid_commands[reason] += 1
+        now = time.monotonic()
+        if now - self._invalid_logged[reason] >= INVALID_LOG_INTERVAL:
+            self._invalid_logged[reason] = now
+            self.get_logger().warn(
+                f'invalid /wheel_torque_cmd ({reason}: {detail}) while at t = '
+                f'{self._pending_ns * 1e-9:.3f} s: not integrated '
+                f'({self.invalid_commands[reason]} of this kind so far)')
+
+    def _on_supervisor_state(self, msg: DiagnosticArray):
+        stamp = msg.header.stamp
+        if stamp.sec * 1_000_000_000 + stamp.nanosec == self._pending_ns:
+            self._supervisor_seen = True
+            self._try_advance()
+
+    # --- shutdown -------------------------------------------------------------------------------
+    def summary(self) -> str:
+        """One line: what the plant did over the run."""
+        counts = ', '.join(f'{topic} {n}' for topic, n in self.publish_counts.items())
+        invalid = sum(self.invalid_commands.values())
+        by_reason = ', '.join(f'{r} {n}' for r, n in self.invalid_commands.items() if n)
+        return (f'summary: {self.step} steps, sim time {self._pending_ns * 1e-9:.3f} s; '
+                f'published {counts}; command timeouts {self.command_timeouts}; '
+                f'invalid commands {invalid}' + (f' ({by_reason})' if by_reason else '') +
+                f'; duplicates {self.duplicate_commands}; deadline misses {self.deadline_misses}'
+                f'; supervisor-missing steps {self.supervisor_missing}')
+
+
+def _log_summary(node: PlantNode) -> int:
+    print(f'[plant] {node.summary()}', file=sys.stderr, flush=True)
+    return 0
+
+
+def main(args=None):
+    return run_node(PlantNode, args, after_spin=_log_summary)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

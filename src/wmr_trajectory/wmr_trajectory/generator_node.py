@@ -1,0 +1,209 @@
+"""The trajectory generator node: the reference of each step, the whole path once, and the events
+of the reference (docs/architecture.md).
+
+* ``/reference_path`` (latched), published once at start: a pose every 0.05 m and at every corner;
+  each pose's ``header.stamp`` is the progress at which the reference passes it (the path length
+  up to the pose over the whole length, times the duration; a corner's own progress at a corner),
+  its orientation the reference heading there; the last pose is the goal stamped with the
+  trajectory's duration.
+* ``/reference`` (step QoS), on each new ``/clock``: the progress advances by the elapsed
+  simulation time unless the reference is held (kept in integer nanoseconds, so it is exact); the
+  point is ``reference_at(trajectory, t_k, progress, held)`` (while held: the pose at the progress
+  with zero velocity and acceleration) written with ``reference_fields``, and ``time_from_start``
+  is the progress.
+* ``/reference_events`` (latched): ``corner`` when the progress passes a corner, ``hold`` and
+  ``release`` when ``~/hold`` changes the state, ``end`` once the progress reaches the duration.
+* ``~/hold`` (std_srvs/SetBool): true holds the progress, false releases it; idempotent, always
+  successful, the answer's message says the state.
+"""
+from __future__ import annotations
+
+import sys
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Transform, Twist
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from wmr_common.conventions import ODOM_FRAME, reference_fields, seconds_to_stamp, yaw_to_quaternion
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.shared import SHARED
+
+from .trajectories import TRAJECTORY_SCHEMA, make_trajectory, reference_at
+
+# Spacing of the poses of /reference_path along the path [m].
+PATH_SPACING = 0.05
+REFERENCE_JOINT = 'reference'
+HARDWARE_ID = 'wmr'
+NS = 1_000_000_000
+
+
+def progress_along(points) -> list[float]:
+    """For the vertices of a polyline (N, 2): the fraction of its length from the start to each
+    vertex, 0 at the first and exactly 1 at the last."""
+    cumulative = [0.0]
+    for (x0, y0), (x1, y1) in zip(points[:-1], points[1:]):
+        cumulative.append(cumulative[-1] + ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5)
+    total = cumulative[-1]
+    fractions = [c / total for c in cumulative] if total > 0.0 else [0.0] * len(cumulative)
+    fractions[-1] = 1.0
+    return fractions
+
+
+def event_status(kind: str, message: str, values: dict) -> DiagnosticStatus:
+    """One event of /reference_events: ``name`` = the kind, values written with ``repr``."""
+    return DiagnosticStatus(
+        level=DiagnosticStatus.OK, name=kind, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v if isinstance(v, str) else repr(v)) for k, v in values.items()])
+
+
+class TrajectoryGeneratorNode(Node):
+    """The ``trajectory_generator`` node. ``progress_ns`` is the reference progress [ns] of the last
+    published /reference, ``held`` whether the progress is held."""
+
+    def __init__(self, **kwargs):
+        super().__init__('trajectory_generator', **kwargs)
+        values = declare_schema(self, TRAJECTORY_SCHEMA + SHARED)
+        self.trajectory = make_trajectory(values)
+        self._corners = self.trajectory.corners()
+        self._next_corner = 0           # index into _corners of the next corner to announce
+        self._ended = False
+        self.held = False
+        self.progress_ns = 0
+        self._clock_ns = None           # stamp of the last /clock handled [ns]
+        self.published = 0              # /reference messages
+
+        self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, '/reference', STEP_QOS)
+        self._path_pub = self.create_publisher(Path, '/reference_path', LATCHED_QOS)
+        self._events_pub = self.create_publisher(DiagnosticArray, '/reference_events', LATCHED_QOS)
+        self.create_subscription(ClockMsg, '/clock', self._on_clock, STEP_QOS)
+        self.create_service(SetBool, '~/hold', self._on_hold)
+
+        self._msg = MultiDOFJointTrajectory()
+        self._msg.header.frame_id = ODOM_FRAME
+        self._msg.joint_names = [REFERENCE_JOINT]
+        self._point = MultiDOFJointTrajectoryPoint()
+        self._transform, self._velocity, self._acceleration = Transform(), Twist(), Twist()
+        self._point.transforms = [self._transform]
+        self._point.velocities = [self._velocity]
+        self._point.accelerations = [self._acceleration]
+        self._point.time_from_start = Duration()
+        self._msg.points = [self._point]
+
+        self._path_pub.publish(self._path_message())
+        traj = self.trajectory
+        self.get_logger().info(
+            f'{traj.name}: {traj.length:g} m in {traj.duration:g} s, {len(self._corners)} corners, '
+            f'goal ({traj.goal[0]:g}, {traj.goal[1]:g})')
+
+    # --- /reference_path ------------------------------------------------------------------------
+    def _path_message(self) -> Path:
+        traj = self.trajectory
+        points = traj.path(PATH_SPACING)
+        fractions = progress_along(points)
+        at_corner = {(c.x, c.y): c.progress for c in self._corners}
+        path = Path()
+        path.header.frame_id = ODOM_FRAME
+        poses = []
+        last = len(points) - 1
+        for i, ((x, y), fraction) in enumerate(zip(points, fractions)):
+            progress = traj.duration if i == last else at_corner.get((x, y), fraction * traj.duration)
+            pose = PoseStamped()
+            pose.header.frame_id = ODOM_FRAME
+            pose.header.stamp.sec, pose.header.stamp.nanosec = seconds_to_stamp(progress)
+            if i == last:
+                x, y = traj.goal
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            q = pose.pose.orientation
+            q.x, q.y, q.z, q.w = yaw_to_quaternion(traj.sample(progress).yaw)
+            poses.append(pose)
+        path.poses = poses
+        return path
+
+    # --- /reference -----------------------------------------------------------------------------
+    def _on_clock(self, msg: ClockMsg):
+        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+        if self._clock_ns is not None and t_ns <= self._clock_ns:
+            return  # not a new step
+        if not self.held:
+            self.progress_ns += t_ns - (self._clock_ns if self._clock_ns is not None else 0)
+        self._clock_ns = t_ns
+        progress = self.progress_ns * 1e-9
+        ref = reference_at(self.trajectory, t_ns * 1e-9, progress, self.held)
+        x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel = reference_fields(ref)
+
+        out = self._msg
+        out.header.stamp = msg.clock
+        tr = self._transform
+        tr.translation.x, tr.translation.y = x, y
+        r = tr.rotation
+        r.x, r.y, r.z, r.w = qx, qy, qz, qw
+        vel = self._velocity
+        vel.linear.x, vel.linear.y, vel.angular.z = vx, vy, yaw_rate
+        acc = self._acceleration
+        acc.linear.x, acc.linear.y, acc.angular.z = ax, ay, yaw_accel
+        tfs = self._point.time_from_start
+        tfs.sec, tfs.nanosec = divmod(self.progress_ns, NS)
+        self._reference_pub.publish(out)
+        self.published += 1
+
+        corners = self._corners
+        if ((self._next_corner < len(corners) and progress >= corners[self._next_corner].progress)
+                or (ref.finished and not self._ended)):
+            self._publish_events(self._step_events(progress, ref.finished))
+
+    def _step_events(self, progress: float, finished: bool) -> list[DiagnosticStatus]:
+        events = []
+        corners = self._corners
+        while self._next_corner < len(corners) and progress >= corners[self._next_corner].progress:
+            c = corners[self._next_corner]
+            following = corners[c.index + 1].progress if c.index + 1 < len(corners) else 'none'
+            events.append(event_status(
+                'corner', f'corner {c.index} at ({c.x:g}, {c.y:g}): heading {c.heading_before:.4g} '
+                f'-> {c.heading_after:.4g} rad',
+                {'index': str(c.index), 'progress': c.progress, 'x': c.x, 'y': c.y,
+                 'heading_before': c.heading_before, 'heading_after': c.heading_after,
+                 'next_corner_progress': following}))
+            self._next_corner += 1
+        if finished and not self._ended:
+            self._ended = True
+            gx, gy = self.trajectory.goal
+            events.append(event_status(
+                'end', f'the reference reached the goal ({gx:g}, {gy:g})',
+                {'progress': progress, 'duration': self.trajectory.duration, 'x': gx, 'y': gy}))
+        return events
+
+    def _publish_events(self, statuses: list[DiagnosticStatus]):
+        msg = DiagnosticArray()
+        msg.header.frame_id = ODOM_FRAME
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._clock_ns or 0, NS)
+        msg.status = statuses
+        self._events_pub.publish(msg)
+
+    # --- ~/hold ---------------------------------------------------------------------------------
+    def _on_hold(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        progress = self.progress_ns * 1e-9
+        changed = request.data != self.held
+        self.held = request.data
+        state = 'held' if self.held else 'running'
+        if changed:
+            kind = 'hold' if self.held else 'release'
+            self._publish_events([event_status(
+                kind, f'reference {state} at progress {progress:.3f} s',
+                {'progress': progress, 'stamp': (self._clock_ns or 0) * 1e-9})])
+        response.success = True
+        response.message = (f'reference {state} at progress {progress:.9f} s'
+                            + ('' if changed else ' (unchanged)'))
+        return response
+
+
+def main(args=None):
+    return run_node(TrajectoryGeneratorNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

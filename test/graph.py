@@ -1,0 +1,111 @@
+"""In-process test harness: several nodes of the graph in one process, on a private rclpy context.
+
+    from graph import Graph
+    with Graph(tmp_path, overrides={'plant': {'lockstep_timeout': 0.2}}) as graph:
+        plant = graph.add(PlantNode)
+        graph.spin_until(lambda: plant.step >= 10, timeout=10.0, what='ten steps')
+
+The context is initialised with ``--ros-args --params-file`` for the configuration files (the same
+files the scripts pass: ``config/robot.yaml``, ``config/scenario.yaml`` and every node's own file)
+followed by a temporary file holding ``overrides``; each node picks its own section, exactly as
+when it runs alone. One :class:`~rclpy.executors.SingleThreadedExecutor` spins every node added.
+Leaving the ``with`` block (or :meth:`Graph.close`) destroys the nodes and shuts the context down.
+
+To import this module from a test anywhere in the tree (pytest runs with ``--import-mode=importlib``)::
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[N] / 'test'))
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config'
+
+
+def config_files(scheme: int | str = 1) -> list[Path]:
+    """The parameter files of the whole graph for supervisor scheme ``scheme``
+    (``config/supervisor_scheme<scheme>.yaml``)."""
+    return [CONFIG / 'robot.yaml', CONFIG / 'scenario.yaml', CONFIG / 'plant.yaml',
+            CONFIG / 'trajectory.yaml', CONFIG / 'controllers.yaml',
+            CONFIG / f'supervisor_scheme{scheme}.yaml', CONFIG / 'recorder.yaml']
+
+
+def _nested(flat: Mapping[str, Any]) -> dict:
+    """{'friction.enabled': True} -> {'friction': {'enabled': True}} (a parameter file's shape)."""
+    tree: dict = {}
+    for name, value in flat.items():
+        *parents, leaf = name.split('.')
+        branch = tree
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = value
+    return tree
+
+
+def write_parameter_file(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write ``{node name or '/**': {dotted parameter name: value}}`` as a ROS 2 parameter file."""
+    document = {section: {'ros__parameters': _nested(values)} for section, values in sections.items()}
+    path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    return path
+
+
+class Graph:
+    """Nodes in one process: a private context, one executor, a wall-time-bounded spin."""
+
+    def __init__(self, tmp_path: Path, overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 scheme: int | str = 1, files: Iterable[Path] | None = None):
+        files = list(files) if files is not None else config_files(scheme)
+        if overrides:
+            files.append(write_parameter_file(Path(tmp_path) / 'overrides.yaml', overrides))
+        args = ['--ros-args']
+        for path in files:
+            args += ['--params-file', str(path)]
+        self.context = Context()
+        rclpy.init(args=args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+
+    def add(self, factory: Callable[..., Node], **kwargs) -> Node:
+        """Build a node with ``factory(context=..., **kwargs)`` and spin it with the others."""
+        node = factory(context=self.context, **kwargs)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str = 'the condition'):
+        """Spin until ``condition()`` is true; AssertionError after ``timeout`` s of wall time."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def spin_for(self, seconds: float):
+        """Spin for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        while (remaining := deadline - time.monotonic()) > 0.0:
+            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def close(self):
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+        self.nodes.clear()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> 'Graph':
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,327 @@
+"""scripts/run_scenario.sh and the scenario monitor whose verdict it reports.
+
+* argument validation (no processes started);
+* the scenario monitor in one process (test/graph.py) with scripted inputs: every verdict;
+* separate processes through run_scenario.sh: a node that refuses its parameters, the dense
+  trajectory under Scheme 1 to completion (checked against the plant's counts, the bag and the
+  offline runner), and SIGINT in the middle of a run.
+
+The multi-process tests need the controller and supervisor nodes; they are skipped, saying so,
+while those modules are missing.
+"""
+import importlib.util
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.node import Node
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from wmr_analysis.monitor_node import (EXIT_COMPLETE, EXIT_FAULT, EXIT_NOT_SETTLED,
+                                       EXIT_WALL_TIMEOUT, ScenarioMonitorNode)
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph import Graph, write_parameter_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
+NS = 1_000_000_000
+NODES = ('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
+         'supervisor', 'scenario_monitor')
+GRAPH_MODULES = ('wmr_controllers.position_controller_node', 'wmr_controllers.heading_controller_node',
+                 'wmr_supervisor.supervisor_node')
+_missing = [m for m in GRAPH_MODULES if importlib.util.find_spec(m) is None]
+needs_graph = pytest.mark.skipif(bool(_missing), reason=f'not in the tree yet: {", ".join(_missing)}')
+
+
+def run_script(*args, timeout=60.0):
+    return subprocess.run(['bash', str(SCRIPT), *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+
+
+def exit_statuses(output: str) -> dict:
+    line = re.findall(r'\[run_scenario\] exit status:(.*)', output)[-1]
+    return {name: value for name, value in (item.split('=') for item in line.split())}
+
+
+# --- arguments -------------------------------------------------------------------------------------
+@pytest.mark.parametrize('args, message', [
+    ((), '--trajectory is required'),
+    (('--trajectory', 'dense', '--out', '{out}'), '--scheme is required'),
+    (('--trajectory', 'dense', '--scheme', '1'), '--out is required'),
+    (('--trajectory', 'dense', '--scheme', '3', '--out', '{out}'), '--scheme must be 1 or 2'),
+    (('--trajectory', 'zigzag', '--scheme', '1', '--out', '{out}'), '--trajectory must be one of'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', 'fast'),
+     '--realtime-factor must be a number'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', '-1'),
+     '--realtime-factor must be a number'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', '1000'),
+     '--realtime-factor must be <= 100'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--params-file', '/no/such.yaml'),
+     "is not a readable file"),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--frobnicate'),
+     "unknown argument '--frobnicate'"),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--params-file'),
+     '--params-file needs a value'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{full}'), 'is not an empty directory'),
+])
+def test_bad_arguments_are_refused_before_anything_starts(tmp_path, args, message):
+    out = tmp_path / 'run'
+    full = tmp_path / 'full'
+    full.mkdir()
+    (full / 'something').write_text('x')
+    result = run_script(*(a.format(out=out, full=full) for a in args))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert message in result.stderr
+    assert 'usage: scripts/run_scenario.sh' in result.stderr
+    assert not out.exists()
+
+
+def test_help(tmp_path):
+    result = run_script('--help')
+    assert result.returncode == 0 and '--trajectory NAME' in result.stdout
+
+
+# --- the scenario monitor in one process -----------------------------------------------------------
+def stamp(t: float) -> Time:
+    ns = round(t * NS)
+    return Time(sec=ns // NS, nanosec=ns % NS)
+
+
+class Scripted(Node):
+    """Publishes what the monitor reads: a path ending at (1, 0) after 1 s, events, supervisor
+    states, references and odometry."""
+
+    def __init__(self, **kwargs):
+        super().__init__('scripted', **kwargs)
+        self.path = self.create_publisher(PathMsg, '/reference_path', LATCHED_QOS)
+        self.events = self.create_publisher(DiagnosticArray, '/reference_events', LATCHED_QOS)
+        self.state = self.create_publisher(DiagnosticArray, '/supervisor/state', STEP_QOS)
+        self.reference = self.create_publisher(MultiDOFJointTrajectory, '/reference', STEP_QOS)
+        self.odom = self.create_publisher(Odometry, '/odom', STEP_QOS)
+
+    def send_path(self, goal=(1.0, 0.0), duration=1.0):
+        msg = PathMsg()
+        for x, t in ((0.0, 0.0), (goal[0], duration)):
+            pose = PoseStamped()
+            pose.header.stamp = stamp(t)
+            pose.pose.position.x, pose.pose.position.y = x, goal[1] if x else 0.0
+            msg.poses.append(pose)
+        self.path.publish(msg)
+
+    def event(self, t, kind):
+        self.events.publish(DiagnosticArray(header=_header(t), status=[DiagnosticStatus(name=kind)]))
+
+    def step(self, t, progress=None, x=None, mode='track', level=DiagnosticStatus.OK, edge=None):
+        values = [KeyValue(key='mode', value=mode)]
+        if edge:
+            values.append(KeyValue(key='transition.edge', value=edge))
+        self.state.publish(DiagnosticArray(header=_header(t), status=[DiagnosticStatus(
+            level=level, name='supervisor', message=mode, values=values)]))
+        if progress is not None:
+            ref = MultiDOFJointTrajectory(header=_header(t))
+            point = MultiDOFJointTrajectoryPoint()
+            point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(progress * NS), NS)
+            ref.points = [point]
+            self.reference.publish(ref)
+        if x is not None:
+            odom = Odometry(header=_header(t))
+            odom.pose.pose.position.x = x
+            odom.pose.pose.orientation.w = 1.0
+            self.odom.publish(odom)
+
+
+def _header(t):
+    msg = DiagnosticArray().header
+    msg.stamp = stamp(t)
+    return msg
+
+
+def monitor_graph(tmp_path, **params):
+    graph = Graph(tmp_path, overrides={'scenario_monitor': params} if params else None)
+    scripted = graph.add(Scripted)
+    monitor = graph.add(ScenarioMonitorNode, exit_on_verdict=False)
+    scripted.send_path()
+    graph.spin_until(lambda: monitor.duration is not None, 10.0, 'the path')
+    return graph, scripted, monitor
+
+
+def test_monitor_completes_when_the_reference_ended_and_p_c_is_at_the_goal(tmp_path, capsys):
+    graph, s, monitor = monitor_graph(tmp_path)
+    d = 0.01  # robot.d of config/robot.yaml: P_c = P_o + d (cos yaw, sin yaw)
+    with graph:
+        s.step(0.5, edge='corner', mode='turn')
+        s.event(0.5, 'hold')
+        s.step(0.8)
+        s.event(0.8, 'release')
+        graph.spin_until(lambda: monitor.switches == 1 and monitor.events == ['hold', 'release'], 5.0, 'events')
+        assert monitor.held == pytest.approx(0.3)
+        s.event(1.3, 'end')
+        graph.spin_for(0.3)  # the monitor now watches /odom and /reference
+        s.step(1.3, progress=1.0, x=0.5)           # ended, P_c far from the goal
+        s.step(1.4, progress=1.0, x=1.0 - d - 0.05)
+        graph.spin_for(0.3)
+        assert monitor.verdict is None
+        s.step(1.5, progress=1.0)                  # /odom of this stamp not in yet
+        graph.spin_for(0.3)
+        assert monitor.verdict is None
+        s.step(1.5, x=1.0 - d)
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_COMPLETE
+    assert '[monitor] complete at t=1.5 s' in capsys.readouterr().out
+
+
+def test_monitor_reports_a_supervisor_fault(tmp_path, capsys):
+    graph, s, monitor = monitor_graph(tmp_path)
+    with graph:
+        s.step(0.1)
+        s.step(0.2, mode='fault: heading_controller did not answer', level=DiagnosticStatus.ERROR)
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_FAULT
+    assert 'heading_controller did not answer' in capsys.readouterr().out
+
+
+def test_monitor_fails_a_run_that_does_not_settle(tmp_path, capsys):
+    graph, s, monitor = monitor_graph(tmp_path)
+    settle = 20.0  # scenario.settle_time of config/scenario.yaml
+    with graph:
+        s.event(1.0, 'end')
+        graph.spin_for(0.3)
+        s.step(1.0 + settle, progress=1.0 + settle, x=0.0)
+        graph.spin_for(0.3)
+        assert monitor.verdict is None  # t == duration + settle time: not yet
+        s.step(1.001 + settle, progress=1.001 + settle, x=0.0)
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_NOT_SETTLED
+    assert 'not settled' in capsys.readouterr().out
+
+
+def test_monitor_gives_up_after_its_wall_timeout(tmp_path, capsys):
+    graph, s, monitor = monitor_graph(tmp_path, wall_timeout=0.5, progress_period=0.1)
+    with graph:
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_WALL_TIMEOUT
+    out = capsys.readouterr().out
+    assert '[monitor] t=0.0 s / ~1 s, mode ?, switches 0' in out and 'no verdict after 0.5 s' in out
+
+
+# --- separate processes ------------------------------------------------------------------------------
+@needs_graph
+def test_a_node_that_refuses_its_parameters_is_named_and_leaves_no_bag(tmp_path):
+    bad = write_parameter_file(tmp_path / 'bad.yaml', {'plant': {'friction.coulomb': -1.0}})
+    out = tmp_path / 'run'
+    result = run_script('--trajectory', 'dense', '--scheme', '1', '--out', out, '--params-file', bad,
+                        timeout=180)
+    assert result.returncode == 3, result.stdout + result.stderr
+    assert re.search(r"plant refused its parameters: .*friction\.coulomb", result.stderr)
+    assert exit_statuses(result.stdout)['plant'] == '2'
+    assert not (out / 'bag').exists()
+    assert (out / 'logs' / 'plant.log').exists()
+
+
+@pytest.fixture(scope='module')
+def dense_scheme1(tmp_path_factory):
+    """One run of `run_scenario.sh --trajectory dense --scheme 1`, shared by the checks below."""
+    if _missing:
+        pytest.skip(f'not in the tree yet: {", ".join(_missing)}')
+    out = tmp_path_factory.mktemp('dense-scheme1') / 'run'
+    started = time.monotonic()
+    result = run_script('--trajectory', 'dense', '--scheme', '1', '--out', out, timeout=1500)
+    result.wall = time.monotonic() - started
+    result.out = out
+    print(f'dense, scheme 1, multi-process: {result.wall:.1f} s of wall time')
+    return result
+
+
+@needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme1_completes_and_every_node_exits_0(dense_scheme1):
+    r = dense_scheme1
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    assert exit_statuses(r.stdout) == {name: '0' for name in exit_statuses(r.stdout)}
+    assert set(NODES) <= set(exit_statuses(r.stdout))
+    monitor = (r.out / 'logs' / 'scenario_monitor.log').read_text()
+    assert re.search(r'^\[monitor\] complete at t=', monitor, re.M)
+    assert '[monitor] t=' in r.stdout  # the progress reached the terminal
+    assert (r.out / 'scenario.yaml').read_text().count('trajectory: dense') == 1
+
+
+@needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme1_switches_at_every_corner_and_back(dense_scheme1):
+    from wmr_trajectory.trajectories import make_trajectory
+    monitor = (dense_scheme1.out / 'logs' / 'scenario_monitor.log').read_text()
+    switches = int(re.search(r'complete at t=\S+ s .*switches (\d+)\)', monitor).group(1))
+    corners = len(make_trajectory({'trajectory': 'dense'}).corners())
+    assert switches == 2 * corners
+    supervisor = (dense_scheme1.out / 'logs' / 'supervisor.log').read_text()
+    assert supervisor.count('edge corner') == corners and supervisor.count('edge aligned') == corners
+
+
+@needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme1_plant_counts_equal_the_bag(dense_scheme1):
+    plant = (dense_scheme1.out / 'logs' / 'plant.log').read_text()
+    m = re.search(r'published /clock (\d+), /odom (\d+), /wheel_states (\d+); command timeouts (\d+)',
+                  plant)
+    assert m, plant[-2000:]
+    published = {'/clock': int(m.group(1)), '/odom': int(m.group(2)), '/wheel_states': int(m.group(3))}
+    assert int(m.group(4)) == 0
+    metadata = dense_scheme1.out / 'bag' / 'metadata.yaml'
+    if not metadata.exists():
+        pytest.skip('no recorder: no bag to compare with')
+    info = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
+    counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+    assert {topic: counts.get(topic) for topic in published} == published
+
+
+@needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1):
+    from wmr_analysis.offline_runner import run_metrics
+    from wmr_analysis.scenario import load_scenario
+    monitor = (dense_scheme1.out / 'logs' / 'scenario_monitor.log').read_text()
+    t_graph = float(re.search(r'complete at t=(\S+) s', monitor).group(1))
+    cfg = load_scenario('dense', 1)
+    metrics, _ = run_metrics(cfg)
+    assert abs(t_graph - metrics['completion_time_s']) < 0.5 * cfg.period
+
+
+@needs_graph
+@pytest.mark.timeout(300)
+def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
+    out = tmp_path / 'run'
+    proc = subprocess.Popen(['bash', str(SCRIPT), '--trajectory', 'dense', '--scheme', '1',
+                             '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT, start_new_session=True)
+    log = out / 'logs' / 'scenario_monitor.log'
+    deadline = time.monotonic() + 180
+    while not (log.exists() and re.search(r'\[monitor\] t=[1-9]', log.read_text())):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+            pytest.fail(f'the run did not get going:\n{stdout}\n{stderr}')
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGINT)
+    stopped = time.monotonic()
+    stdout, stderr = proc.communicate(timeout=120)
+    took = time.monotonic() - stopped
+    assert took < 40, f'{took:.1f} s to stop:\n{stdout}\n{stderr}'
+    assert proc.returncode == 130, stdout + stderr
+    statuses = exit_statuses(stdout)
+    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
+    assert statuses == {name: '0' for name in statuses}, stdout + stderr
+    assert 'killed' not in stderr
+    if 'recorder' in statuses:
+        assert (out / 'bag' / 'metadata.yaml').exists()
