@@ -5,4 +5,5 @@
     scenario:
       goal_tolerance: 0.02   # m: complete when the reference has ended and P_c is this close to the goal
       settle_time: 20.0      # s (simulated) allowed after the reference ends
-      corner_window: 1.0     # m: overshoot is measured within this distance of each corner
+      corner_window: 1.5     # m: overshoot counts the samples whose closest point of the path lies
+                             # within this distance of a corner, along the path (half a dense leg)

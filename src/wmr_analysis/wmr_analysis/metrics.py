@@ -11,7 +11,8 @@ Definitions (docs/results.md):
   ``goal_tolerance`` of the goal; ``completion_time_s`` is its stamp;
 - ``average_speed_mps``: path length from start to goal over the completion time (the paper's);
 - ``max_corner_overshoot_m``: over all corners, the largest distance of P_c from the reference path
-  among the samples within ``corner_window`` of the corner;
+  among the samples whose closest point of the path lies within ``corner_window`` of the corner,
+  along the path (a sample that cuts a corner counts for it however far it passes);
 - ``rms_path_error_m``: RMS distance of P_c from the reference path;
 - ``max_speed_mps``, ``max_lateral_accel_mps2`` (max |v omega|), ``max_angular_accel_radps2``
   (max |omega_k+1 - omega_k| / T) over the samples of /odom;

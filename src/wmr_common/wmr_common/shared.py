@@ -46,8 +46,9 @@ SCENARIO = (
           'reached its end and P_c is within this distance of the goal', 'm', low=0.0, low_open=True),
     Param('scenario.settle_time', DOUBLE, 20.0, 'simulated time allowed after the reference ends '
           'for P_c to reach the goal; later the run has failed', 's', low=0.0, low_open=True),
-    Param('scenario.corner_window', DOUBLE, 1.0, 'corner overshoot is measured over the samples of '
-          'P_c within this distance of a corner', 'm', low=0.0, low_open=True),
+    Param('scenario.corner_window', DOUBLE, 1.5, 'corner overshoot is measured over the samples of '
+          'P_c whose closest point of the path lies within this distance of a corner, along the '
+          'path', 'm', low=0.0, low_open=True),
 )
 
 SHARED = ROBOT + LIMITS + TIMING + SCENARIO
@@ -94,7 +95,7 @@ class Limits:
 class ScenarioParams:
     goal_tolerance: float = 0.02
     settle_time: float = 20.0
-    corner_window: float = 1.0
+    corner_window: float = 1.5
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ScenarioParams':

@@ -153,8 +153,17 @@ def test_corner_overshoot_takes_the_worst_point_near_each_corner():
     assert corner_overshoot(points, poly, [], window=1.0) == []
 
 
-def test_corner_overshoot_window_is_a_distance_from_the_corner():
+def test_corner_overshoot_window_is_measured_along_the_path():
     poly = staircase_vertices()
-    points = np.array([(3.0 + 0.5, 0.0), (3.0, -0.9)])  # 0.5 m and 0.9 m from the corner (3, 0)
-    assert corner_overshoot(points, poly, [(3.0, 0.0)], window=0.6) == pytest.approx([0.5])
-    assert corner_overshoot(points, poly, [(3.0, 0.0)], window=1.0) == pytest.approx([0.9])
+    corner = [(3.0, 0.0)]
+    # Cuts the corner: 1 m from both legs, its closest path points 1 m along the path from it.
+    cutting = np.array([(2.0, 1.0)])
+    assert corner_overshoot(cutting, poly, corner, window=1.0) == pytest.approx([1.0])
+    assert corner_overshoot(cutting, poly, corner, window=0.6) == [0.0]
+    # Off the first leg 2 m before the corner: its closest path point is 2 m from the corner.
+    early = np.array([(1.0, 0.4)])
+    assert corner_overshoot(early, poly, corner, window=1.5) == [0.0]
+    assert corner_overshoot(early, poly, corner, window=2.0) == pytest.approx([0.4])
+    # Past the corner, overshooting outward: closest path point is the corner itself.
+    past = np.array([(3.5, -0.2)])
+    assert corner_overshoot(past, poly, corner, window=0.1) == pytest.approx([math.hypot(0.5, 0.2)])

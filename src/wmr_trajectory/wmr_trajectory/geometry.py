@@ -83,30 +83,64 @@ def distance_to_polyline(points, polyline) -> np.ndarray:
     return out
 
 
+def project_to_polyline(points, polyline) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of each point to a polyline and the arc length [m] (from the first vertex) of
+    the closest point of the polyline. Processed in chunks like :func:`distance_to_polyline`.
+
+    Returns (distance (M,), arclength (M,)).
+    """
+    pts = _as_points(points, 'points')
+    poly = _drop_straight_vertices(_as_points(polyline, 'polyline'))
+    if len(poly) < 2:
+        raise ValueError('polyline must have at least two vertices')
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    dx, dy = poly[1:, 0] - ax, poly[1:, 1] - ay
+    length2 = dx * dx + dy * dy
+    inv_length2 = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0.0)
+    start = np.concatenate([[0.0], np.cumsum(np.sqrt(length2))[:-1]])
+    dist = np.empty(len(pts))
+    arc = np.empty(len(pts))
+    chunk = max(1, _PAIRS_PER_CHUNK // len(ax))
+    for lo in range(0, len(pts), chunk):
+        p = pts[lo:lo + chunk]
+        wx = p[:, 0:1] - ax
+        wy = p[:, 1:2] - ay
+        t = np.clip((wx * dx + wy * dy) * inv_length2, 0.0, 1.0)
+        d2 = (wx - t * dx) ** 2 + (wy - t * dy) ** 2
+        best = np.argmin(d2, axis=1)
+        rows = np.arange(len(p))
+        dist[lo:lo + chunk] = np.sqrt(d2[rows, best])
+        arc[lo:lo + chunk] = start[best] + t[rows, best] * np.sqrt(length2[best])
+    return dist, arc
+
+
 def corner_overshoot(points, polyline, corners: Sequence[Sequence[float]], window: float) -> list[float]:
-    """For each corner, the largest distance to the polyline of the points near that corner.
+    """For each corner, the largest distance to the polyline of the points around that corner.
 
     Parameters
     ----------
     points : array (M, 2) [m], e.g. the trajectory of P_c.
     polyline : array (N, 2) [m], the reference path.
-    corners : sequence of (x, y) [m].
-    window : radius [m]: a point counts for a corner when its Euclidean distance to the corner is
-        at most ``window``.
+    corners : sequence of (x, y) [m], points of the polyline.
+    window : [m]: a point counts for a corner when the closest point of the polyline to it lies
+        within ``window`` of the corner, measured along the polyline (so a point that cuts the
+        corner counts however far it passes from the corner itself).
 
     Returns
     -------
-    list of floats [m], one per corner: max of :func:`distance_to_polyline` over the points within
-    ``window`` of the corner, 0.0 when no point is.
+    list of floats [m], one per corner: max of the distance to the polyline over the points around
+    the corner, 0.0 when no point is.
     """
     pts = _as_points(points, 'points')
     centres = np.asarray(corners, dtype=float).reshape(-1, 2)
     if not window >= 0.0:
         raise ValueError(f'window must be >= 0 (got {window!r})')
-    near = [np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= window for cx, cy in centres]
-    if not near:
-        return []
-    anywhere = np.logical_or.reduce(near)
-    dist = np.zeros(len(pts))
-    dist[anywhere] = distance_to_polyline(pts[anywhere], polyline)
-    return [float(dist[mask].max()) if mask.any() else 0.0 for mask in near]
+    if not len(centres) or not len(pts):
+        return [0.0] * len(centres)
+    dist, arc = project_to_polyline(pts, polyline)
+    _, corner_arc = project_to_polyline(centres, polyline)
+    out = []
+    for s in corner_arc:
+        mask = np.abs(arc - s) <= window
+        out.append(float(dist[mask].max()) if mask.any() else 0.0)
+    return out
