@@ -182,6 +182,23 @@ def test_monitor_completes_when_the_reference_ended_and_p_c_is_at_the_goal(tmp_p
     assert '[monitor] complete at t=1.5 s' in capsys.readouterr().out
 
 
+def test_monitor_judges_each_step_in_order_when_the_history_comes_in_bursts(tmp_path, capsys):
+    graph, s, monitor = monitor_graph(tmp_path)
+    d = 0.01
+    with graph:
+        s.event(1.0, 'end')
+        graph.spin_for(0.3)
+        xs = [0.5, 1.0 - d, 0.9, 1.0 - d]  # at the goal first at t = 1.1
+        for k, x in enumerate(xs):
+            s.step(1.0 + 0.1 * k, x=x)
+        graph.spin_for(0.3)
+        for k in range(len(xs)):
+            s.step(1.0 + 0.1 * k, progress=1.0)
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_COMPLETE
+    assert '[monitor] complete at t=1.1 s' in capsys.readouterr().out
+
+
 def test_monitor_reports_a_supervisor_fault(tmp_path, capsys):
     graph, s, monitor = monitor_graph(tmp_path)
     with graph:
@@ -207,13 +224,18 @@ def test_monitor_fails_a_run_that_does_not_settle(tmp_path, capsys):
     assert 'not settled' in capsys.readouterr().out
 
 
-def test_monitor_gives_up_after_its_wall_timeout(tmp_path, capsys):
+def test_monitor_declares_a_stall_after_wall_timeout_without_a_step(tmp_path, capsys):
     graph, s, monitor = monitor_graph(tmp_path, wall_timeout=0.5, progress_period=0.1)
     with graph:
+        for k in range(8):  # a step every 0.2 s: not a stall
+            s.step(0.1 * k)
+            graph.spin_for(0.2)
+        assert monitor.verdict is None
         graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
     assert monitor.verdict == EXIT_WALL_TIMEOUT
     out = capsys.readouterr().out
-    assert '[monitor] t=0.0 s / ~1 s, mode ?, switches 0' in out and 'no verdict after 0.5 s' in out
+    assert '[monitor] t=0.7 s / ~1 s, mode track, switches 0' in out
+    assert 'stalled: no new step for 0.5 s' in out
 
 
 # --- separate processes ------------------------------------------------------------------------------

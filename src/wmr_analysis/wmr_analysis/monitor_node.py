@@ -13,8 +13,8 @@ Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
 * 1 -- the supervisor published level ERROR (its fault is printed);
 * 3 -- not settled: the simulated time exceeded duration + time held + ``scenario.settle_time``
   without completion;
-* 4 -- ``wall_timeout`` seconds of wall time passed without a verdict (the graph stalled or
-  never started);
+* 4 -- stalled: ``wall_timeout`` seconds of wall time passed without a new step (the graph
+  stopped stepping or never started);
 * 5 -- stopped by a signal before a verdict.
 
 After a verdict it prints one ``[monitor]`` line, shuts its context down and exits by itself.
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
@@ -44,10 +45,12 @@ EXIT_INTERRUPTED = 5
 # A progress within this of the duration counts as the end (as wmr_trajectory.trajectories).
 END_TOLERANCE = 1e-12
 NS = 1_000_000_000
+# Unmatched /odom and /reference messages kept before the older ones are dropped.
+MAX_PENDING = 4000
 
 MONITOR_SCHEMA = (
-    Param('wall_timeout', DOUBLE, 600.0, 'wall time after which the run is declared failed if it '
-          'has not ended (exit status 4)', 's', low=0.0, low_open=True),
+    Param('wall_timeout', DOUBLE, 600.0, 'wall time without a new simulation step after which '
+          'the run is declared stalled (exit status 4)', 's', low=0.0, low_open=True),
     Param('progress_period', DOUBLE, 2.0, 'wall time between two progress lines on stdout', 's',
           low=0.0, low_open=True),
 )
@@ -79,15 +82,16 @@ class ScenarioMonitorNode(Node):
         self.duration = None          # of the trajectory [s], from /reference_path
         self.goal = None              # (x, y) [m]
         self.t = 0.0                  # latest simulation time seen [s]
+        self._latest = -1.0
         self.progress = None          # progress of the latest /reference [s] (after the end)
         self.mode = '?'
         self.switches = 0
         self.events = []              # names of the /reference_events statuses, in order
         self._held_ns = 0             # time held in closed hold intervals [ns]
         self._hold_start_ns = None    # stamp of the current hold [ns], None while running
-        self._ref_ns = -1             # stamp of the latest /reference [ns]
-        self._odom_ns = -2            # stamp of the latest /odom [ns]
-        self._centre = (0.0, 0.0)     # P_c of the latest /odom [m]
+        self._ref_ns = -1             # stamp of the latest step judged [ns]
+        self._pending_odom = {}       # stamp [ns] -> P_c of an /odom whose /reference is not in yet
+        self._pending_reference = {}  # stamp [ns] -> progress of a /reference without its /odom
         self._started = False
         self._watching = False        # /odom and /reference subscribed
 
@@ -96,7 +100,8 @@ class ScenarioMonitorNode(Node):
         self.create_subscription(DiagnosticArray, '/supervisor/state', self._on_supervisor, STEP_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(values['progress_period'], self._on_progress_timer, clock=steady)
-        self.create_timer(self._wall_timeout, self._on_wall_timeout, clock=steady)
+        self._last_step_wall = time.monotonic()  # wall time at which t last advanced
+        self.create_timer(min(1.0, 0.5 * self._wall_timeout), self._on_stall_timer, clock=steady)
 
     @property
     def held(self) -> float:
@@ -120,7 +125,6 @@ class ScenarioMonitorNode(Node):
         last = msg.poses[-1]
         self.duration = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
         self.goal = (last.pose.position.x, last.pose.position.y)
-        self._check()
 
     def _on_events(self, msg: DiagnosticArray):
         stamp_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
@@ -140,7 +144,7 @@ class ScenarioMonitorNode(Node):
     def _on_supervisor(self, msg: DiagnosticArray):
         stamp = msg.header.stamp
         t = (stamp.sec * NS + stamp.nanosec) * 1e-9
-        self.t = max(self.t, t)
+        self._advance_time(t)
         self._announce()
         for status in msg.status:
             if status.name != 'supervisor':
@@ -156,22 +160,36 @@ class ScenarioMonitorNode(Node):
     def _on_reference(self, msg: MultiDOFJointTrajectory):
         if not msg.points:
             return
+        ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
         tfs = msg.points[0].time_from_start
-        self.progress = (tfs.sec * NS + tfs.nanosec) * 1e-9
-        self._ref_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-        self._check()
+        progress = (tfs.sec * NS + tfs.nanosec) * 1e-9
+        centre = self._pending_odom.pop(ns, None)
+        if centre is None:
+            self._pending_reference[ns] = progress
+        else:
+            self._judge(ns, progress, centre)
 
     def _on_odom(self, msg: Odometry):
         stamp = msg.header.stamp
-        self._odom_ns = stamp.sec * NS + stamp.nanosec
-        self.t = max(self.t, self._odom_ns * 1e-9)
+        ns = stamp.sec * NS + stamp.nanosec
+        self._advance_time(ns * 1e-9)
         pose = msg.pose.pose
         q = pose.orientation
-        m = Measurement.from_odom_fields(self._odom_ns * 1e-9, pose.position.x, pose.position.y,
-                                         q.x, q.y, q.z, q.w, msg.twist.twist.linear.x,
+        m = Measurement.from_odom_fields(ns * 1e-9, pose.position.x, pose.position.y, q.x, q.y,
+                                         q.z, q.w, msg.twist.twist.linear.x,
                                          msg.twist.twist.angular.z)
-        self._centre = m.centre_of_mass(self._d)
-        self._check()
+        centre = m.centre_of_mass(self._d)
+        progress = self._pending_reference.pop(ns, None)
+        if progress is None:
+            self._pending_odom[ns] = centre
+        else:
+            self._judge(ns, progress, centre)
+
+    def _advance_time(self, t: float):
+        if t > self._latest:
+            self._latest = t
+            self._last_step_wall = time.monotonic()
+            self.t = t
 
     def _announce(self):
         if not self._started and self.duration is not None:
@@ -179,15 +197,20 @@ class ScenarioMonitorNode(Node):
             _say(f'running: trajectory of {self.duration:g} s, goal ({self.goal[0]:g}, '
                  f'{self.goal[1]:g}), tolerance {self._scenario.goal_tolerance:g} m')
 
-    def _check(self):
-        """Judge a step once its /odom and /reference (same stamp) and the path are in."""
-        if self.verdict is not None or self.duration is None or self._odom_ns != self._ref_ns:
+    def _judge(self, ns: int, progress: float, centre: tuple[float, float]):
+        """Judge step ``ns`` by its /odom (P_c = ``centre``) and /reference (``progress``). Each topic
+        arrives in order, so the steps are judged in order, also when the history since the end
+        arrives in bursts."""
+        self.progress, self._ref_ns = progress, ns
+        if len(self._pending_odom) + len(self._pending_reference) > MAX_PENDING:
+            self._pending_odom = {k: v for k, v in self._pending_odom.items() if k > ns}
+            self._pending_reference = {k: v for k, v in self._pending_reference.items() if k > ns}
+        if self.verdict is not None or self.duration is None:
             return
         self._announce()
-        t = self._odom_ns * 1e-9
+        t = ns * 1e-9
         if self.finished:
-            px, py = self._centre
-            distance = math.hypot(px - self.goal[0], py - self.goal[1])
+            distance = math.hypot(centre[0] - self.goal[0], centre[1] - self.goal[1])
             if distance <= self._scenario.goal_tolerance:
                 self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (P_c {distance:.4f} m '
                              f'from the goal, held {self.held:.3f} s, switches {self.switches})')
@@ -208,10 +231,10 @@ class ScenarioMonitorNode(Node):
             _say(self.progress_line() if self.duration is not None
                  else 'waiting for /reference_path')
 
-    def _on_wall_timeout(self):
-        if self.verdict is None:
-            self._decide(EXIT_WALL_TIMEOUT, f'no verdict after {self._wall_timeout:g} s of wall '
-                         f'time ({self.progress_line()})')
+    def _on_stall_timer(self):
+        if self.verdict is None and time.monotonic() - self._last_step_wall > self._wall_timeout:
+            self._decide(EXIT_WALL_TIMEOUT, f'stalled: no new step for {self._wall_timeout:g} s '
+                         f'of wall time ({self.progress_line()})')
 
     # --- verdict --------------------------------------------------------------------------------
     def _decide(self, code: int, text: str):
