@@ -92,7 +92,9 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
         elif msg.topic == '/supervisor/state':
             for status in m.status:
                 if status.name == 'supervisor':
-                    states[_ns(m.header.stamp)] = (status.level, status.message,
+                    level = status.level
+                    level = level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+                    states[_ns(m.header.stamp)] = (level, status.message,
                                                    {kv.key: kv.value for kv in status.values})
     if path is None or not path.poses:
         raise BagReadError(f"'{bag}' has no /reference_path: not a run of this graph")

@@ -9,6 +9,7 @@ from typing import Callable, Iterable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -89,6 +90,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         status = EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # a signal that lands while the executor is between two waits invalidates the context
+        # under it; that is the same shutdown, not a failure
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             if after_spin is not None and status == 0:
