@@ -76,6 +76,7 @@ class PlantNode(Node):
         self.state = [float(v) for v in self.config.initial]
         self.publish_counts = dict.fromkeys(TOPICS, 0)
         self.command_timeouts = 0
+        self._advance_walls = [0.0, 0.0]  # wall time of the latest and of the first advance
         self.invalid_commands = dict.fromkeys(INVALID_REASONS, 0)
         self.duplicate_commands = 0
         self.deadline_misses = 0
@@ -165,6 +166,7 @@ class PlantNode(Node):
                 self.state = self._integrator.step(self.state, *tau).tolist()
                 self._applied = tau
                 self.step += 1
+                self._advance_walls[self.step == 1] = time.monotonic()
             self._publish_step()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
@@ -282,7 +284,12 @@ class PlantNode(Node):
                 f'published {counts}; command timeouts {self.command_timeouts}; '
                 f'invalid commands {invalid}' + (f' ({by_reason})' if by_reason else '') +
                 f'; duplicates {self.duplicate_commands}; deadline misses {self.deadline_misses}'
-                f'; supervisor-missing steps {self.supervisor_missing}')
+                f'; supervisor-missing steps {self.supervisor_missing}; '
+                f'stepping wall {self.stepping_wall():.3f} s')
+
+    def stepping_wall(self) -> float:
+        """Wall time from the first advance to the latest (0 before the second step)."""
+        return self._advance_walls[0] - self._advance_walls[1] if self.step > 1 else 0.0
 
 
 def _log_summary(node: PlantNode) -> int:
