@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The supervisor (hybrid automaton, enables one controller at a time, /supervisor/state).
 #   scripts/run_supervisor.sh [--scheme 1|2] [ROS arguments...]
-# The node's own file comes first: rcl applies `-p name:=value` with the shared `/**` sections, in
-# the order in which sections first appear, so a `-p` given here overrides the node's own file only
-# when that file's section appears before the first `/**` section (docs/nodes.md, "Overriding").
+# Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then the node's
+# own file, so the node's own section overrides a shared value (rcl applies sections in the order
+# in which they first appear; docs/nodes.md, "Overriding"). A plain `-p name:=value` joins the
+# shared `/**` section: to override a value of the node's own file use `-p <node>:name:=value`
+# or a further `--params-file`.
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,6 +23,6 @@ if [ "${WMR_ROOT:-}" != "$ROOT" ] || ! command -v ros2 >/dev/null 2>&1; then
   source "$ROOT/scripts/env.sh"
 fi
 exec ros2 run wmr_supervisor supervisor --ros-args \
-  --params-file "$ROOT/config/supervisor_scheme$scheme.yaml" \
   --params-file "$ROOT/config/robot.yaml" --params-file "$ROOT/config/scenario.yaml" \
+  --params-file "$ROOT/config/supervisor_scheme$scheme.yaml" \
   "$@"
