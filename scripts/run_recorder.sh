@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The MCAP recorder; give the bag directory with -p output:=DIR.
+# The MCAP recorder; give the bag directory with -p recorder:output:=DIR.
 #   scripts/run_recorder.sh [ROS arguments...]
 # Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then the node's
 # own file, so the node's own section overrides a shared value (rcl applies sections in the order

@@ -215,18 +215,23 @@ refusal() {  # the one-line message of a node that refused its parameters, or it
 say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }run directory $OUT"
 wall_start=$(date +%s%N)
 
-use_recorder=0
-if ros2 pkg executables wmr_analysis 2>/dev/null | grep -qx 'wmr_analysis recorder' \
-    && python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("wmr_analysis.recorder_node") is None)' 2>/dev/null; then
+use_recorder=0 no_recorder=''
+executables="$(ros2 pkg executables wmr_analysis 2>&1)"
+if ! grep -qx 'wmr_analysis recorder' <<< "$executables"; then
+  no_recorder="'ros2 pkg executables wmr_analysis' does not list recorder"
+elif ! module_check="$(python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("wmr_analysis.recorder_node") is None)' 2>&1)"; then
+  no_recorder="its module wmr_analysis.recorder_node is not installed${module_check:+: $module_check}"
+fi
+if [ -z "$no_recorder" ]; then
   use_recorder=1
-  start recorder run_recorder.sh -p "output:=$OUT/bag"
+  start recorder run_recorder.sh -p "recorder:output:=$OUT/bag"  # a node section: wins over recorder.yaml
   deadline=$(( $(date +%s%N) + RECORDER_READY * 1000000000 ))
   until grep -q 'recording ' "$LOGS/recorder.log" 2>/dev/null; do
     if ! running recorder || [ "$(date +%s%N)" -ge "$deadline" ]; then break; fi
     sleep 0.1
   done
 else
-  say "no recorder installed: the run is not recorded"
+  say "the run is not recorded: $no_recorder"
 fi
 if [ "$use_recorder" = 0 ] || running recorder; then
   start plant run_plant.sh
