@@ -24,7 +24,7 @@ from wmr_dynamics_sim.model import NO_FRICTION, Friction, Integrator, Model, odo
 
 PAPER_LIMITS = Limits(max_speed=1.0, max_lateral_accel=3.0, max_angular_accel=3.0)
 PAPER = RobotParams()
-PLANT_FRICTION = Friction(True, 0.01, 0.0005, 0.01)    # config/plant.yaml
+PLANT_FRICTION = Friction(True, 0.01, 0.0005, 0.5)     # config/plant.yaml
 TOL = 1e-9
 
 finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
@@ -112,17 +112,21 @@ def corner_reference(t_corner, speed=1.0, hold=False):
     return at
 
 
-def closed_loop_maxima(ctrl, ref_at, friction, duration, s0=None, period=0.005, substeps=5):
-    """Run ``ctrl`` on the plant; return the measured maxima (speed, lateral, angular) over the
-    run, from /odom at the control rate, and the final state."""
+def closed_loop_maxima(ctrl, ref_at, friction, duration, s0=None, period=0.001, substeps=2):
+    """Run ``ctrl`` on the plant as the nodes do (its disturbance observer fed with each step's
+    wheel rates and the torques applied over the last period); return the measured maxima
+    (speed, lateral, angular) over the run, from /odom at the control rate, and the final state."""
     integ = Integrator(Model(PAPER, friction), period, substeps)
     s = np.zeros(7) if s0 is None else np.array(s0, dtype=float)
     speeds, omegas = [], []
+    applied = (0.0, 0.0)
     for k in range(round(duration / period)):
         m = Measurement.as_received(k * period, odom_fields(PAPER, s))
         speeds.append(m.v)
         omegas.append(m.omega)
-        s = integ.step(s, *ctrl.torques(m, ref_at(k * period)))
+        ctrl.observe(k * period, s[5], s[6], applied)
+        applied = ctrl.torques(m, ref_at(k * period))
+        s = integ.step(s, *applied)
     speeds, omegas = np.array(speeds), np.array(omegas)
     return (np.abs(speeds).max(), np.abs(speeds * omegas).max(),
             (np.abs(np.diff(omegas)) / period).max()), s
@@ -136,7 +140,7 @@ def assert_within(maxima, lim, rel=0.02):
 
 
 def test_controller_1_around_a_sharp_corner_without_friction_keeps_the_limits():
-    ctrl = PositionController(PAPER, PAPER_LIMITS, (16, 16), (8, 8), 0.005)
+    ctrl = PositionController(PAPER, PAPER_LIMITS, (16, 16), (8, 8), 0.001)  # stiff: the limiter is exercised
     maxima, _ = closed_loop_maxima(ctrl, corner_reference(2.0), NO_FRICTION, 6.0)
     assert_within(maxima, PAPER_LIMITS)
     assert maxima[0] > 0.99 and maxima[1] > 2.9 and maxima[2] > 2.9   # the limits were active
@@ -144,16 +148,16 @@ def test_controller_1_around_a_sharp_corner_without_friction_keeps_the_limits():
 
 def test_controller_1_around_a_sharp_corner_with_friction_keeps_the_limits():
     """Scheme 2 at a corner with the plant's friction (config/plant.yaml). The limiter bounds
-    the acceleration of the friction-free model the controller inverts; when a wheel reverses,
-    the Coulomb torques of the two wheels give the platform a yaw acceleration of up to
-    2 b F_c / (r I_o) = 6.3 rad/s^2 that the controller does not see."""
-    ctrl = PositionController(PAPER, PAPER_LIMITS, (16, 16), (8, 8), 0.005)
+    the acceleration of the friction-free model the controller inverts; the friction's yaw
+    acceleration (up to 2 b F_c / (r I_o) = 6.3 rad/s^2 from the Coulomb term alone) is what the
+    controller's disturbance observer estimates and compensates."""
+    ctrl = PositionController(PAPER, PAPER_LIMITS, (4, 4), (4, 4), 0.001)
     maxima, _ = closed_loop_maxima(ctrl, corner_reference(2.0), PLANT_FRICTION, 6.0)
     assert_within(maxima, PAPER_LIMITS)
 
 
 def test_controller_2_turns_on_the_spot_without_friction_within_the_limits():
-    ctrl = HeadingController(PAPER, PAPER_LIMITS, (16, 25), (8, 10), 0.005)
+    ctrl = HeadingController(PAPER, PAPER_LIMITS, (100, 25), (20, 10), 0.001)
     s0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     maxima, s = closed_loop_maxima(ctrl, corner_reference(0.0, hold=True), NO_FRICTION, 3.0, s0)
     assert_within(maxima, PAPER_LIMITS)
@@ -166,8 +170,9 @@ def test_controller_2_turns_on_the_spot_with_friction_within_the_limits():
     """Scheme 1's turn at a corner with the plant's friction: the turn must complete (within
     3 s; 1.45 s is the least the angular-acceleration limit allows) and keep the limits. With the
     wheels turning in opposite directions the Coulomb torques oppose the turn with 6.3 rad/s^2,
-    more than the 3 rad/s^2 the limiter lets the controller command: the robot stalls."""
-    ctrl = HeadingController(PAPER, PAPER_LIMITS, (16, 25), (8, 10), 0.005)
+    more than the 3 rad/s^2 the limiter lets the controller command: without the disturbance
+    compensation the robot stalls (test_the_uncompensated_turn_stalls)."""
+    ctrl = HeadingController(PAPER, PAPER_LIMITS, (100, 25), (20, 10), 0.001)
     s0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     maxima, s = closed_loop_maxima(ctrl, corner_reference(0.0, hold=True), PLANT_FRICTION, 3.0, s0)
     assert_within(maxima, PAPER_LIMITS)
@@ -178,10 +183,20 @@ def test_friction_yaw_acceleration_exceeds_the_angular_limit():
     """The figure the two tests above rest on, from the model: turning on the spot at a wheel
     rate far above the tanh smoothing, zero torque, the yaw deceleration is 2 b F_c / (r I_o)."""
     model = Model(PAPER, PLANT_FRICTION)
-    omega_wheel = 1.0                                       # 100 x the smoothing rate
+    omega_wheel = 50.0                                      # 100 x the smoothing rate
     acc = model.wheel_accelerations(omega_wheel, -omega_wheel, 0.0, 0.0)
     w_dot = PAPER.c * (acc[0] - acc[1])
     i_o = PAPER.inertia + PAPER.mass * PAPER.d ** 2
-    expected = -(2 * PAPER.b * 0.01 / PAPER.r + 2 * PAPER.b * 0.0005 * omega_wheel / PAPER.r) / i_o
+    expected = -(2 * PAPER.b * 0.01 / PAPER.r
+                 + 2 * PAPER.b * 0.0005 * omega_wheel * PAPER.r / PAPER.r ** 2) / i_o
     assert w_dot == pytest.approx(expected, rel=1e-6)
     assert abs(w_dot) > 2 * PAPER_LIMITS.max_angular_accel
+
+
+def test_the_uncompensated_turn_stalls():
+    """The controller as printed (no disturbance compensation) cannot turn on the spot against the
+    configured Coulomb friction within the angular-acceleration limit."""
+    ctrl = HeadingController(PAPER, PAPER_LIMITS, (100, 25), (20, 10), 0.001, compensation=False)
+    _, s = closed_loop_maxima(ctrl, corner_reference(0.0, hold=True), PLANT_FRICTION, 3.0,
+                              np.zeros(7))
+    assert abs(wrap_angle(s[2] - math.pi / 2)) > 1.0, s[2]
