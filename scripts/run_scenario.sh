@@ -3,7 +3,7 @@
 # its scripts/run_<node>.sh, and waits for the scenario monitor's verdict (docs/nodes.md).
 #
 #   scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
-#                           [--realtime-factor F] [--params-file EXTRA.yaml ...]
+#                           [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
 #
 # Writes DIR/scenario.yaml (this run's overrides), DIR/logs/<node>.log and, when the recorder is
 # installed, the bag DIR/bag. Exit status: 0 the monitor reported completion and every node exited
@@ -15,6 +15,9 @@ SCRIPTS="$ROOT/scripts"
 STOP_TIMEOUT=10        # s each node is given to exit after SIGINT, then SIGKILL
 RECORDER_READY=15      # s the recorder is given to report that it records
 GRAPH_READY=30         # s the nodes are given to offer their services before the supervisor starts
+FAULT_GRACE=30         # s a run goes on after a node stopped mid-run, for the monitor's verdict
+                       # (--fault-grace; more than the 20 s DDS lease after which a SIGKILLed
+                       # controller leaves the graph and the supervisor faults)
 
 # Waits until the services named in argv[3:] are on the graph; argv[1]: timeout [s], argv[2]: the
 # PIDs of the nodes started. Exit status 0: all there; 1: one of the nodes has stopped; 3: timeout.
@@ -51,12 +54,14 @@ sys.exit(status)
 '
 
 USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
-                              [--realtime-factor F] [--params-file EXTRA.yaml ...]
+                              [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
   --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
   --scheme 1|2           1: the hybrid automaton (config/supervisor_scheme1.yaml); 2: Controller 1 only
   --out DIR              run directory: a new or empty directory
   --realtime-factor F    0 (default): lockstep; F > 0: the plant paces itself at F x wall time
-  --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)"
+  --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)
+  --fault-grace S        after a node other than the plant stops mid-run, wait up to S s (default
+                         $FAULT_GRACE) for the monitor's verdict before stopping the graph; 0: at once"
 
 say() { echo "[run_scenario] $*"; }
 usage_error() { echo "[run_scenario] error: $*" >&2; echo "$USAGE" >&2; exit 2; }
@@ -76,6 +81,8 @@ while [ $# -gt 0 ]; do
     --realtime-factor=*) rtf="${1#*=}"; shift ;;
     --params-file) need_value "$1" $#; extras+=("$2"); shift 2 ;;
     --params-file=*) extras+=("${1#*=}"); shift ;;
+    --fault-grace) need_value "$1" $#; FAULT_GRACE="$2"; shift 2 ;;
+    --fault-grace=*) FAULT_GRACE="${1#*=}"; shift ;;
     -h|--help) echo "$USAGE"; exit 0 ;;
     *) usage_error "unknown argument '$1'" ;;
   esac
@@ -89,6 +96,7 @@ if [ -n "$rtf" ]; then
   awk -v f="$rtf" 'BEGIN { exit !(f <= 100) }' || usage_error "--realtime-factor must be <= 100 (got '$rtf')"
   [[ "$rtf" == *.* ]] || rtf="$rtf.0"  # a double for the parameter
 fi
+[[ "$FAULT_GRACE" =~ ^[0-9]+$ ]] || usage_error "--fault-grace must be a whole number of seconds (got '$FAULT_GRACE')"
 params_abs=()
 for file in "${extras[@]+"${extras[@]}"}"; do
   [ -f "$file" ] && [ -r "$file" ] || usage_error "--params-file '$file' is not a readable file"
@@ -181,6 +189,7 @@ stop_group() {  # stop_group NAME...: SIGINT to each, wait up to STOP_TIMEOUT s,
 stop_all() {  # the plant first (no new steps), then the others, the recorder last
   [ "$STOPPING" = 1 ] && return
   STOPPING=1
+  [ -n "${grace_pid:-}" ] && kill "$grace_pid" 2>/dev/null  # the timer of --fault-grace
   local name others=()
   [ -n "${PID[plant]:-}" ] && stop_group plant
   for name in "${STARTED[@]+"${STARTED[@]}"}"; do
@@ -207,6 +216,10 @@ on_signal() {
 trap 'on_signal 130' INT
 trap 'on_signal 143' TERM
 trap 'stop_all' EXIT
+
+signal_name() {  # signal_name STATUS: " (killed by SIGKILL)" for a status above 128, else nothing
+  [ "$1" -gt 128 ] 2>/dev/null && [ "$1" -lt 160 ] && echo " (killed by SIG$(kill -l "$(( $1 - 128 ))"))"
+}
 
 refusal() {  # the one-line message of a node that refused its parameters, or its last line
   grep -m1 -E '^\[[^]]*\] error: ' "$LOGS/$1.log" 2>/dev/null || tail -n 1 "$LOGS/$1.log" 2>/dev/null
@@ -251,20 +264,41 @@ if [ "$use_recorder" = 0 ] || running recorder; then
 fi
 
 # --- wait for the monitor's verdict, or the first node that stops ---------------------------------
-first_exit=''
+# A node other than the plant that stops once the run is under way (the monitor has seen a step)
+# does not end it at once: the graph's own fault handling (the plant's command timeouts, the
+# supervisor's fault mode, which the monitor reports) gets up to FAULT_GRACE s to reach the
+# monitor's verdict, and is recorded meanwhile. Before that, or for the plant, the run ends at once.
+first_exit='' grace_pid=''
 while :; do
   pids=()
   for name in "${STARTED[@]}"; do [ -z "${STATUS[$name]:-}" ] && pids+=("${PID[$name]}"); done
   [ ${#pids[@]} -gt 0 ] || break
   done_pid=''
-  wait -n -p done_pid "${pids[@]}"
+  wait -n -p done_pid "${pids[@]}" ${grace_pid:+"$grace_pid"}
   status=$?
   [ -n "$done_pid" ] || continue
+  if [ "$done_pid" = "$grace_pid" ]; then
+    grace_pid=''
+    say "no verdict within ${FAULT_GRACE} s of $first_exit stopping: stopping the graph" >&2
+    break
+  fi
+  exited=''
   for name in "${STARTED[@]}"; do
-    if [ "${PID[$name]}" = "$done_pid" ]; then STATUS[$name]=$status; first_exit=$name; fi
+    if [ "${PID[$name]}" = "$done_pid" ]; then STATUS[$name]=$status; exited=$name; fi
   done
+  [ -n "$first_exit" ] || first_exit=$exited
+  case "$exited" in scenario_monitor|plant) break ;; esac
+  [ -n "$grace_pid" ] && continue  # already waiting for the verdict
+  if [ "$FAULT_GRACE" != 0 ] && grep -q '^\[monitor\] running:' "$LOGS/scenario_monitor.log" 2>/dev/null; then
+    echo "[run_scenario] $exited stopped during the run (status $status$(signal_name "$status")):" \
+      "waiting up to ${FAULT_GRACE} s for the monitor's verdict" >&2
+    sleep "$FAULT_GRACE" &
+    grace_pid=$!
+    continue
+  fi
   break
 done
+[ -n "$grace_pid" ] && { kill "$grace_pid" 2>/dev/null; wait "$grace_pid" 2>/dev/null; }
 wall_ns=$(( $(date +%s%N) - wall_start ))
 stop_all
 trap - EXIT
@@ -293,7 +327,7 @@ for name in "${STARTED[@]}"; do
 done
 if [ -n "$first_exit" ] && [ "$first_exit" != scenario_monitor ]; then
   failed=1
-  [ "$refused" = 1 ] || echo "[run_scenario] $first_exit stopped before the end of the run (status ${STATUS[$first_exit]})" >&2
+  [ "$refused" = 1 ] || echo "[run_scenario] $first_exit stopped before the end of the run (status ${STATUS[$first_exit]}$(signal_name "${STATUS[$first_exit]}"))" >&2
 fi
 if [ "$refused" = 0 ]; then  # after a refusal, the others' statuses are its consequence
   for name in "${STARTED[@]}"; do

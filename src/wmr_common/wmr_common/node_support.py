@@ -5,7 +5,8 @@ one message and a non-zero status.
 from __future__ import annotations
 
 import sys
-from typing import Callable, Iterable, Sequence
+import weakref
+from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -15,7 +16,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .params import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, ConfigError, Param, validate
+from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, WILDCARDS, ConfigError, Param,
+                     load_parameter_files, read_parameter_file, validate)
 from .shared import SHARED_NAMES
 
 # Exit status of a node that refused its configuration.
@@ -55,12 +57,21 @@ def declare_schema(node: Node, schema: Sequence[Param], allowed_extra: Iterable[
     silently ignored), except ``allowed_extra`` -- by default the shared ``/**`` names, which
     every node receives whether or not it reads them.
 
+    In a process started through :func:`run_node`, the values rcl delivered are also checked
+    against the parameter files of the command line (:func:`_check_files_applied`): rcl silently
+    keeps an earlier file's value when a later file gives the same name, in the same section, a
+    value of another type (``lockstep_timeout: "fast"`` over ``5.0``), so that bad value would
+    otherwise never be seen.
+
     Raises ConfigError.
     """
     given = {}
     overrides = node._parameter_overrides  # name -> Parameter, from --params-file and -p
     for name, parameter in overrides.items():
         given[name] = parameter.value
+    command_line = _COMMAND_LINES.get(node.context)
+    if command_line is not None and node.get_namespace() == '/':
+        _check_files_applied(schema, given, node.get_name(), *command_line)
     values = validate(schema, given, node.get_name(), allowed_extra)
     for param in schema:
         value = values[param.name]
@@ -68,6 +79,76 @@ def declare_schema(node: Node, schema: Sequence[Param], allowed_extra: Iterable[
             value = _EMPTY_ARRAY_TYPE[param.type]  # an empty list has no type of its own
         node.declare_parameter(param.name, value, _descriptor(param), ignore_override=True)
     return values
+
+
+# The parameter files and the names set with -p of each context that run_node initialised.
+_COMMAND_LINES: 'weakref.WeakKeyDictionary' = weakref.WeakKeyDictionary()
+
+
+def parameter_arguments(argv: Sequence[str]) -> tuple[list[str], set[str]]:
+    """The ``--params-file`` paths (in order) and the parameter names set with ``-p``/``--param``
+    in the ROS arguments of ``argv``."""
+    files, names = [], set()
+    in_ros = False
+    items = iter(argv)
+    for arg in items:
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg == '--params-file':
+            files.append(next(items, ''))
+        elif in_ros and arg in ('-p', '--param'):
+            names.add(next(items, '').split(':=', 1)[0].rsplit(':', 1)[-1])
+    return files, names
+
+
+def _canonical(value: Any):
+    """A value as rcl and PyYAML would both type it: numbers as floats (also a string PyYAML
+    leaves unparsed, such as ``1e-3``), booleans, strings, lists of those."""
+    if isinstance(value, bool):
+        return ('bool', value)
+    if isinstance(value, (int, float)):
+        return ('number', float(value))
+    if isinstance(value, str):
+        try:
+            return ('number', float(value))
+        except ValueError:
+            return ('string', value)
+    if isinstance(value, (list, tuple)):
+        return ('list', tuple(_canonical(v) for v in value))
+    return ('other', value)
+
+
+def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, files: list[str],
+                         cli_names: set[str]) -> None:
+    """Refuse a value of the parameter files that rcl did not apply.
+
+    rcl keeps the first type a name was given in a section: a later file's value of another type
+    for the same name is dropped without a word. The files are read again as rcl documents it
+    (:func:`~wmr_common.params.load_parameter_files`, the later file wins) and compared with what
+    the node received; a value that differs is checked against the schema (which names the
+    parameter and the type it must have). Names set with ``-p`` are not compared, nor files with
+    sections other than node names and ``/**`` (which the reader does not match as rcl does).
+    """
+    try:
+        if not all(section in WILDCARDS or ('*' not in section and '/' not in section.lstrip('/'))
+                   for path in files for section in read_parameter_file(path)):
+            return
+        from_files = load_parameter_files(files, node_name)
+    except ConfigError:
+        return  # unreadable files: rcl has refused them already
+    params = {p.name: p for p in schema}
+    for name, value in from_files.items():
+        if name in cli_names or name not in given or value is None:
+            continue
+        if _canonical(value) == _canonical(given[name]):
+            continue
+        if name in params:
+            params[name].check(value, node_name)  # raises with the expected type
+        raise ConfigError(name, f'{value!r} from the parameter files was not applied (rcl kept '
+                          f'{given[name]!r}: an earlier file gives this name a value of another '
+                          'type)', node_name)
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -78,6 +159,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     and SIGTERM end the spin and give status 0 (or what ``after_spin`` returns).
     """
     rclpy.init(args=args)
+    _COMMAND_LINES[rclpy.get_default_context()] = parameter_arguments(
+        args if args is not None else sys.argv)
     node = None
     status = 0
     try:

@@ -138,8 +138,9 @@ class SupervisorNode(Node):
                 self._get_parameters[controller] = self.create_client(
                     GetParameters, f'{controller}/get_parameters')
             except NameValidationException as exc:
+                reason = str(exc).splitlines()[0].rstrip(':')  # rclpy adds the name and a caret
                 raise ConfigError(f'automaton.mode.{mode.name}.controller',
-                                  f'{controller!r} is not a valid node name ({exc})',
+                                  f'{controller!r} is not a valid node name ({reason})',
                                   name) from None
         uses_generator = any(edge.reset for edge in self.automaton.edges)
         self._hold = self.create_client(SetBool, HOLD_SERVICE) if uses_generator else None
@@ -222,7 +223,7 @@ class SupervisorNode(Node):
                 return reason
         for controller, client in self._enable.items():
             if not await self._wait_for_service(client):
-                return self._absent(f'controller {controller!r}', client)
+                return self._absent(self._named(controller), client)
         if self._hold is not None and not await self._wait_for_service(self._hold):
             return self._absent('the trajectory generator', self._hold)
         initial = self.automaton.modes[self.automaton.initial_mode].controller
@@ -238,7 +239,7 @@ class SupervisorNode(Node):
         """Read the controller's kind and gains from its node and build its core (for V)."""
         client = self._get_parameters[controller]
         if not await self._wait_for_service(client):
-            return self._absent(f'controller {controller!r}', client)
+            return self._absent(self._named(controller), client)
         future = client.call_async(GetParameters.Request(names=list(GAIN_PARAMETERS)))
         if not await self._wait_for(future, self._timeout):
             client.remove_pending_request(future)
@@ -402,6 +403,12 @@ class SupervisorNode(Node):
                 return False
             await self._wait_for(Future(), min(_POLL, remaining))
         return True
+
+    def _named(self, controller: str) -> str:
+        """'controller 'x' (automaton.mode.<m>.controller)': the parameters that name it."""
+        keys = ', '.join(f'automaton.mode.{m.name}.controller' for m in self.automaton.modes.values()
+                         if m.controller == controller)
+        return f'controller {controller!r} ({keys})'
 
     def _absent(self, who: str, client) -> str:
         return (f'{who} did not appear: no service {self._service(client)} within '

@@ -1,0 +1,316 @@
+"""Multi-process helpers for the fault and bad-input tests: one ``scripts/run_scenario.sh`` run as a
+process of its own (on a DDS domain of its own), the node processes it started, their logs and the
+figures the plant prints on shutdown.
+
+    from scenario_process import ScenarioRun, domain_id
+    run = ScenarioRun(tmp_path / 'run', domain_id(), params={...})
+    run.wait_for_sim_time(0.3)            # the monitor's progress lines (progress_period 0.1 s)
+    os.kill(run.pid_of('position_controller'), signal.SIGKILL)
+    run.wait(timeout=120)
+    run.returncode, run.statuses(), run.plant_summary()
+
+To import it from a test in this folder (pytest runs with ``--import-mode=importlib``)::
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+"""
+from __future__ import annotations
+
+import os
+import random
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from graph import write_parameter_file
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
+NS = 1_000_000_000
+
+# The short trajectory of the fault tests: 1 m along +x, a corner, 1 m along +y (2 s at 1 m/s;
+# about 4 s simulated with Scheme 1's turn on the spot, 30 s of wall time on the shared machine).
+SHORT_PATH = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0]
+# Executable of each node, as the last two parts of the path `ros2 run` executes.
+EXECUTABLES = {
+    'plant': 'wmr_dynamics_sim/plant',
+    'trajectory_generator': 'wmr_trajectory/trajectory_generator',
+    'position_controller': 'wmr_controllers/position_controller',
+    'heading_controller': 'wmr_controllers/heading_controller',
+    'supervisor': 'wmr_supervisor/supervisor',
+    'recorder': 'wmr_analysis/recorder',
+    'scenario_monitor': 'wmr_analysis/scenario_monitor',
+}
+SUMMARY = re.compile(
+    r'\[plant\] summary: (?P<steps>\d+) steps, sim time (?P<sim>[\d.]+) s; published /clock '
+    r'(?P<clock>\d+), /odom (?P<odom>\d+), /wheel_states (?P<wheels>\d+); command timeouts '
+    r'(?P<command_timeouts>\d+); invalid commands (?P<invalid>\d+)(?: \((?P<reasons>[^)]*)\))?; '
+    r'duplicates (?P<duplicates>\d+); deadline misses (?P<deadline_misses>\d+); '
+    r'supervisor-missing steps (?P<supervisor_missing>\d+)')
+
+
+def domain_id() -> int:
+    """A DDS domain for one test's graph alone (101-232: test sessions draw 1-100)."""
+    return random.SystemRandom().randint(101, 232)
+
+
+def ros_env(domain: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                PYTHONUNBUFFERED='1')
+
+
+def short_run_parameters(**sections: Mapping[str, Any]) -> dict:
+    """The parameter sections of a short run: the short polyline, progress lines every 0.1 s
+    (the tests watch the simulated time in them), plus ``sections`` (node -> {name: value})."""
+    out = {'trajectory_generator': {'polyline.waypoints': SHORT_PATH},
+           'scenario_monitor': {'progress_period': 0.1}}
+    for node, values in sections.items():
+        out.setdefault(node, {}).update(values)
+    return out
+
+
+def parse_summary(text: str) -> dict | None:
+    """The plant's shutdown summary line as numbers (``reasons``: invalid commands by reason)."""
+    m = SUMMARY.search(text)
+    if m is None:
+        return None
+    out = {k: (float(v) if k == 'sim' else int(v)) for k, v in m.groupdict().items()
+           if k != 'reasons'}
+    out['reasons'] = {r: int(n) for r, n in
+                      (item.rsplit(' ', 1) for item in (m.group('reasons') or '').split(', ') if item)}
+    return out
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(entry.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    """Whether the process exists and is not a zombie waiting to be reaped."""
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+class ScenarioRun:
+    """``scripts/run_scenario.sh --trajectory polyline --scheme N --out DIR --params-file P`` in a
+    new session on DDS domain ``domain``, P being the short-run parameters plus ``params``
+    (node -> {name: value}). stdout and stderr go to DIR.stdout / DIR.stderr beside DIR."""
+
+    def __init__(self, out: Path, domain: int, params: Mapping[str, Mapping[str, Any]] | None = None,
+                 scheme: int = 1, args: tuple = (), trajectory: str = 'polyline'):
+        self.out = Path(out)
+        self.domain = domain
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.params_file = write_parameter_file(self.out.parent / f'{self.out.name}.params.yaml',
+                                                short_run_parameters(**(params or {})))
+        self.stdout_path = self.out.parent / f'{self.out.name}.stdout'
+        self.stderr_path = self.out.parent / f'{self.out.name}.stderr'
+        command = ['bash', str(SCRIPT), '--trajectory', trajectory, '--scheme', str(scheme),
+                   '--out', str(self.out), '--params-file', str(self.params_file), *map(str, args)]
+        with open(self.stdout_path, 'w') as stdout, open(self.stderr_path, 'w') as stderr:
+            self.process = subprocess.Popen(command, stdout=stdout, stderr=stderr, cwd=ROOT,
+                                            env=ros_env(domain), start_new_session=True)
+        self.started = time.monotonic()
+
+    # --- while it runs -------------------------------------------------------------------------
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def log(self, node: str) -> str:
+        try:
+            return (self.out / 'logs' / f'{node}.log').read_text(errors='replace')
+        except OSError:
+            return ''
+
+    def sim_time(self) -> float:
+        """The newest simulated time the monitor has printed (-1 before the first line)."""
+        times = re.findall(r'^\[monitor\] t=([\d.]+) s', self.log('scenario_monitor'), re.M)
+        return float(times[-1]) if times else -1.0
+
+    def wait_until(self, condition, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if self.process.poll() is not None:
+                raise AssertionError(f'run_scenario.sh ended (status {self.process.returncode}) '
+                                     f'before {what}:\n{self.report()}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'not within {timeout:g} s: {what}\n{self.report()}')
+            time.sleep(0.05)
+
+    def wait_for_sim_time(self, t: float, timeout: float = 240.0):
+        self.wait_until(lambda: self.sim_time() >= t, timeout, f'simulated time {t:g} s')
+
+    def node_pids(self) -> dict[str, int]:
+        """Node name -> PID of each node process the script started (`ros2 run` execs the node's
+        executable in the process the script started, so these are the nodes themselves)."""
+        out = {}
+        for child in _children(self.pid):
+            try:
+                argv = Path(f'/proc/{child}/cmdline').read_bytes().split(b'\0')
+            except OSError:
+                continue
+            text = ' '.join(a.decode(errors='replace') for a in argv[:2])
+            for name, executable in EXECUTABLES.items():
+                if f'/lib/{executable}' in text:
+                    out[name] = child
+        return out
+
+    def pid_of(self, node: str) -> int:
+        pids = self.node_pids()
+        assert node in pids, f'no {node} process among {pids}'
+        return pids[node]
+
+    def kill(self, node: str, sig=signal.SIGKILL) -> int:
+        pid = self.pid_of(node)
+        os.kill(pid, sig)
+        return pid
+
+    # --- after it ended ------------------------------------------------------------------------
+    def wait(self, timeout: float = 300.0) -> int:
+        try:
+            return self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.stop()
+            raise AssertionError(f'run_scenario.sh still running after {timeout:g} s:\n{self.report()}')
+
+    def stop(self):
+        """Kill the script and every process of every group it started (a test that failed)."""
+        if self.process.poll() is None:
+            pids = list(self.node_pids().values())
+            os.killpg(self.pid, signal.SIGKILL)
+            for pid in pids:
+                try:
+                    os.killpg(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+            self.process.wait(timeout=30)
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.returncode
+
+    @property
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors='replace')
+
+    @property
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors='replace')
+
+    def statuses(self) -> dict[str, str]:
+        lines = re.findall(r'\[run_scenario\] exit status:(.*)', self.stdout)
+        assert lines, self.report()
+        return dict(item.split('=') for item in lines[-1].split())
+
+    def plant_summary(self) -> dict:
+        summary = parse_summary(self.log('plant'))
+        assert summary is not None, f'no summary line in logs/plant.log:\n{self.log("plant")[-3000:]}'
+        return summary
+
+    def report(self) -> str:
+        return (f'--- stdout (tail)\n{self.stdout[-3000:]}\n--- stderr (tail)\n{self.stderr[-3000:]}')
+
+    @property
+    def bag(self) -> Path:
+        return self.out / 'bag'
+
+
+def odom_sequence(bag) -> list[tuple]:
+    """(stamp ns, x, y, qz, qw, v, omega) of every /odom of a bag, in stamp order."""
+    from wmr_analysis import bag_reader
+    out = []
+    for m in bag_reader.iter_messages(str(bag), ['/odom']):
+        o = m.message
+        p, q, tw = o.pose.pose.position, o.pose.pose.orientation, o.twist.twist
+        out.append((o.header.stamp.sec * NS + o.header.stamp.nanosec, p.x, p.y, q.z, q.w,
+                    tw.linear.x, tw.angular.z))
+    return sorted(out)
+
+
+class Peer:
+    """A node in the test process on DDS domain ``domain`` (a private context and executor),
+    standing in for the rest of the graph beside node processes.
+
+        with Peer(domain) as peer:
+            pub = peer.node.create_publisher(...)
+            peer.spin_until(lambda: ..., timeout=10.0, what='...')
+    """
+
+    def __init__(self, domain: int, name: str = 'test_peer'):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        self.context = Context()
+        rclpy.init(args=['--ros-args', '--disable-rosout-logs'], context=self.context,
+                   domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+        from rclpy.node import Node
+        self.node = Node(name, context=self.context, enable_rosout=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout: float, what: str = 'the condition'):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def spin_for(self, seconds: float):
+        deadline = time.monotonic() + seconds
+        while (remaining := deadline - time.monotonic()) > 0.0:
+            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def call(self, client, request, timeout: float = 30.0):
+        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'an answer from {client.srv_name}')
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> 'Peer':
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def start_node(script: str, *args, domain: int, log: Path) -> subprocess.Popen:
+    """``scripts/<script> ARGS`` as its own process (and session) on ``domain``, output to ``log``."""
+    with open(log, 'w') as out:
+        return subprocess.Popen(['bash', str(ROOT / 'scripts' / script), *map(str, args)],
+                                stdout=out, stderr=subprocess.STDOUT, cwd=ROOT,
+                                env=ros_env(domain), start_new_session=True)
+
+
+def stop_node(process: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> int:
+    """Signal the node's process group and return its exit status (SIGKILL after ``timeout``)."""
+    if process.poll() is None:
+        os.killpg(process.pid, sig)
+        try:
+            process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+    return process.returncode
