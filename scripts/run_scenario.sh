@@ -11,6 +11,14 @@
 # killed); 2 bad arguments; 3 a node refused its parameters at start-up; 130/143 interrupted.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# A shell that starts with SIGINT ignored (a background job of a non-interactive shell) cannot
+# trap it, so SIGINT would not stop the run: start again with the default disposition.
+if [ -z "${WMR_SIGINT_RESET:-}" ] && [ -n "$(trap -p INT)" ]; then
+  export WMR_SIGINT_RESET=1
+  exec python3 -c 'import os, signal, sys
+signal.signal(signal.SIGINT, signal.SIG_DFL)
+os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
+fi
 SCRIPTS="$ROOT/scripts"
 STOP_TIMEOUT=10        # s each node is given to exit after SIGINT, then SIGKILL
 RECORDER_READY=15      # s the recorder is given to report that it records

@@ -444,18 +444,20 @@ def test_scheme1_loads_as_the_papers_two_mode_automaton():
     assert automaton.controllers == ('position_controller', 'heading_controller')
     corner, aligned = automaton.edges
     assert (corner.name, corner.source, corner.target, corner.priority, corner.guard_text,
-            corner.reset) == ('corner', 'track', 'turn', 0, ('abs_heading_error > 0.5', 'mlf'),
-                              ('hold_reference',))
+            corner.reset) == ('corner', 'track', 'turn', 0,
+                              ('reference_heading_rate > 10.0', 'mlf'), ('hold_reference',))
     assert (aligned.name, aligned.source, aligned.target, aligned.guard_text, aligned.reset) == (
         'aligned', 'turn', 'track',
-        ('abs_heading_error < 0.01', 'abs_heading_rate < 0.05', 'mlf'), ('release_reference',))
+        ('abs_heading_error < 0.01', 'abs_heading_rate < 0.05', 'speed < 0.02', 'mlf'),
+        ('release_reference',))
     assert (values['mlf.abs_tolerance'], values['mlf.rel_tolerance'],
-            values['service_timeout']) == (1e-6, 1e-3, 2.0)
+            values['service_timeout']) == (1e-4, 1e-2, 10.0)
 
     supervisor = Supervisor(automaton, values['mlf.abs_tolerance'], values['mlf.rel_tolerance'],
                             0.005)
     base = {name: 0.0 for name in SIGNALS}
-    corner_step = dict(base, abs_heading_error=1.5708, **{'V.track': 0.1, 'V.turn': 2.0})
+    corner_step = dict(base, abs_heading_error=1.5708, reference_heading_rate=1570.8,
+                       **{'V.track': 0.1, 'V.turn': 2.0})
     assert supervisor.step(0.0, corner_step).next_mode == 'turn'
     turning = dict(base, abs_heading_error=0.005, abs_heading_rate=0.5,
                    **{'V.track': 0.1, 'V.turn': 0.5})
