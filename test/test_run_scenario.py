@@ -321,6 +321,38 @@ def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1):
 
 
 @needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme1_bag_analysis_equals_the_offline_runner(dense_scheme1):
+    """`ros2 run wmr_analysis analyze BAG --json` on the recorded run gives the offline figures."""
+    import json
+    from wmr_analysis.metrics import METRIC_KEYS
+    from wmr_analysis.offline_runner import run_metrics
+    from wmr_analysis.scenario import load_scenario
+    result = subprocess.run(['ros2', 'run', 'wmr_analysis', 'analyze', str(dense_scheme1.out / 'bag'),
+                             '--json'], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    graph = json.loads(result.stdout)
+    offline, _ = run_metrics(load_scenario('dense', 1))
+    for key in METRIC_KEYS:
+        if isinstance(offline[key], float):
+            assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key
+        else:
+            assert graph[key] == offline[key], key
+    assert graph['mlf_verified'] is True
+
+
+@needs_graph
+@pytest.mark.timeout(1800)
+def test_dense_scheme2_completes_as_separate_processes_and_never_switches(tmp_path):
+    out = tmp_path / 'run'
+    r = run_script('--trajectory', 'dense', '--scheme', '2', '--out', out, timeout=1500)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    assert exit_statuses(r.stdout) == {name: '0' for name in exit_statuses(r.stdout)}
+    monitor = (out / 'logs' / 'scenario_monitor.log').read_text()
+    assert re.search(r'complete at t=\S+ s .*switches 0\)', monitor), monitor[-2000:]
+
+
+@needs_graph
 @pytest.mark.timeout(300)
 def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
     out = tmp_path / 'run'
