@@ -138,10 +138,14 @@ class ScenarioRun:
         except OSError:
             return ''
 
+    def progress(self) -> tuple[float, str]:
+        """The newest simulated time and mode the monitor has printed ((-1, '?') before)."""
+        lines = re.findall(r'^\[monitor\] t=([\d.]+) s / \S+ s, mode (\S+),',
+                           self.log('scenario_monitor'), re.M)
+        return (float(lines[-1][0]), lines[-1][1]) if lines else (-1.0, '?')
+
     def sim_time(self) -> float:
-        """The newest simulated time the monitor has printed (-1 before the first line)."""
-        times = re.findall(r'^\[monitor\] t=([\d.]+) s', self.log('scenario_monitor'), re.M)
-        return float(times[-1]) if times else -1.0
+        return self.progress()[0]
 
     def wait_until(self, condition, timeout: float, what: str):
         deadline = time.monotonic() + timeout
@@ -184,7 +188,9 @@ class ScenarioRun:
     # --- after it ended ------------------------------------------------------------------------
     def wait(self, timeout: float = 300.0) -> int:
         try:
-            return self.process.wait(timeout=timeout)
+            status = self.process.wait(timeout=timeout)
+            self.wall = time.monotonic() - self.started
+            return status
         except subprocess.TimeoutExpired:
             self.stop()
             raise AssertionError(f'run_scenario.sh still running after {timeout:g} s:\n{self.report()}')

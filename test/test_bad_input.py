@@ -12,17 +12,13 @@ timeouts (src/wmr_dynamics_sim/test/test_plant_node.py), enable idempotence
 """
 from __future__ import annotations
 
-import math
 import re
-import signal
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph import CONFIG, write_parameter_file  # noqa: E402

@@ -1,0 +1,369 @@
+"""Faults with real processes (issue 5, "Faults" and "Load"): every test runs
+scripts/run_scenario.sh on a short trajectory (scenario_process.SHORT_PATH: 1 m, a corner, 1 m;
+about 4 s simulated) on a DDS domain of its own, then kills, stalls or signals a process and
+checks what the rest of the graph did, the report and the bag. docs/faults.md lists the cases.
+
+Wall times on the shared 2-core machine: about 30 s for an unloaded lockstep run, each test 0.5-1.5
+min, the file 4.5 min (measured; the machine is shared).
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from scenario_process import (NS, Peer, ScenarioRun, alive, domain_id, odom_sequence)  # noqa: E402
+
+pytestmark = pytest.mark.timeout(600)
+NODES = ('recorder', 'plant', 'trajectory_generator', 'position_controller', 'heading_controller',
+         'scenario_monitor', 'supervisor')
+
+
+def bag_counts(bag: Path) -> dict:
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+
+
+def finished(run: ScenarioRun, timeout: float = 300.0) -> ScenarioRun:
+    run.wait(timeout)
+    return run
+
+
+def assert_recorded_every_step(run: ScenarioRun):
+    """The bag is finalized and holds every /odom the plant published, stamps 0, T, 2T, ..."""
+    assert (run.bag / 'metadata.yaml').exists(), f'bag not finalized: {os.listdir(run.bag)}'
+    summary = run.plant_summary()
+    assert bag_counts(run.bag)['/odom'] == summary['odom']
+    stamps = [row[0] for row in odom_sequence(run.bag)]
+    assert stamps == [k * 1_000_000 for k in range(summary['odom'])]
+
+
+class BusyLoad:
+    """One busy-loop process per core (``with BusyLoad(): ...``): CPU load from other processes."""
+
+    def __enter__(self):
+        self.processes = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                          for _ in range(os.cpu_count() or 2)]
+        return self
+
+    def alive(self) -> bool:
+        return all(p.poll() is None for p in self.processes)
+
+    def __exit__(self, *exc):
+        for p in self.processes:
+            p.kill()
+            p.wait(timeout=10)
+
+
+@pytest.fixture(scope='module')
+def baseline(tmp_path_factory):
+    """The short run in lockstep without added load: its /odom, the reference of the others."""
+    run = finished(ScenarioRun(tmp_path_factory.mktemp('baseline') / 'run', domain_id()))
+    assert run.returncode == 0, run.report()
+    run.odom = odom_sequence(run.bag)
+    print(f'unloaded lockstep run: {run.wall:.1f} s of wall time, {len(run.odom)} steps')
+    return run
+
+
+# --- several graphs, load ----------------------------------------------------------------------------
+def graph_node_names(domain: int, expected, timeout: float = 60.0) -> list[str]:
+    """The node names on ``domain``, once each of ``expected`` has been discovered (and 2 s more)."""
+    with Peer(domain, 'census') as peer:
+        names = lambda: [name for name, _ in peer.node.get_node_names_and_namespaces()]  # noqa: E731
+        peer.spin_until(lambda: set(expected) <= set(names()), timeout, f'{expected} on domain {domain}')
+        peer.spin_for(2.0)
+        return names()
+
+
+def completion_stamp(run: ScenarioRun) -> int:
+    """The stamp [ns] at which the monitor declared the run complete."""
+    m = re.search(r'^\[monitor\] complete at t=([\d.]+) s', run.log('scenario_monitor'), re.M)
+    assert m, run.report()
+    return round(float(m.group(1)) * 1e9)
+
+
+def odom_until(odom: list, stamp: int) -> list:
+    """The /odom rows up to ``stamp``: the steps after the verdict depend on how soon the script
+    stopped the plant, not on the run."""
+    rows = [row for row in odom if row[0] <= stamp]
+    assert rows and rows[-1][0] == stamp, 'the step of the verdict is not in the bag'
+    return rows
+
+
+def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, baseline):
+    """Two run_scenario.sh at once with different ROS_DOMAIN_ID (as two test sessions): each domain
+    holds one graph (one plant, one supervisor, ...), both complete, and each one's /odom is the
+    unloaded run's, bit for bit: no message crossed over."""
+    domains = domain_id(), domain_id()
+    while domains[1] == domains[0]:
+        domains = domains[0], domain_id()
+    runs = [ScenarioRun(tmp_path / f'run{i}', d) for i, d in enumerate(domains)]
+    try:
+        for run in runs:
+            run.wait_for_sim_time(0.2)
+        for domain in domains:
+            names = graph_node_names(domain, [n for n in NODES if n != 'recorder'])
+            for node in NODES:
+                assert names.count(node) == 1, (domain, names)
+        for run in runs:
+            run.wait(300)
+    finally:
+        for run in runs:
+            run.stop()
+    for run in runs:
+        assert run.returncode == 0, run.report()
+        summary = run.plant_summary()
+        assert summary['duplicates'] == 0 and summary['invalid'] == 0
+        assert_recorded_every_step(run)
+        assert completion_stamp(run) == completion_stamp(baseline)
+        end = completion_stamp(run)
+        assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
+    print('two graphs at once: ' + ', '.join(f'{run.wall:.1f} s' for run in runs))
+
+
+def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
+    """A busy loop per core beside the graph: lockstep only takes longer; the /odom of every step
+    is the unloaded run's, bit for bit."""
+    with BusyLoad() as load:
+        run = finished(ScenarioRun(tmp_path / 'run', domain_id()), timeout=500)
+        assert load.alive()
+    assert run.returncode == 0, run.report()
+    assert run.plant_summary()['command_timeouts'] == 0
+    print(f'lockstep with a busy loop per core: {run.wall:.1f} s of wall time')
+    end = completion_stamp(run)
+    assert end == completion_stamp(baseline)
+    assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
+
+
+def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_path):
+    """Real time at 1x (a step every 1 ms of wall time) with a busy loop per core: the plant misses
+    deadlines (it holds the previous torque, then zero after command_timeout), counts them in its
+    shutdown summary, never runs ahead of the wall clock, and keeps stepping until it is stopped."""
+    with BusyLoad():
+        run = ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '1.0'))
+        try:
+            run.wait_for_sim_time(1.0)
+            first = run.sim_time()
+            run.wait_until(lambda: run.sim_time() >= first + 0.5, 120, 'simulated time going on')
+            os.kill(run.pid, signal.SIGINT)
+            run.wait(120)
+        finally:
+            run.stop()
+    assert run.returncode == 130, run.report()
+    statuses = run.statuses()
+    assert statuses.pop('scenario_monitor') == '5'
+    assert set(statuses.values()) == {'0'}, run.report()
+    summary = run.plant_summary()
+    assert summary['steps'] >= 1500
+    assert summary['deadline_misses'] > 0
+    wall = float(re.search(r'stepping wall ([\d.]+) s', run.log('plant')).group(1))
+    print(f'real time 1x under load: {summary["steps"]} steps in {wall:.1f} s, deadline misses '
+          f'{summary["deadline_misses"]}, invalid {summary["reasons"]}')
+    assert summary['steps'] - 1 <= wall * 1000 * 1.0 * 1.01 + 2, 'ran ahead of the wall clock'
+    assert_recorded_every_step(run)
+
+
+# --- a process killed --------------------------------------------------------------------------------
+def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_path):
+    """Real time at 0.1x; the heading controller is SIGKILLed while the robot turns on the spot.
+    The plant holds the last torque for command_timeout (20 ms simulated here), then applies zero
+    torque and friction brings the robot to rest; the supervisor sees the controller's enable
+    service vanish when DDS drops the dead participant (its lease, about 20 s of wall time) and
+    enters its fault mode, published at level ERROR; the recorder records all of it; the monitor
+    reports the fault and run_scenario.sh exits 1 naming the controller and the fault."""
+    from wmr_analysis import bag_reader
+    run = ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.1'),
+                      params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001}})
+    try:
+        with Peer(run.domain, 'speedometer') as peer:  # the robot's speed, live from /odom
+            from nav_msgs.msg import Odometry
+            from rclpy.qos import qos_profile_sensor_data
+            latest = []
+            peer.node.create_subscription(Odometry, '/odom', lambda m: latest.append(m.twist.twist),
+                                          qos_profile_sensor_data)
+
+            def turning_on_the_spot():
+                peer.executor.spin_once(timeout_sec=0.05)
+                return (run.progress()[1] == 'turn' and latest and abs(latest[-1].linear.x) < 0.03
+                        and abs(latest[-1].angular.z) > 0.2)
+            run.wait_until(turning_on_the_spot, 240, 'the turn on the spot')
+        run.kill('heading_controller')
+        killed_at = time.monotonic()
+        run.wait(180)
+        took = time.monotonic() - killed_at
+    finally:
+        run.stop()
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert (statuses['heading_controller'], statuses['supervisor'], statuses['scenario_monitor']) == (
+        '137', '1', '1'), run.report()
+    assert all(statuses[n] == '0' for n in ('plant', 'recorder', 'position_controller',
+                                            'trajectory_generator')), run.report()
+    assert ('heading_controller stopped during the run (status 137 (killed by SIGKILL))'
+            in run.stderr)
+    assert 'scenario_monitor: the supervisor reported a fault' in run.stderr
+    fault = re.search(r'fault: (.*heading_controller.*) -- no further switching', run.log('supervisor'))
+    assert fault, run.log('supervisor')
+    assert fault.group(1) in run.stderr  # the report quotes it
+    assert took < 60, f'{took:.0f} s from the kill to the end of the run'
+    print(f'kill -> end of run: {took:.1f} s; fault: {fault.group(1)}')
+
+    # the recorder kept recording: every step, finalized, the fault states in it
+    assert_recorded_every_step(run)
+    states = [(m.message.header.stamp, m.message.status[0]) for m in
+              bag_reader.iter_messages(str(run.bag), ['/supervisor/state'])]
+    errors = [s for _, s in states if s.level in (2, b'\x02')]
+    assert errors and all('heading_controller' in s.message for s in errors)
+    assert states[-1][1].level in (2, b'\x02')
+
+    # the torques: held for command_timeout after the last command, then zero to the end; friction
+    # takes the kinetic energy out until the robot is at rest
+    commands = [stamp_ns(m.message) for m in bag_reader.iter_messages(str(run.bag), ['/wheel_torque_cmd'])]
+    applied = {stamp_ns(m.message) // 1_000_000 - 1: tuple(m.message.effort)  # over [t_k, t_k+1)
+               for m in bag_reader.iter_messages(str(run.bag), ['/wheel_states'])}
+    last_command = max(commands) // 1_000_000
+    last_step = max(applied)
+    zero_from = last_command + TIMEOUT_STEPS + 1
+    print(f'last command at step {last_command}, zero torque from step {zero_from} to {last_step}')
+    assert last_step - zero_from > 300, 'the run ended too soon after the kill to see the robot stop'
+    assert all(applied[k] == (0.0, 0.0) for k in range(zero_from, last_step + 1))
+    odom = odom_sequence(run.bag)
+    energy = [kinetic_energy(row[5], row[6]) for row in odom[zero_from:]]
+    assert energy[0] > 1e-3, f'the robot was not moving when the controller died: {odom[last_command]}'
+    assert all(b <= a * (1 + 1e-9) + 1e-15 for a, b in zip(energy, energy[1:])), 'energy rose without torque'
+    v, omega = odom[-1][5], odom[-1][6]
+    print(f'at zero torque: E = {energy[0]:.3g} J (v {odom[zero_from][5]:.3g} m/s, omega '
+          f'{odom[zero_from][6]:.3g} rad/s); at the end E = {energy[-1]:.3g} J (v {v:.2g}, omega {omega:.2g})')
+    assert abs(v) < 1e-3 and abs(omega) < 1e-3, (v, omega)
+
+
+# The plant's command_timeout in the controller-kill run [steps of 1 ms]; and the robot (config/robot.yaml)
+TIMEOUT_STEPS = 20
+MASS, INERTIA, D = 5.0, 0.01, 0.01
+
+
+def kinetic_energy(v: float, omega: float) -> float:
+    """Of the platform: P_c moves at v along the heading and d omega across it."""
+    return 0.5 * MASS * (v * v + (D * omega) ** 2) + 0.5 * INERTIA * omega * omega
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+
+
+def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
+    """Lockstep; the supervisor is SIGKILLed. The plant does not wait for its state forever: each
+    step proceeds after lockstep_timeout (0.5 s here) with the controller's command, counted as a
+    supervisor-missing step. No supervisor state means no verdict from the monitor; the run ends
+    at the end of --fault-grace with status 1, naming the supervisor."""
+    run = ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 0.5}},
+                      args=('--fault-grace', '8'))
+    try:
+        run.wait_for_sim_time(0.3)
+        run.kill('supervisor')
+        run.wait(180)
+    finally:
+        run.stop()
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert statuses.pop('supervisor') == '137'
+    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
+    assert set(statuses.values()) == {'0'}, run.report()
+    assert 'supervisor stopped during the run (status 137 (killed by SIGKILL))' in run.stderr
+    assert 'no verdict within 8 s of supervisor stopping: stopping the graph' in run.stderr
+    assert 'supervisor stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
+    summary = run.plant_summary()
+    print(f'supervisor killed: {summary}')
+    assert summary['supervisor_missing'] >= 3, summary
+    assert summary['command_timeouts'] == 0  # the position controller commanded every step
+    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 0.5 s: proceeding without it',
+                     run.log('plant'))
+    assert_recorded_every_step(run)
+
+
+def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
+    """The recorder (16 KiB chunks) is SIGKILLed at t = 1 s; with --fault-grace 0 the run ends at
+    once, failed, naming the recorder (without it, the graph would run on: the recorder is not in
+    the control loop). The bag -- no summary, no metadata.yaml -- gives back every complete chunk:
+    an unbroken prefix of each topic, /odom equal to the unloaded run's, readable by rosbags."""
+    from rosbags.highlevel import AnyReader
+
+    from wmr_analysis import bag_reader
+    run = ScenarioRun(tmp_path / 'run', domain_id(), params={'recorder': {'chunk_size': 16384}},
+                      args=('--fault-grace', '0'))
+    try:
+        run.wait_for_sim_time(1.0)
+        run.kill('recorder')
+        run.wait(300)
+    finally:
+        run.stop()
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert statuses.pop('recorder') == '137'
+    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
+    assert set(statuses.values()) == {'0'}, run.report()
+    assert 'recorder stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
+
+    assert sorted(os.listdir(run.bag)) == ['bag_0.mcap']
+    with pytest.raises(bag_reader.BagReadError, match='bag_recover'):
+        list(bag_reader.iter_raw(str(run.bag)))
+    report = bag_reader.recover(str(run.bag / 'bag_0.mcap'), str(tmp_path / 'recovered'))
+    assert not report.complete and report.message_count > 0
+    odom = odom_sequence(tmp_path / 'recovered')
+    print(f'recorder killed at t >= 1 s: recovered {report.message_count} messages, /odom '
+          f'{len(odom)}; {report.stopped}')
+    assert len(odom) >= 200, report.counts
+    assert odom == baseline.odom[:len(odom)]  # a prefix, none missing, bit for bit
+    for topic in ('/clock', '/wheel_states', '/supervisor/state', '/reference'):
+        assert next(bag_reader.iter_raw(str(tmp_path / 'recovered'), [topic]), None), topic
+    with AnyReader([tmp_path / 'recovered']) as reader:  # readable by others too
+        assert {c.topic: c.msgcount for c in reader.connections if c.msgcount} == {
+            t: n for t, n in report.counts.items() if n}
+
+
+# --- SIGINT to the script ----------------------------------------------------------------------------
+def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path):
+    """SIGINT to run_scenario.sh at t = 0.5 s: it signals the plant, then the other nodes, then the
+    recorder; each exits within 5 s of its signal with status 0 (the monitor: 5, no verdict), and
+    the bag is finalized and opens with rosbags, holding every step the plant published."""
+    from rosbags.highlevel import AnyReader
+    run = ScenarioRun(tmp_path / 'run', domain_id())
+    try:
+        run.wait_for_sim_time(0.5)
+        pids = run.node_pids()
+        assert set(pids) == set(NODES), pids
+        os.kill(run.pid, signal.SIGINT)
+        signalled = time.monotonic()
+        exits = {}
+        while len(exits) < len(pids) and time.monotonic() - signalled < 60:
+            for name, pid in pids.items():
+                if name not in exits and not alive(pid):
+                    exits[name] = time.monotonic() - signalled
+            time.sleep(0.02)
+        run.wait(60)
+    finally:
+        run.stop()
+    assert run.returncode == 130, run.report()
+    statuses = run.statuses()
+    assert statuses.pop('scenario_monitor') == '5'
+    assert set(statuses.values()) == {'0'}, run.report()
+    assert 'killed' not in run.stderr
+    # each group gets SIGINT once the one before has exited: plant, the others, the recorder
+    others = [n for n in NODES if n not in ('plant', 'recorder')]
+    took = {'plant': exits['plant']}
+    took.update({n: exits[n] - exits['plant'] for n in others})
+    took['recorder'] = exits['recorder'] - max(exits[n] for n in others)
+    print('seconds from its SIGINT to its exit: ' + ', '.join(f'{n} {t:.2f}' for n, t in took.items()))
+    assert max(took.values()) < 5.0, took
+    assert_recorded_every_step(run)
+    with AnyReader([run.bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts['/odom'] == run.plant_summary()['odom'] > 400
