@@ -4,7 +4,7 @@ about 4 s simulated) on a DDS domain of its own, then kills, stalls or signals a
 checks what the rest of the graph did, the report and the bag. docs/faults.md lists the cases.
 
 Wall times on the shared 2-core machine: about 30 s for an unloaded lockstep run, each test 0.5-1.5
-min, the file 4.5 min (measured; the machine is shared).
+min, the file 4.5-6 min (measured; the machine is shared).
 """
 from __future__ import annotations
 
