@@ -62,16 +62,21 @@ def write_parameter_file(path: Path, sections: Mapping[str, Mapping[str, Any]]) 
 class Graph:
     """Nodes in one process: a private context, one executor, a wall-time-bounded spin."""
 
-    def __init__(self, tmp_path: Path, overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 scheme: int | str = 1, files: Iterable[Path] | None = None):
+    def __init__(self, tmp_path: Path | None = None,
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 scheme: int | str = 1, files: Iterable[Path] | None = None,
+                 domain_id: int | None = None, ros_args: Iterable[str] = ()):
         files = list(files) if files is not None else config_files(scheme)
         if overrides:
+            if tmp_path is None:
+                raise ValueError('overrides need tmp_path to write their parameter file into')
             files.append(write_parameter_file(Path(tmp_path) / 'overrides.yaml', overrides))
-        args = ['--ros-args']
+        args = ['--ros-args', *ros_args]
         for path in files:
             args += ['--params-file', str(path)]
         self.context = Context()
-        rclpy.init(args=args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=args, context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
 
@@ -82,20 +87,30 @@ class Graph:
         self.executor.add_node(node)
         return node
 
-    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str = 'the condition'):
-        """Spin until ``condition()`` is true; AssertionError after ``timeout`` s of wall time."""
+    def spin_until(self, condition: Callable[[], bool], timeout: float = 10.0,
+                   what: str = 'the condition') -> bool:
+        """Spin until ``condition()`` is true and return True; AssertionError after ``timeout`` s
+        of wall time."""
         deadline = time.monotonic() + timeout
         while not condition():
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
             self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+        return True
 
     def spin_for(self, seconds: float):
         """Spin for ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds
         while (remaining := deadline - time.monotonic()) > 0.0:
             self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def call(self, client, request, timeout: float = 30.0):
+        """Call a service through ``client`` and return its response."""
+        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'an answer from {client.srv_name}')
+        return future.result()
 
     def close(self):
         self.executor.shutdown()

@@ -3,10 +3,10 @@ process of its own (on a DDS domain of its own), the node processes it started, 
 figures the plant prints on shutdown.
 
     from scenario_process import ScenarioRun, domain_id
-    run = ScenarioRun(tmp_path / 'run', domain_id(), params={...})
-    run.wait_for_sim_time(0.3)            # the monitor's progress lines (progress_period 0.1 s)
-    os.kill(run.pid_of('position_controller'), signal.SIGKILL)
-    run.wait(timeout=120)
+    with ScenarioRun(tmp_path / 'run', domain_id(), params={...}) as run:  # stop() on leaving
+        run.wait_for_sim_time(0.3)        # the monitor's progress lines (progress_period 0.1 s)
+        run.kill('position_controller')
+        run.wait(timeout=120)
     run.returncode, run.statuses(), run.plant_summary()
 
 To import it from a test in this folder (pytest runs with ``--import-mode=importlib``)::
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
-from graph import write_parameter_file
+from graph import Graph, write_parameter_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
@@ -207,6 +207,12 @@ class ScenarioRun:
                     pass
             self.process.wait(timeout=30)
 
+    def __enter__(self) -> 'ScenarioRun':
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
     @property
     def returncode(self) -> int | None:
         return self.process.returncode
@@ -249,9 +255,9 @@ def odom_sequence(bag) -> list[tuple]:
     return sorted(out)
 
 
-class Peer:
-    """A node in the test process on DDS domain ``domain`` (a private context and executor),
-    standing in for the rest of the graph beside node processes.
+class Peer(Graph):
+    """One node, ``peer.node``, in the test process on DDS domain ``domain`` (a private context and
+    executor: test/graph.py), standing in for the rest of the graph beside node processes.
 
         with Peer(domain) as peer:
             pub = peer.node.create_publisher(...)
@@ -259,47 +265,9 @@ class Peer:
     """
 
     def __init__(self, domain: int, name: str = 'test_peer'):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-        self.context = Context()
-        rclpy.init(args=['--ros-args', '--disable-rosout-logs'], context=self.context,
-                   domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         from rclpy.node import Node
-        self.node = Node(name, context=self.context, enable_rosout=False)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, condition, timeout: float, what: str = 'the condition'):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
-
-    def spin_for(self, seconds: float):
-        deadline = time.monotonic() + seconds
-        while (remaining := deadline - time.monotonic()) > 0.0:
-            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
-
-    def call(self, client, request, timeout: float = 30.0):
-        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'an answer from {client.srv_name}')
-        return future.result()
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
-
-    def __enter__(self) -> 'Peer':
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+        super().__init__(files=[], domain_id=domain, ros_args=['--disable-rosout-logs'])
+        self.node = self.add(Node, node_name=name, enable_rosout=False)
 
 
 def start_node(script: str, *args, domain: int, log: Path) -> subprocess.Popen:

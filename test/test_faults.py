@@ -148,15 +148,12 @@ def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_p
     deadlines (it holds the previous torque, then zero after command_timeout), counts them in its
     shutdown summary, never runs ahead of the wall clock, and keeps stepping until it is stopped."""
     with BusyLoad():
-        run = ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '1.0'))
-        try:
+        with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '1.0')) as run:
             run.wait_for_sim_time(1.0)
             first = run.sim_time()
             run.wait_until(lambda: run.sim_time() >= first + 0.5, 120, 'simulated time going on')
             os.kill(run.pid, signal.SIGINT)
             run.wait(120)
-        finally:
-            run.stop()
     assert run.returncode == 130, run.report()
     statuses = run.statuses()
     assert statuses.pop('scenario_monitor') == '5'
@@ -180,9 +177,8 @@ def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_
     enters its fault mode, published at level ERROR; the recorder records all of it; the monitor
     reports the fault and run_scenario.sh exits 1 naming the controller and the fault."""
     from wmr_analysis import bag_reader
-    run = ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.1'),
-                      params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001}})
-    try:
+    with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.1'),
+                     params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001}}) as run:
         with Peer(run.domain, 'speedometer') as peer:  # the robot's speed, live from /odom
             from nav_msgs.msg import Odometry
             from rclpy.qos import qos_profile_sensor_data
@@ -199,8 +195,6 @@ def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_
         killed_at = time.monotonic()
         run.wait(180)
         took = time.monotonic() - killed_at
-    finally:
-        run.stop()
     assert run.returncode == 1, run.report()
     statuses = run.statuses()
     assert (statuses['heading_controller'], statuses['supervisor'], statuses['scenario_monitor']) == (
@@ -264,14 +258,11 @@ def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
     step proceeds after lockstep_timeout (0.5 s here) with the controller's command, counted as a
     supervisor-missing step. No supervisor state means no verdict from the monitor; the run ends
     at the end of --fault-grace with status 1, naming the supervisor."""
-    run = ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 0.5}},
-                      args=('--fault-grace', '8'))
-    try:
+    with ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 0.5}},
+                     args=('--fault-grace', '8')) as run:
         run.wait_for_sim_time(0.3)
         run.kill('supervisor')
         run.wait(180)
-    finally:
-        run.stop()
     assert run.returncode == 1, run.report()
     statuses = run.statuses()
     assert statuses.pop('supervisor') == '137'
@@ -297,14 +288,11 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
     from rosbags.highlevel import AnyReader
 
     from wmr_analysis import bag_reader
-    run = ScenarioRun(tmp_path / 'run', domain_id(), params={'recorder': {'chunk_size': 16384}},
-                      args=('--fault-grace', '0'))
-    try:
+    with ScenarioRun(tmp_path / 'run', domain_id(), params={'recorder': {'chunk_size': 16384}},
+                     args=('--fault-grace', '0')) as run:
         run.wait_for_sim_time(1.0)
         run.kill('recorder')
         run.wait(300)
-    finally:
-        run.stop()
     assert run.returncode == 1, run.report()
     statuses = run.statuses()
     assert statuses.pop('recorder') == '137'
@@ -335,8 +323,7 @@ def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path
     recorder; each exits within 5 s of its signal with status 0 (the monitor: 5, no verdict), and
     the bag is finalized and opens with rosbags, holding every step the plant published."""
     from rosbags.highlevel import AnyReader
-    run = ScenarioRun(tmp_path / 'run', domain_id())
-    try:
+    with ScenarioRun(tmp_path / 'run', domain_id()) as run:
         run.wait_for_sim_time(0.5)
         pids = run.node_pids()
         assert set(pids) == set(NODES), pids
@@ -349,8 +336,6 @@ def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path
                     exits[name] = time.monotonic() - signalled
             time.sleep(0.02)
         run.wait(60)
-    finally:
-        run.stop()
     assert run.returncode == 130, run.report()
     statuses = run.statuses()
     assert statuses.pop('scenario_monitor') == '5'

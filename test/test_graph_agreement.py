@@ -16,7 +16,6 @@ from rclpy.node import Node
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph import Graph  # noqa: E402
 
-from wmr_analysis.metrics import METRIC_KEYS  # noqa: E402
 from wmr_analysis.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode  # noqa: E402
 from wmr_analysis.offline_runner import run_metrics  # noqa: E402
 from wmr_analysis.scenario import load_scenario  # noqa: E402

@@ -11,13 +11,10 @@ import math
 import os
 import pathlib
 import subprocess
-import time
+import sys
 
 import pytest
-import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -34,6 +31,9 @@ from wmr_controllers.controller_node import ControllerNode
 from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / 'test'))
+from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
+
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
 
@@ -45,13 +45,6 @@ def config_values(node_name, schema=CONTROLLER_SCHEMA + SHARED):
 
 
 PERIOD_NS = round(config_values('position_controller')['control_period'] * 1e9)
-
-
-def ros_args(files=FILES):
-    args = ['--ros-args']
-    for name in files:
-        args += ['--params-file', str(CONFIG / name)]
-    return args
 
 
 def expected_core(node_name, **overrides):
@@ -132,45 +125,6 @@ def expected_inputs(odom: Odometry, ref: MultiDOFJointTrajectory):
     return m, reference
 
 
-class Graph:
-    """A private context with one executor; spin until a condition with a wall timeout."""
-
-    def __init__(self, args):
-        self.context = Context()
-        rclpy.init(args=args, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.nodes = []
-
-    def add(self, node):
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
-
-    def spin_until(self, condition, timeout=5.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
-
-    def spin_for(self, seconds):
-        self.spin_until(lambda: False, seconds)
-
-    def call(self, client, request, timeout=5.0):
-        assert self.spin_until(client.service_is_ready, timeout), f'{client.srv_name} not available'
-        future = client.call_async(request)
-        assert self.spin_until(future.done, timeout), f'no answer from {client.srv_name}'
-        return future.result()
-
-    def close(self):
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
-
-
 class FakeSupervisorPlant(Node):
     """Publishes /odom, /wheel_states and /reference, records /wheel_torque_cmd, calls the
     controller's enable."""
@@ -191,14 +145,14 @@ class FakeSupervisorPlant(Node):
 
 @pytest.fixture
 def graph():
-    g = Graph(ros_args())
+    g = Graph(files=[CONFIG / name for name in FILES])
     yield g
     g.close()
 
 
 def setup_controller(graph, kind='position', **kwargs):
-    controller = graph.add(ControllerNode(kind, context=graph.context, **kwargs))
-    fake = graph.add(FakeSupervisorPlant(f'{kind}_controller', context=graph.context))
+    controller = graph.add(ControllerNode, kind=kind, **kwargs)
+    fake = graph.add(FakeSupervisorPlant, controller=f'{kind}_controller')
     assert graph.spin_until(lambda: fake.odom.get_subscription_count() >= 1
                             and fake.reference.get_subscription_count() >= 1
                             and fake.wheels.get_subscription_count() >= 1

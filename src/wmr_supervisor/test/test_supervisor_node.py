@@ -14,16 +14,13 @@ import math
 import os
 import pathlib
 import subprocess
-import time
+import sys
 
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -40,6 +37,9 @@ from wmr_supervisor.signals import BASE_SIGNALS
 from wmr_supervisor.supervisor_node import SupervisorNode
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / 'test'))
+from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
+
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
 
@@ -131,39 +131,6 @@ def values_of(state: DiagnosticArray) -> dict:
 
 
 # --- the graph ------------------------------------------------------------------------------------
-class Graph:
-    """A private context with one executor; spin until a condition with a wall timeout."""
-
-    def __init__(self, args):
-        self.context = Context()
-        rclpy.init(args=args, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.nodes = []
-
-    def add(self, node):
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
-
-    def spin_until(self, condition, timeout=10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
-
-    def spin_for(self, seconds):
-        self.spin_until(lambda: False, seconds)
-
-    def close(self):
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
-
-
 class RecordingController(ControllerNode):
     """A controller node that records each enable call it serves."""
 
@@ -228,13 +195,11 @@ def record_publications(supervisor, events):
 
 def make_graph(events, controllers=('position', 'heading'), hold_succeeds=True, timeout=2.0,
                files=FILES):
-    graph = Graph(['--ros-args'] + [arg for name in files
-                                    for arg in ('--params-file', str(CONFIG / name))])
-    nodes = {kind: graph.add(RecordingController(kind, events, context=graph.context))
-             for kind in controllers}
-    fake = graph.add(FakePlantGenerator(events, hold_succeeds, context=graph.context))
-    supervisor = graph.add(SupervisorNode(
-        context=graph.context, parameter_overrides=[Parameter('service_timeout', value=timeout)]))
+    graph = Graph(files=[CONFIG / name for name in files])
+    nodes = {kind: graph.add(RecordingController, kind=kind, events=events) for kind in controllers}
+    fake = graph.add(FakePlantGenerator, events=events, hold_succeeds=hold_succeeds)
+    supervisor = graph.add(SupervisorNode,
+                           parameter_overrides=[Parameter('service_timeout', value=timeout)])
     return graph, nodes, fake, supervisor
 
 
@@ -433,9 +398,9 @@ def test_edge_to_unknown_mode_exits_non_zero_naming_the_parameter():
 
 
 def test_supervisor_without_controllers_exits_1_after_a_fault_state():
-    graph = Graph(['--ros-args'])
+    graph = Graph(files=[])
     states = []
-    listener = graph.add(Node('listener', context=graph.context))
+    listener = graph.add(Node, node_name='listener')
     listener.create_subscription(DiagnosticArray, 'supervisor/state', states.append, STEP_QOS)
     files = ' '.join(f'--params-file config/{name}' for name in FILES)
     command = ('source scripts/env.sh >/dev/null && exec ros2 run wmr_supervisor supervisor '
@@ -444,7 +409,7 @@ def test_supervisor_without_controllers_exits_1_after_a_fault_state():
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
         assert graph.spin_until(lambda: process.poll() is not None, timeout=30)
-        graph.spin_until(lambda: states, timeout=1.0)
+        graph.spin_until(lambda: states, timeout=1.0, what='a fault state')
     finally:
         if process.poll() is None:
             process.kill()
