@@ -224,6 +224,24 @@ def test_monitor_fails_a_run_that_does_not_settle(tmp_path, capsys):
     assert 'not settled' in capsys.readouterr().out
 
 
+def test_monitor_fails_a_run_whose_reference_stays_held(tmp_path, capsys):
+    """A turn that never finishes: the reference is held from t = 0.5 s and never released, so the
+    end never comes; once the hold has lasted longer than the settle time the run has failed."""
+    graph, s, monitor = monitor_graph(tmp_path)
+    settle = 20.0  # scenario.settle_time of config/scenario.yaml
+    with graph:
+        s.step(0.5, edge='corner', mode='turn')
+        s.event(0.5, 'hold')
+        graph.spin_until(lambda: monitor.events == ['hold'], 5.0, 'the hold')
+        s.step(0.5 + settle, mode='turn')
+        graph.spin_for(0.3)
+        assert monitor.verdict is None  # held for exactly the settle time: not yet
+        s.step(0.501 + settle, mode='turn')
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_NOT_SETTLED
+    assert 'held since t=0.5 s' in capsys.readouterr().out
+
+
 def test_monitor_declares_a_stall_after_wall_timeout_without_a_step(tmp_path, capsys):
     graph, s, monitor = monitor_graph(tmp_path, wall_timeout=0.5, progress_period=0.1)
     with graph:

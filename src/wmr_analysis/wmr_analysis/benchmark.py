@@ -52,7 +52,10 @@ def floor_multi(steps: int) -> float:
 
 
 def floor_single(steps: int) -> float:
-    out = subprocess.run(_python('wmr_analysis.bench_floor', '--roles', ','.join(ROLES), '--steps',
+    """ms per step of the floor with every role in one process; no recorder, like the graph's
+    single-process run."""
+    roles = [role for role in ROLES if role != 'sink_recorder']
+    out = subprocess.run(_python('wmr_analysis.bench_floor', '--roles', ','.join(roles), '--steps',
                                  str(steps), '--settle', '0.5'),
                          capture_output=True, text=True, timeout=600, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])['step_ms']

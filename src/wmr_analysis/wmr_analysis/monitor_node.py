@@ -12,7 +12,8 @@ Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
   ``scenario.goal_tolerance`` of the goal;
 * 1 -- the supervisor published level ERROR (its fault is printed);
 * 3 -- not settled: the simulated time exceeded duration + time held + ``scenario.settle_time``
-  without completion;
+  without completion, or one hold of the reference lasted longer than ``scenario.settle_time``
+  (a turn that does not finish; the same two conditions as ``metrics.run_failed`` offline);
 * 4 -- stalled: ``wall_timeout`` seconds of wall time passed without a new step (the graph
   stopped stepping or never started);
 * 5 -- stopped by a signal before a verdict.
@@ -156,6 +157,18 @@ class ScenarioMonitorNode(Node):
                     self.switches += 1
             if status.level == DiagnosticStatus.ERROR:
                 self._decide(EXIT_FAULT, f'supervisor fault at t={t:.9g} s: {status.message}')
+        self._check_hold(t)
+
+    def _check_hold(self, t: float):
+        """A hold longer than the settle time ends the run: the reference is frozen, so the
+        end-of-run condition alone would never come."""
+        if self.verdict is not None or self._hold_start_ns is None:
+            return
+        start = self._hold_start_ns * 1e-9
+        if t - start > self._scenario.settle_time:
+            self._decide(EXIT_NOT_SETTLED, f'not settled: the reference has been held since '
+                         f't={start:.9g} s, {t - start:.3f} s at t={t:.9g} s, longer than the '
+                         f'settle time {self._scenario.settle_time:g} s (the turn does not finish)')
 
     def _on_reference(self, msg: MultiDOFJointTrajectory):
         if not msg.points:
