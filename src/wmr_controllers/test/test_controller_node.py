@@ -19,11 +19,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Transform, Twist
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.conventions import Measurement, reference_from_fields, yaw_to_quaternion
 from wmr_common.node_support import STEP_QOS
 from wmr_common.params import ConfigError, load_parameter_files, validate
 from wmr_common.shared import SHARED, Limits, RobotParams
@@ -33,6 +30,7 @@ from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
+from messages import inputs, odom_msg, reference_msg, seconds, stamp_of, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
@@ -56,73 +54,9 @@ def expected_core(node_name, **overrides):
                            values['disturbance_gain'])
 
 
-def stamp_of(ns):
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def wheels_msg(ns, omega_r, omega_l, applied):
-    msg = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[0.0, 0.0],
-                     velocity=[omega_r, omega_l], effort=list(applied))
-    msg.header.stamp = stamp_of(ns)
-    return msg
-
-
-def odom_msg(ns, x, y, yaw, v, omega):
-    msg = Odometry()
-    msg.header.stamp = stamp_of(ns)
-    msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
-    q = msg.pose.pose.orientation
-    q.x, q.y, q.z, q.w = yaw_to_quaternion(yaw)
-    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, omega
-    return msg
-
-
-def reference_msg(ns, x, y, yaw, vx=0.0, vy=0.0, yaw_rate=0.0, ax=0.0, ay=0.0, yaw_accel=0.0,
-                  progress=0.0):
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = stamp_of(ns)
-    msg.header.frame_id = 'odom'
-    msg.joint_names = ['reference']
-    point = MultiDOFJointTrajectoryPoint()
-    pose = Transform()
-    pose.translation.x, pose.translation.y = x, y
-    r = pose.rotation
-    r.x, r.y, r.z, r.w = yaw_to_quaternion(yaw)
-    vel, acc = Twist(), Twist()
-    vel.linear.x, vel.linear.y, vel.angular.z = vx, vy, yaw_rate
-    acc.linear.x, acc.linear.y, acc.angular.z = ax, ay, yaw_accel
-    point.transforms, point.velocities, point.accelerations = [pose], [vel], [acc]
-    point.time_from_start.sec = int(progress)
-    point.time_from_start.nanosec = round((progress - int(progress)) * 1e9)
-    msg.points = [point]
-    return msg
-
-
-def seconds(stamp):
-    """Float seconds as the offline runner computes them for a step: integer ns times 1e-9."""
-    return (stamp.sec * 1_000_000_000 + stamp.nanosec) * 1e-9
-
-
 def observe(core, wheels: JointState):
     core.observe(seconds(wheels.header.stamp), wheels.velocity[0], wheels.velocity[1],
                  tuple(wheels.effort))
-
-
-def expected_inputs(odom: Odometry, ref: MultiDOFJointTrajectory):
-    """The (Measurement, Reference) the messages carry, read field by field here."""
-    stamp = seconds(odom.header.stamp)
-    p, q = odom.pose.pose.position, odom.pose.pose.orientation
-    m = Measurement.from_odom_fields(stamp, p.x, p.y, q.x, q.y, q.z, q.w,
-                                     odom.twist.twist.linear.x, odom.twist.twist.angular.z)
-    pt = ref.points[0]
-    t, r = pt.transforms[0].translation, pt.transforms[0].rotation
-    v, a = pt.velocities[0], pt.accelerations[0]
-    progress = seconds(pt.time_from_start)
-    reference = reference_from_fields(stamp, progress, False, t.x, t.y, r.x, r.y, r.z, r.w,
-                                      v.linear.x, v.linear.y, v.angular.z,
-                                      a.linear.x, a.linear.y, a.angular.z)
-    return m, reference
 
 
 class FakeSupervisorPlant(Node):
@@ -260,7 +194,7 @@ def test_torques_equal_the_core_for_the_same_inputs(graph, kind):
         assert (command.header.stamp.sec, command.header.stamp.nanosec) == \
             (odom.header.stamp.sec, odom.header.stamp.nanosec)
         observe(core, wheels)
-        tau = core.torques(*expected_inputs(odom, ref))
+        tau = core.torques(*inputs(odom, ref))
         assert tuple(command.effort) == tau
         assert all(math.isfinite(t) for t in tau) and tau != (0.0, 0.0)
     assert core.observer.estimate != (0.0, 0.0)  # the observer did take part
@@ -281,7 +215,7 @@ def test_observer_follows_the_wheels_while_disabled(graph):
     assert fake.commands == []
     set_enabled(graph, fake, True)
     assert graph.spin_until(lambda: len(fake.commands) == 1)
-    assert tuple(fake.commands[0].effort) == core.torques(*expected_inputs(odom, ref))
+    assert tuple(fake.commands[0].effort) == core.torques(*inputs(odom, ref))
 
 
 def test_with_compensation_the_step_waits_for_its_wheel_states(graph):
@@ -305,7 +239,7 @@ def test_without_compensation_no_wheel_states_are_needed(graph):
     fake.reference.publish(ref)
     assert graph.spin_until(lambda: len(fake.commands) == 1)
     core = expected_core('position_controller', disturbance_compensation=False)
-    assert tuple(fake.commands[0].effort) == core.torques(*expected_inputs(odom, ref))
+    assert tuple(fake.commands[0].effort) == core.torques(*inputs(odom, ref))
 
 
 def test_kind_that_is_not_the_executables_is_refused(graph):

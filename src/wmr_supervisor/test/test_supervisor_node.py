@@ -17,17 +17,14 @@ import subprocess
 import sys
 
 import pytest
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.conventions import Measurement, reference_from_fields, yaw_to_quaternion
 from wmr_common.node_support import STEP_QOS
 from wmr_common.params import load_parameter_files, validate
 from wmr_common.shared import SHARED, Limits, RobotParams
@@ -39,6 +36,7 @@ from wmr_supervisor.supervisor_node import SupervisorNode
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
+from messages import inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
@@ -55,69 +53,6 @@ D = SUPERVISOR['robot.d']  # P_c is D ahead of P_o
 
 
 # --- messages and expectations -------------------------------------------------------------------
-def stamp_of(ns):
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def ns_of(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def odom_msg(ns, x, y, yaw, v=0.0, omega=0.0):
-    msg = Odometry()
-    msg.header.stamp = stamp_of(ns)
-    msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
-    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-    q = msg.pose.pose.orientation
-    q.x, q.y, q.z, q.w = yaw_to_quaternion(yaw)
-    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, omega
-    return msg
-
-
-def reference_msg(ns, x, y, yaw, progress):
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = stamp_of(ns)
-    msg.header.frame_id = 'odom'
-    msg.joint_names = ['reference']
-    point = MultiDOFJointTrajectoryPoint()
-    pose = Transform()
-    pose.translation.x, pose.translation.y = x, y
-    r = pose.rotation
-    r.x, r.y, r.z, r.w = yaw_to_quaternion(yaw)
-    point.transforms, point.velocities, point.accelerations = [pose], [Twist()], [Twist()]
-    point.time_from_start.sec = int(progress)
-    point.time_from_start.nanosec = round((progress - int(progress)) * 1e9)
-    msg.points = [point]
-    return msg
-
-
-def seconds(stamp):
-    """Float seconds as the offline runner computes them for a step: integer ns times 1e-9."""
-    return (stamp.sec * 1_000_000_000 + stamp.nanosec) * 1e-9
-
-
-def wheels_msg(ns, omega_r=0.0, omega_l=0.0, applied=(0.0, 0.0)):
-    msg = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[0.0, 0.0],
-                     velocity=[omega_r, omega_l], effort=list(applied))
-    msg.header.stamp = stamp_of(ns)
-    return msg
-
-
-def inputs(odom, ref):
-    """(Measurement, Reference) of two messages, read field by field."""
-    stamp = seconds(odom.header.stamp)
-    p, q = odom.pose.pose.position, odom.pose.pose.orientation
-    m = Measurement.from_odom_fields(stamp, p.x, p.y, q.x, q.y, q.z, q.w,
-                                     odom.twist.twist.linear.x, odom.twist.twist.angular.z)
-    pt = ref.points[0]
-    t, r = pt.transforms[0].translation, pt.transforms[0].rotation
-    v, a = pt.velocities[0], pt.accelerations[0]
-    progress = seconds(pt.time_from_start)
-    return m, reference_from_fields(stamp, progress, False, t.x, t.y, r.x, r.y, r.z, r.w,
-                                    v.linear.x, v.linear.y, v.angular.z,
-                                    a.linear.x, a.linear.y, a.angular.z)
-
-
 def core(node_name):
     values = validate(CONTROLLER_SCHEMA + SHARED, config_values(node_name), node_name)
     return make_controller(values['kind'], RobotParams.from_values(values),
