@@ -173,9 +173,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         status = EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
-        # a signal that lands while the executor is between two waits invalidates the context
-        # under it; that is the same shutdown, not a failure
+    except (RCLError, RuntimeError):
+        # A signal that lands while the executor is between two waits invalidates the context
+        # under it (RCLError), or the handle of a message being taken (rclpy's take_message then
+        # raises a RuntimeError, seen under load: also ros/joint_state_publisher#117). Once the
+        # context is shut down that is the same shutdown, not a failure.
         if rclpy.ok():
             raise
     finally:
