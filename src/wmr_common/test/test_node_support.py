@@ -10,6 +10,7 @@ import pytest
 # A node whose timer callback ends the process the way the case names; run through run_node.
 PROGRAM = '''
 import sys
+import threading
 import rclpy
 from rclpy.node import Node
 from wmr_common.node_support import run_node
@@ -22,8 +23,12 @@ class Ends(Node):
         self.create_timer(0.05, self.end)
 
     def end(self):
+        context = rclpy.get_default_context()
         if CASE == 'error_after_shutdown':
-            rclpy.get_default_context().shutdown()  # what SIGINT does, then the take fails
+            context.shutdown()  # what SIGINT does, then the take fails
+            raise RuntimeError("Unable to convert call argument '0' to Python object")
+        if CASE == 'error_before_shutdown':  # the take fails, the shutdown comes a moment later
+            threading.Timer(0.3, context.shutdown).start()
             raise RuntimeError("Unable to convert call argument '0' to Python object")
         raise RuntimeError('a bug in a callback')
 
@@ -36,8 +41,9 @@ def run(case: str) -> subprocess.CompletedProcess:
                           timeout=60)
 
 
-def test_an_error_from_rclpy_once_the_context_is_shut_down_is_a_clean_exit():
-    done = run('error_after_shutdown')
+@pytest.mark.parametrize('case', ['error_after_shutdown', 'error_before_shutdown'])
+def test_an_error_from_rclpy_at_the_shutdown_is_a_clean_exit(case):
+    done = run(case)
     assert done.returncode == 0, done.stderr
     assert 'Traceback' not in done.stderr
     assert done.stdout.splitlines() == ['after_spin']  # the summary still comes

@@ -5,6 +5,7 @@ one message and a non-zero status.
 from __future__ import annotations
 
 import sys
+import time
 import weakref
 from typing import Any, Callable, Iterable, Sequence
 
@@ -151,6 +152,19 @@ def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, f
                           'type)', node_name)
 
 
+SHUTDOWN_GRACE = 2.0  # s (wall): see run_node
+
+
+def _shut_down_within(seconds: float) -> bool:
+    """Whether the default context is shut down now or within ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while rclpy.ok():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              after_spin: Callable[[Node], int] | None = None) -> int:
     """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up.
@@ -176,9 +190,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     except (RCLError, RuntimeError):
         # A signal that lands while the executor is between two waits invalidates the context
         # under it (RCLError), or the handle of a message being taken (rclpy's take_message then
-        # raises a RuntimeError, seen under load: also ros/joint_state_publisher#117). Once the
-        # context is shut down that is the same shutdown, not a failure.
-        if rclpy.ok():
+        # raises a RuntimeError, seen under load: also ros/joint_state_publisher#117). rclpy shuts
+        # the context down on the signal, possibly a moment after the error: if it does so within
+        # SHUTDOWN_GRACE, that is the same shutdown, not a failure.
+        if not _shut_down_within(SHUTDOWN_GRACE):
             raise
     finally:
         if node is not None:
