@@ -31,7 +31,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import NameValidationException
+from rclpy.exceptions import InvalidHandle, NameValidationException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.task import Future
@@ -180,9 +180,9 @@ class SupervisorNode(Node):
         self._commands.add(ns)
         if len(self._commands) > _MAX_PENDING:
             self._commands = {s for s in self._commands if s >= self._last_ns}
-        waiter = self._command_waiters.get(ns)
-        if waiter is not None and not waiter.done():
-            waiter.set_result(True)
+        for stamp, waiter in self._command_waiters.items():
+            if stamp <= ns and not waiter.done():
+                waiter.set_result(True)
 
     def _wake_up(self) -> None:
         if self._wake is not None and not self._wake.done():
@@ -390,8 +390,11 @@ class SupervisorNode(Node):
         try:
             await wake
         finally:
-            timer.cancel()
-            self.destroy_timer(timer)
+            try:
+                timer.cancel()
+                self.destroy_timer(timer)
+            except InvalidHandle:
+                pass  # the node is being destroyed at shutdown, its timers with it
         return future.done()
 
     async def _wait_until(self, condition, timeout: float) -> bool:
@@ -422,8 +425,10 @@ class SupervisorNode(Node):
         return self._wait_until(client.service_is_ready, self._timeout)
 
     async def _command_arrived(self, ns: int) -> bool:
-        """Await this step's /wheel_torque_cmd (it may have arrived already)."""
-        if ns in self._commands:
+        """Await the /wheel_torque_cmd of this step or a later one (it may have arrived already).
+        In lockstep no later one exists before this step's state; in real time a controller that
+        falls behind answers only the newest step it has, so this one may never come."""
+        if any(stamp >= ns for stamp in self._commands):
             return True
         waiter = self._command_waiters[ns] = Future()
         try:
