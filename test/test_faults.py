@@ -263,10 +263,10 @@ def stamp_ns(msg) -> int:
 
 def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
     """Lockstep; the supervisor is SIGKILLed. The plant does not wait for its state forever: each
-    step proceeds after lockstep_timeout (0.5 s here) with the controller's command, counted as a
+    step proceeds after lockstep_timeout (1.5 s here) with the controller's command, counted as a
     supervisor-missing step. No supervisor state means no verdict from the monitor; the run ends
     at the end of --fault-grace with status 1, naming the supervisor."""
-    with ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 0.5}},
+    with ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 1.5}},
                      args=('--fault-grace', '8')) as run:
         run.wait_for_sim_time(0.3)
         run.kill('supervisor')
@@ -283,7 +283,7 @@ def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
     print(f'supervisor killed: {summary}')
     assert summary['supervisor_missing'] >= 3, summary
     assert summary['command_timeouts'] == 0  # the position controller commanded every step
-    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 0.5 s: proceeding without it',
+    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 1.5 s: proceeding without it',
                      run.log('plant'))
     assert_recorded_every_step(run)
 
