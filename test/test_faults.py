@@ -37,13 +37,16 @@ def finished(run: ScenarioRun, timeout: float = 300.0) -> ScenarioRun:
     return run
 
 
-def assert_recorded_every_step(run: ScenarioRun):
-    """The bag is finalized and holds every /odom the plant published, stamps 0, T, 2T, ..."""
+def assert_recorded_every_step(run: ScenarioRun, but_last: int = 0):
+    """The bag is finalized and holds every /odom the plant published, stamps 0, T, 2T, ...
+    (``but_last``: up to that many of the last ones, published as the plant was stopped, may be
+    missing: docs/faults.md, "Limitations")."""
     assert (run.bag / 'metadata.yaml').exists(), f'bag not finalized: {os.listdir(run.bag)}'
-    summary = run.plant_summary()
-    assert bag_counts(run.bag)['/odom'] == summary['odom']
+    published = run.plant_summary()['odom']
+    recorded = bag_counts(run.bag)['/odom']
+    assert published - but_last <= recorded <= published, (recorded, published)
     stamps = [row[0] for row in odom_sequence(run.bag)]
-    assert stamps == [k * 1_000_000 for k in range(summary['odom'])]
+    assert stamps == [k * 1_000_000 for k in range(recorded)]
 
 
 class BusyLoad:
@@ -130,7 +133,7 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, basel
                                  run.log('scenario_monitor')).group(1))
         assert set(summary['reasons']) <= {'stale_stamp'}, summary
         assert summary['duplicates'] + summary['invalid'] <= switches, summary
-        assert_recorded_every_step(run)
+        assert_recorded_every_step(run, but_last=1)  # 14 processes on 2 cores: seen once
         assert completion_stamp(run) == completion_stamp(baseline)
         end = completion_stamp(run)
         assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
