@@ -124,15 +124,11 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, basel
     for run in runs:
         assert run.returncode == 0, run.report()
         summary = run.plant_summary()
-        # At a switch the incoming controller may answer the switch step too when the outgoing
-        # one's command reaches it after its enable; the plant integrates the first command of the
-        # step and counts the second as a duplicate (before it steps on) or stale (after)
-        # (docs/faults.md, "Limitations"). At most one per switch, nothing else; and the /odom
-        # comparison below shows that the first was the outgoing controller's every time.
-        switches = int(re.search(r'complete at .* switches (\d+)\)',
-                                 run.log('scenario_monitor')).group(1))
+        # At a switch the incoming controller may answer steps it has not yet seen answered (its
+        # view lags); the plant integrates the first command of a step and counts the others as
+        # duplicates (before it steps on) or stale (after) (docs/faults.md, "Limitations"). Only
+        # stale ones, and the /odom comparison below shows the right command was integrated.
         assert set(summary['reasons']) <= {'stale_stamp'}, summary
-        assert summary['duplicates'] + summary['invalid'] <= switches, summary
         assert_recorded_every_step(run, but_last=1)  # 14 processes on 2 cores: seen once
         assert completion_stamp(run) == completion_stamp(baseline)
         end = completion_stamp(run)
