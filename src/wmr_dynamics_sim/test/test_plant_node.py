@@ -8,6 +8,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -149,6 +150,26 @@ def test_publish_counts_match_what_subscribers_receive(tmp_path):
     assert (len(seen.clock), len(seen.odom), len(seen.wheels)) == (
         counts['/clock'], counts['/odom'], counts['/wheel_states'])
     assert f'{plant.step} steps' in plant.summary()
+
+
+def test_a_publish_that_fails_mid_step_is_not_counted(tmp_path):
+    """At shutdown rclpy invalidates the context from its signal thread, so a step's publishes can
+    fail part-way. The counts are what was published: here /wheel_states' publisher is gone, /clock
+    and /odom of step 0 go out again, the wheel publish raises and only it stays uncounted."""
+    graph = Graph(tmp_path)
+    try:
+        scripted = graph.add(ScriptedGraph, script=lambda step, stamp: [])
+        plant = graph.add(PlantNode)
+        graph.spin_until(lambda: scripted.odom and scripted.wheels, 10.0, 'step 0')
+        plant.destroy_publisher(plant._wheel_pub)
+        with pytest.raises(InvalidHandle):
+            plant._publish_step()
+        graph.spin_until(lambda: len(scripted.odom) == 2, 10.0, 'the second /odom')
+        graph.spin_for(0.2)
+        assert plant.publish_counts == {'/clock': 2, '/odom': 2, '/wheel_states': 1}
+        assert (len(scripted.clock), len(scripted.odom), len(scripted.wheels)) == (2, 2, 1)
+    finally:
+        graph.close()
 
 
 def test_joint_order_does_not_matter(tmp_path):

@@ -51,8 +51,9 @@ INVALID_LOG_INTERVAL = 1.0
 INVALID_REASONS = ('joints', 'effort', 'not_finite', 'stale_stamp', 'future_stamp')
 
 TOPICS = ('/clock', '/odom', '/wheel_states')
-# Held back while a step is integrated and published, so that a step is published whole or not at
-# all and the publish counts equal what subscribers (the recorder) receive.
+# Held back on the stepping thread while a step is integrated and published, so that the signal
+# handler does not interrupt it there. rclpy shuts the context down from its own signal thread, so a
+# publish can still fail at shutdown: each topic's count goes up only once its publish returned.
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _JOINT_SET = frozenset(WHEEL_JOINTS)
 
@@ -113,7 +114,7 @@ class PlantNode(Node):
         self.get_logger().info(
             f'{mode}, T = {self.config.period:g} s ({self.config.substeps} RK4 substeps), '
             f'initial pose ({self.state[0]:g}, {self.state[1]:g}, {self.state[2]:g})')
-        self._publish_atomically()
+        self._step_and_publish()
 
     # --- stepping -------------------------------------------------------------------------------
     def _publish_step(self):
@@ -130,7 +131,7 @@ class PlantNode(Node):
         x, y, qx, qy, qz, qw, v, omega = odom_fields(self._robot, s)
 
         self._clock_msg.clock = stamp
-        self._clock_pub.publish(self._clock_msg)
+        self._send('/clock', self._clock_pub, self._clock_msg)
 
         odom = self._odom_msg
         odom.header.stamp = stamp
@@ -140,26 +141,27 @@ class PlantNode(Node):
         q.x, q.y, q.z, q.w = qx, qy, qz, qw
         odom.twist.twist.linear.x = v
         odom.twist.twist.angular.z = omega
-        self._odom_pub.publish(odom)
+        self._send('/odom', self._odom_pub, odom)
 
         wheels = self._wheel_msg
         wheels.header.stamp = stamp
         wheels.position = [s[THETA_R], s[THETA_L]]
         wheels.velocity = [s[OMEGA_R], s[OMEGA_L]]
         wheels.effort = list(self._applied)
-        self._wheel_pub.publish(wheels)
+        self._send('/wheel_states', self._wheel_pub, wheels)
 
-        counts = self.publish_counts
-        counts['/clock'] += 1
-        counts['/odom'] += 1
-        counts['/wheel_states'] += 1
+    def _send(self, topic: str, publisher, msg):
+        """Publish ``msg`` and count it (an exception, as at shutdown, leaves the count alone)."""
+        publisher.publish(msg)
+        self.publish_counts[topic] += 1
 
     def _advance(self, tau_r: float, tau_l: float):
         """Integrate one period under (tau_r, tau_l) and publish the next step."""
-        self._publish_atomically(tau_r, tau_l)
+        self._step_and_publish(tau_r, tau_l)
 
-    def _publish_atomically(self, *tau):
-        """With SIGINT and SIGTERM held back: integrate under ``tau`` (if given), publish the step."""
+    def _step_and_publish(self, *tau):
+        """With SIGINT and SIGTERM held back on this thread: integrate under ``tau`` (if given),
+        publish the step."""
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
         try:
             if tau:
