@@ -273,6 +273,35 @@ def test_switch_between_modes_of_one_controller_calls_no_enable(events):
         graph.close()
 
 
+def test_a_switch_takes_a_later_command_of_the_outgoing_controller(scheme1, events):
+    """In real time a controller that falls behind answers only the newest step it has, so the
+    command of the switch step itself may never come: one of a later step will do. Here the
+    position controller cannot answer step 1 (its /wheel_states never comes, and it compensates
+    the disturbance), and a command stamped step 2 arrives instead, as from a controller that
+    skipped step 1. The switch goes through, well inside the 2 s service timeout."""
+    graph, nodes, fake, supervisor = scheme1
+    assert graph.spin_until(lambda: supervisor.started)
+    t0, t1, t2 = (k * PERIOD_NS for k in range(3))
+    run_step(graph, fake, t0, odom_msg(t0, 0.0, 0.0, 0.0), reference_msg(t0, D, 0.0, 0.0, 0.0))
+    record_publications(supervisor, events)
+    mark = len(events)
+    fake.odom.publish(odom_msg(t1, 0.0, 0.0, 0.0))
+    fake.reference.publish(reference_msg(t1, D, 0.0, math.pi / 2, 0.005))  # a corner
+    graph.spin_for(0.3)
+    assert fake.state_at(t1) is None and fake.commands_at(t1) == []  # waiting for a command
+    later = JointState(name=['right_wheel_joint', 'left_wheel_joint'], effort=[0.0, 0.0])
+    later.header.stamp = odom_msg(t2, 0.0, 0.0, 0.0).header.stamp
+    fake.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS).publish(later)
+    assert graph.spin_until(lambda: fake.state_at(t1) is not None, 1.5, 'the state of step 1')
+    state = fake.state_at(t1)
+    assert state.status[0].level == DiagnosticStatus.OK, state.status[0].message
+    assert values_of(state)['next_mode'] == 'turn'
+    assert events[mark:] == [('enable', 'position_controller', False),
+                             ('enable', 'heading_controller', True), ('hold', True),
+                             ('state', t1, 'turn')]
+    assert not supervisor.supervisor.faulted
+
+
 def test_failed_reset_is_a_published_fault_and_the_steps_go_on(events):
     graph, nodes, fake, supervisor = make_graph(events, hold_succeeds=False)
     try:
