@@ -228,9 +228,14 @@ def test_kinetic_energy_and_coriolis_does_no_work(robot, omega_r, omega_l):
     s = [0.0, 0.0, 0.0, 0.0, 0.0, omega_r, omega_l]
     expected = kinetic_energy(robot, omega_r, omega_l)
     assert model.kinetic_energy(s) == pytest.approx(expected, rel=1e-12, abs=1e-300)
+    # C Theta' = 0 exactly; in floating point it is a sum of terms that cancel, so the tolerance
+    # scales with the terms' magnitude (the centrifugal force m d w^2 and the force m d v w, each
+    # through both wheels), not with the result's
     cor = coriolis(robot, omega_r, omega_l)
-    power = abs(cor[0] * omega_r) + abs(cor[1] * omega_l)
-    assert cor @ np.array([omega_r, omega_l]) == pytest.approx(0.0, abs=1e-12 * (1.0 + power))
+    v, w = body_rates(robot, omega_r, omega_l)
+    md = robot.mass * robot.d
+    terms = (0.5 * robot.r * md * w * w + robot.c * md * abs(v * w)) * (abs(omega_r) + abs(omega_l))
+    assert cor @ np.array([omega_r, omega_l]) == pytest.approx(0.0, abs=1e-13 * terms + 1e-300)
 
 
 def test_coriolis_vanishes_only_without_offset():

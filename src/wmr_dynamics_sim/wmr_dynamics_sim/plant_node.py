@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from wmr_common.conventions import (BASE_FRAME, LEFT_WHEEL_JOINT, ODOM_FRAME, RIGHT_WHEEL_JOINT,
+from wmr_common.conventions import (BASE_FRAME, ODOM_FRAME, RIGHT_WHEEL_JOINT,
                                     WHEEL_JOINTS, step_stamp)
 from wmr_common.node_support import STEP_QOS, declare_schema, run_node
 from wmr_common.shared import SHARED
