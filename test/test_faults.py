@@ -260,24 +260,32 @@ def stamp_ns(msg) -> int:
     return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
 
 
+def killed_run(tmp_path, node: str, at: float, **kwargs) -> ScenarioRun:
+    """A lockstep run (``kwargs`` to :class:`ScenarioRun`) whose ``node`` is SIGKILLed once the sim
+    time reaches ``at``: it fails (1) naming the node; the node's status is 137, the monitor's 5
+    (stopped before a verdict), every other node's 0."""
+    with ScenarioRun(tmp_path / 'run', domain_id(), **kwargs) as run:
+        run.wait_for_sim_time(at)
+        run.kill(node)
+        run.wait(300)
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert statuses.pop(node) == '137', run.report()
+    assert statuses.pop('scenario_monitor') == '5', run.report()
+    assert set(statuses.values()) == {'0'}, run.report()
+    assert f'{node} stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
+    return run
+
+
 def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
     """Lockstep; the supervisor is SIGKILLed. The plant does not wait for its state forever: each
     step proceeds after lockstep_timeout (1.5 s here) with the controller's command, counted as a
     supervisor-missing step. No supervisor state means no verdict from the monitor; the run ends
     at the end of --fault-grace with status 1, naming the supervisor."""
-    with ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'lockstep_timeout': 1.5}},
-                     args=('--fault-grace', '8')) as run:
-        run.wait_for_sim_time(0.3)
-        run.kill('supervisor')
-        run.wait(180)
-    assert run.returncode == 1, run.report()
-    statuses = run.statuses()
-    assert statuses.pop('supervisor') == '137'
-    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    assert set(statuses.values()) == {'0'}, run.report()
+    run = killed_run(tmp_path, 'supervisor', 0.3, params={'plant': {'lockstep_timeout': 1.5}},
+                     args=('--fault-grace', '8'))
     assert 'supervisor stopped during the run (status 137 (killed by SIGKILL))' in run.stderr
     assert 'no verdict within 8 s of supervisor stopping: stopping the graph' in run.stderr
-    assert 'supervisor stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
     summary = run.plant_summary()
     print(f'supervisor killed: {summary}')
     assert summary['supervisor_missing'] >= 3, summary
@@ -295,18 +303,8 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
     from rosbags.highlevel import AnyReader
 
     from wmr_analysis import bag_reader
-    with ScenarioRun(tmp_path / 'run', domain_id(), params={'recorder': {'chunk_size': 16384}},
-                     args=('--fault-grace', '0')) as run:
-        run.wait_for_sim_time(1.0)
-        run.kill('recorder')
-        run.wait(300)
-    assert run.returncode == 1, run.report()
-    statuses = run.statuses()
-    assert statuses.pop('recorder') == '137'
-    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    assert set(statuses.values()) == {'0'}, run.report()
-    assert 'recorder stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
-
+    run = killed_run(tmp_path, 'recorder', 1.0, params={'recorder': {'chunk_size': 16384}},
+                     args=('--fault-grace', '0'))
     assert sorted(os.listdir(run.bag)) == ['bag_0.mcap']
     with pytest.raises(bag_reader.BagReadError, match='bag_recover'):
         list(bag_reader.iter_raw(str(run.bag)))
