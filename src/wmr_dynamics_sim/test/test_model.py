@@ -218,7 +218,10 @@ def test_mass_matrix_is_the_hessian_of_the_kinetic_energy(robot):
     t = lambda x: kinetic_energy(robot, x[0], x[1])  # noqa: E731
     expected = np.array([[t(e[i] + e[j]) - t(e[i]) - t(e[j]) if i != j else 2.0 * t(e[i])
                           for j in range(2)] for i in range(2)])
-    np.testing.assert_allclose(mass_matrix(robot), expected, rtol=1e-12)
+    # the off-diagonal polarisation is a difference of energies up to |M| larger than itself: its
+    # rounding scales with the largest entry
+    np.testing.assert_allclose(mass_matrix(robot), expected, rtol=1e-12,
+                               atol=1e-12 * np.abs(expected).max())
 
 
 @SETTINGS
