@@ -1,6 +1,7 @@
 """The controller node on a real rclpy graph: one private context, one executor, the node under test
 and a test node that plays the plant and the generator (publishes /odom, /wheel_states and
-/reference for hand-made stamps) and the supervisor (calls ~/enable).
+/reference for hand-made stamps) and the supervisor (calls ~/enable, hands each step over with the
+/supervisor/state of the step before).
 
 Expected torques come from a controller core built here from the parameter files through the
 offline route (``load_parameter_files`` + ``validate``), not through the node.
@@ -14,6 +15,7 @@ import subprocess
 import sys
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -30,7 +32,8 @@ from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import inputs, odom_msg, reference_msg, seconds, stamp_of, wheels_msg  # noqa: E402
+from messages import (inputs, ns_of, odom_msg, reference_msg, seconds, stamp_of,  # noqa: E402
+                      wheels_msg)
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
@@ -60,11 +63,13 @@ def observe(core, wheels: JointState):
 
 
 class FakeSupervisorPlant(Node):
-    """Publishes /odom, /wheel_states and /reference, records /wheel_torque_cmd, calls the
-    controller's enable."""
+    """Publishes /odom, /wheel_states, /reference and /supervisor/state, records /wheel_torque_cmd,
+    calls the controller's enable."""
 
     def __init__(self, controller, **kwargs):
         super().__init__('fake_plant', **kwargs)
+        self.controller = controller
+        self.state = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
         self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
         self.reference = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
@@ -75,6 +80,15 @@ class FakeSupervisorPlant(Node):
 
     def stamps(self):
         return [c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec for c in self.commands]
+
+    def hand(self, ns, to=None):
+        """The supervisor state of the step before ``ns``, naming ``to`` (default: the controller
+        under test) as the controller of step ``ns``."""
+        msg = DiagnosticArray()
+        msg.header.stamp = stamp_of(ns - PERIOD_NS)
+        msg.status = [DiagnosticStatus(name='supervisor', values=[
+            KeyValue(key='next_controller', value=to or self.controller)])]
+        self.state.publish(msg)
 
 
 @pytest.fixture
@@ -90,6 +104,7 @@ def setup_controller(graph, kind='position', **kwargs):
     assert graph.spin_until(lambda: fake.odom.get_subscription_count() >= 1
                             and fake.reference.get_subscription_count() >= 1
                             and fake.wheels.get_subscription_count() >= 1
+                            and fake.state.get_subscription_count() >= 1
                             and controller.count_subscribers('wheel_torque_cmd') >= 2)
     return controller, fake
 
@@ -98,7 +113,10 @@ def set_enabled(graph, fake, value):
     return graph.call(fake.enable, SetBool.Request(data=value))
 
 
-def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None):
+def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None, hand=True):
+    """The inputs of step ``ns`` and (``hand``) the state that hands it to the controller."""
+    if hand:
+        fake.hand(ns)
     fake.odom.publish(odom or odom_msg(ns, 0.0, 0.0, 0.0, 0.0, 0.0))
     fake.wheels.publish(wheels or wheels_msg(ns, 0.0, 0.0, (0.0, 0.0)))
     fake.reference.publish(ref or reference_msg(ns, 0.01, 0.0, 0.0))
@@ -140,7 +158,8 @@ def test_publishes_only_while_enabled_once_per_stamp(graph):
     assert fake.stamps() == [a, b]
 
     # a switch: the outgoing controller has answered step d; enabling this one must not answer it
-    publish_step(graph, fake, d)
+    fake.hand(d, to='heading_controller')
+    publish_step(graph, fake, d, hand=False)
     other = JointState(name=['right_wheel_joint', 'left_wheel_joint'], effort=[0.0, 0.0])
     other.header.stamp = stamp_of(d)
     fake.command.publish(other)
@@ -158,6 +177,49 @@ def test_publishes_only_while_enabled_once_per_stamp(graph):
     for command in fake.commands:
         assert list(command.name) == ['right_wheel_joint', 'left_wheel_joint']
         assert len(command.effort) == 2
+
+
+def test_a_step_is_answered_once_the_state_before_it_hands_it_over(graph):
+    """Step 0 needs only enable(true); step k > 0 also the /supervisor/state of step k - 1 naming
+    this node as next_controller, whenever that comes."""
+    controller, fake = setup_controller(graph)
+    set_enabled(graph, fake, True)
+    publish_step(graph, fake, 0, hand=False)
+    assert graph.spin_until(lambda: fake.stamps() == [0])
+    one, two = PERIOD_NS, 2 * PERIOD_NS
+    publish_step(graph, fake, one, hand=False)
+    graph.spin_for(0.3)
+    assert fake.stamps() == [0]  # complete, enabled, but not handed over
+    fake.hand(one, to='heading_controller')
+    graph.spin_for(0.3)
+    assert fake.stamps() == [0]  # handed to another controller
+    fake.hand(two)  # a state for a later step hands over that one, not this one
+    graph.spin_for(0.3)
+    assert fake.stamps() == [0]
+    fake.hand(one)
+    assert graph.spin_until(lambda: fake.stamps() == [0, one])
+    publish_step(graph, fake, two, hand=False)  # handed over before its inputs came
+    assert graph.spin_until(lambda: fake.stamps() == [0, one, two])
+
+
+def test_at_a_switch_a_lagging_incoming_controller_answers_nothing_of_the_outgoing_ones(graph):
+    """The race the hand-over closes: the incoming controller is enabled at the switch decided at
+    step k before it has seen steps k - 1 and k or their commands (its process was behind). Those
+    steps were handed to the outgoing controller, so it answers neither, and answers k + 1 once the
+    state of k names it."""
+    controller, fake = setup_controller(graph)
+    k = 5 * PERIOD_NS
+    set_enabled(graph, fake, True)  # the supervisor's enable arrives first
+    for ns in (k - PERIOD_NS, k):  # then the steps, handed to the outgoing controller
+        fake.hand(ns, to='heading_controller')
+        publish_step(graph, fake, ns, hand=False)
+    graph.spin_for(0.3)
+    assert fake.stamps() == []
+    fake.hand(k + PERIOD_NS)
+    publish_step(graph, fake, k + PERIOD_NS, hand=False)
+    assert graph.spin_until(lambda: fake.stamps() == [k + PERIOD_NS])
+    graph.spin_for(0.2)
+    assert fake.stamps() == [k + PERIOD_NS]
 
 
 CASES = [  # (odom, wheel rates and torques applied over the last period, reference)
@@ -186,6 +248,7 @@ def test_torques_equal_the_core_for_the_same_inputs(graph, kind):
     for k, case in enumerate(CASES, start=1):
         odom, wheels, ref = case_messages(k, *case)
         count = len(fake.commands)
+        fake.hand(ns_of(odom.header.stamp))
         fake.reference.publish(ref)  # reference first this time: the order must not matter
         fake.wheels.publish(wheels)
         fake.odom.publish(odom)
@@ -207,6 +270,7 @@ def test_observer_follows_the_wheels_while_disabled(graph):
     core = expected_core('position_controller')
     for k, case in enumerate(CASES, start=1):
         odom, wheels, ref = case_messages(k, *case)
+        fake.hand(ns_of(odom.header.stamp))
         fake.wheels.publish(wheels)
         fake.odom.publish(odom)
         fake.reference.publish(ref)
@@ -222,6 +286,7 @@ def test_with_compensation_the_step_waits_for_its_wheel_states(graph):
     controller, fake = setup_controller(graph)
     set_enabled(graph, fake, True)
     ns = PERIOD_NS
+    fake.hand(ns)
     fake.odom.publish(odom_msg(ns, 0.0, 0.0, 0.0, 0.0, 0.0))
     fake.reference.publish(reference_msg(ns, 0.01, 0.0, 0.0))
     graph.spin_for(0.3)
@@ -235,6 +300,7 @@ def test_without_compensation_no_wheel_states_are_needed(graph):
         graph, parameter_overrides=[Parameter('disturbance_compensation', value=False)])
     set_enabled(graph, fake, True)
     odom, wheels, ref = case_messages(1, *CASES[1])
+    fake.hand(PERIOD_NS)
     fake.odom.publish(odom)
     fake.reference.publish(ref)
     assert graph.spin_until(lambda: len(fake.commands) == 1)

@@ -8,17 +8,24 @@ a different ``kind``. The node:
   parameters, and refuses a ``kind`` that is not the executable's;
 * feeds every ``/wheel_states`` (wheel rates, torque applied over the last period) to the core's
   disturbance observer -- enabled or not, as the offline runner does for every controller;
-* keeps the newest ``/odom`` and ``/reference`` (by stamp); when both carry the same stamp, the
-  observer has seen that stamp's ``/wheel_states`` (only needed with disturbance compensation on)
-  and the node is enabled, publishes ``/wheel_torque_cmd`` for that stamp, once;
+* keeps the newest ``/odom`` and ``/reference`` (by stamp); when both carry the same stamp t_k,
+  the observer has seen that stamp's ``/wheel_states`` (only needed with disturbance compensation
+  on), the node is enabled and the step is handed to it, publishes ``/wheel_torque_cmd`` for that
+  stamp, once;
 * offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
 
+A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (no state precedes
+it), step k > 0 by the ``/supervisor/state`` of step k - 1 when its ``next_controller`` names this
+node. The service says who may command, the state says from which step: at a switch decided at
+step k the outgoing controller answers step k (the state of k - 1 named it) and the incoming one
+answers from step k + 1 (the state of k names it), whatever order its messages and the enable
+call reach it in -- never two controllers' commands for one step. Without supervisor states no step
+after 0 is answered, and the plant applies zero torque after its timeout.
+
 While disabled it keeps receiving, so on ``enable(true)`` it can answer at once: if the newest step
-is complete and no command for its stamp has been seen on ``/wheel_torque_cmd`` (from this node or
-the one that was enabled before), the node answers it in the service callback. That is
-what gives step 0 its command when the supervisor enables the initial controller after the plant
-has published the first step; at a switch the outgoing controller has already answered the step,
-so the incoming one waits for the next.
+is complete, handed to it and unanswered on ``/wheel_torque_cmd``, the node answers it in the
+service callback. That is what gives step 0 its command when the supervisor enables the initial
+controller after the plant has published the first step.
 
 The helpers :func:`stamp_nanoseconds`, :func:`stamp_seconds`, :func:`measurement_from_odom` and
 :func:`reference_from_message` turn the interface's messages into the cores' numbers; the
@@ -28,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -43,6 +51,7 @@ from wmr_common.shared import SHARED, Limits, RobotParams
 from .controllers import CONTROLLER_SCHEMA, make_controller
 
 _NO_STAMP = -1
+_HANDED_KEPT = 64  # stamps of recent steps handed to this node, kept for late inputs
 
 
 def stamp_nanoseconds(stamp) -> int:
@@ -124,11 +133,15 @@ class ControllerNode(Node):
         self._reference_ns = _NO_STAMP
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
         self._answered_ns = _NO_STAMP  # newest stamp with a command on /wheel_torque_cmd (anyone's)
+        self._period_ns = round(values['control_period'] * 1e9)
+        self._handed: set[int] = {0}  # stamps of the steps handed to this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS)
         self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS)
         self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
+                                 STEP_QOS)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.get_logger().info(
             f'{kind} controller ready, disabled (kp={values["kp"]}, kd={values["kd"]}, '
@@ -166,6 +179,17 @@ class ControllerNode(Node):
         if ns > self._answered_ns:
             self._answered_ns = ns
 
+    def _on_supervisor_state(self, msg: DiagnosticArray) -> None:
+        """A state of step k that names this node as ``next_controller`` hands it step k + 1."""
+        if not msg.status:
+            return
+        if any(kv.key == 'next_controller' and kv.value == self.get_name()
+               for kv in msg.status[0].values):
+            self._handed.add(stamp_nanoseconds(msg.header.stamp) + self._period_ns)
+            if len(self._handed) > _HANDED_KEPT:
+                self._handed.remove(min(self._handed))
+            self._answer()
+
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         state = 'enabled' if request.data else 'disabled'
         response.success = True
@@ -182,7 +206,7 @@ class ControllerNode(Node):
         """Publish the command for the newest complete stamp unless it has one already."""
         ns = self._odom_ns
         if (not self.enabled or ns != self._reference_ns or ns <= self._answered_ns
-                or (self._needs_wheels and ns != self._observed_ns)):
+                or (self._needs_wheels and ns != self._observed_ns) or ns not in self._handed):
             return
         tau_r, tau_l = self.core.torques(measurement_from_odom(self._odom),
                                          reference_from_message(self._reference))

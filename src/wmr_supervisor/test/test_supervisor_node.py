@@ -17,7 +17,7 @@ import subprocess
 import sys
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -36,7 +36,7 @@ from wmr_supervisor.supervisor_node import SupervisorNode
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
+from messages import inputs, ns_of, odom_msg, reference_msg, stamp_of, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
@@ -92,6 +92,7 @@ class FakePlantGenerator(Node):
         self.commands, self.states = [], []
         self.create_subscription(JointState, 'wheel_torque_cmd', self.commands.append, STEP_QOS)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.states.append, STEP_QOS)
+        self.state_pub = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self.create_service(SetBool, 'trajectory_generator/hold', self._on_hold)
 
     def _on_hold(self, request, response):
@@ -106,6 +107,14 @@ class FakePlantGenerator(Node):
         self.odom.publish(odom)
         self.wheels.publish(wheels or wheels_msg(ns))
         self.reference.publish(ref)
+
+    def hand_over(self, ns, controller):
+        """A /supervisor/state of step ``ns`` that only names ``controller`` as next_controller."""
+        msg = DiagnosticArray()
+        msg.header.stamp = stamp_of(ns)
+        msg.status = [DiagnosticStatus(name='supervisor', values=[
+            KeyValue(key='next_controller', value=controller)])]
+        self.state_pub.publish(msg)
 
     def state_at(self, ns):
         found = [s for s in self.states if ns_of(s.header.stamp) == ns]
@@ -156,7 +165,8 @@ def run_step(graph, fake, ns, odom, ref, wheels=None):
     return fake.state_at(ns)
 
 
-STEP_KEYS = ({'mode', 'controller', 'next_mode', 'reference_held', 'V.track', 'V.turn'}
+STEP_KEYS = ({'mode', 'controller', 'next_mode', 'next_controller', 'reference_held', 'V.track',
+              'V.turn'}
              | {f'signal.{name}' for name in BASE_SIGNALS + ('V', 'time_in_mode', 'mlf')})
 TRANSITION_KEYS = {'transition.edge', 'transition.source', 'transition.target', 'transition.guard',
                    'mlf.v_end', 'mlf.v_prev_end', 'mlf.held'}
@@ -183,6 +193,7 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     assert set(kv) == STEP_KEYS
     assert (kv['mode'], kv['controller'], kv['next_mode'], kv['reference_held']) == \
         ('track', 'position_controller', 'track', 'false')
+    assert kv['next_controller'] == 'position_controller'  # hands it step 1
     assert kv['V.track'] == repr(position.lyapunov(*inputs(odom0, ref0)))
     assert kv['V.turn'] == repr(heading.lyapunov(*inputs(odom0, ref0)))
 
@@ -193,6 +204,7 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     kv = values_of(state)
     assert set(kv) == STEP_KEYS | TRANSITION_KEYS
     assert (kv['mode'], kv['next_mode'], kv['reference_held']) == ('track', 'turn', 'true')
+    assert kv['next_controller'] == 'heading_controller'
     assert math.isclose(float(kv['signal.abs_heading_error']), math.pi / 2, rel_tol=1e-12)
     assert (kv['transition.edge'], kv['transition.source'], kv['transition.target']) == \
         ('corner', 'track', 'turn')
@@ -214,6 +226,7 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     kv = values_of(state)
     assert (kv['mode'], kv['controller'], kv['next_mode'], kv['reference_held']) == \
         ('turn', 'heading_controller', 'track', 'false')
+    assert kv['next_controller'] == 'position_controller'
     assert kv['signal.reference_held'] == '1.0'
     assert (kv['transition.edge'], kv['transition.source'], kv['transition.target']) == \
         ('aligned', 'turn', 'track')
@@ -261,6 +274,9 @@ def test_switch_between_modes_of_one_controller_calls_no_enable(events):
                                 reference_msg(t2, D, 0.0, math.pi / 2, 0.005)))
         assert (kv['mode'], kv['next_mode'], kv['transition.edge']) == ('turn', 'settle', 'aligned')
         mark = len(events)
+        # the 600 steps in settle are skipped: a state of the step before t3, as the supervisor
+        # would have published it, hands t3 to the position controller
+        fake.hand_over(t3 - PERIOD_NS, 'position_controller')
         kv = values_of(run_step(graph, fake, t3, odom_msg(t3, 0.0, 0.0, math.pi / 2),
                                 reference_msg(t3, D, 0.0, math.pi / 2, 0.6)))
         assert (kv['mode'], kv['controller'], kv['next_mode'], kv['transition.edge']) == \

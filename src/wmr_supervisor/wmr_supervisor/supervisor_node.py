@@ -116,6 +116,7 @@ class SupervisorNode(Node):
         self.transitions: list[TransitionRecord] = []
         self.started = False
         self._held = False
+        self.enabled_controller: str | None = None  # the one this node has enabled, if any
         self._cores: dict[str, object] = {}
         self._signals: SignalComputer | None = None
         self._odom: dict[int, Odometry] = {}
@@ -229,11 +230,10 @@ class SupervisorNode(Node):
         initial = self.automaton.modes[self.automaton.initial_mode].controller
         for controller in self._enable:
             if controller != initial:
-                reason = await self._set(self._enable[controller], False,
-                                         f'enable(false) on {controller}')
+                reason = await self._set_enabled(controller, False)
                 if reason is not None:
                     return reason
-        return await self._set(self._enable[initial], True, f'enable(true) on {initial}')
+        return await self._set_enabled(initial, True)
 
     async def _read_controller(self, controller: str) -> str | None:
         """Read the controller's kind and gains from its node and build its core (for V)."""
@@ -290,10 +290,10 @@ class SupervisorNode(Node):
             return (f'no /wheel_torque_cmd for stamp {decision.stamp!r} from {source} within '
                     f'{self._timeout:g} s')
         if source != target:
-            reason = await self._set(self._enable[source], False, f'enable(false) on {source}')
+            reason = await self._set_enabled(source, False)
             if reason is not None:
                 return reason
-            reason = await self._set(self._enable[target], True, f'enable(true) on {target}')
+            reason = await self._set_enabled(target, True)
             if reason is not None:
                 return reason
         for reset in decision.resets:
@@ -310,6 +310,7 @@ class SupervisorNode(Node):
         pairs = [('mode', decision.mode),
                  ('controller', self.automaton.modes[decision.mode].controller),
                  ('next_mode', decision.next_mode),
+                 ('next_controller', self.enabled_controller or 'none'),
                  ('reference_held', _flag(self._held))]
         signals = decision.signals
         pairs += [(f'V.{mode}', _text(signals[f'V.{mode}'])) for mode in self.automaton.modes]
@@ -343,7 +344,8 @@ class SupervisorNode(Node):
         the newest /odom seen (zero if none), the initial mode, no V or signal values."""
         mode = self.supervisor.mode
         pairs = [('mode', mode), ('controller', self.automaton.modes[mode].controller),
-                 ('next_mode', mode), ('reference_held', _flag(self._held))]
+                 ('next_mode', mode), ('next_controller', self.enabled_controller or 'none'),
+                 ('reference_held', _flag(self._held))]
         msg = self._array(self._latest_stamp or Time(), mode, True, pairs)
         self._state_publisher.publish(msg)
         self._state_publisher.wait_for_all_acked(Duration(seconds=1.0))
@@ -435,6 +437,19 @@ class SupervisorNode(Node):
             return await self._wait_for(waiter, self._timeout)
         finally:
             self._command_waiters.pop(ns, None)
+
+    async def _set_enabled(self, controller: str, value: bool) -> str | None:
+        """``enable(value)`` on ``controller``, keeping :attr:`enabled_controller` (the controller
+        enabled for the next step, which ``next_controller`` in the state names) up to date; the
+        reason it failed, or None. After a failed call it is left as it was."""
+        reason = await self._set(self._enable[controller], value,
+                                 f'enable({_flag(value)}) on {controller}')
+        if reason is None:
+            if value:
+                self.enabled_controller = controller
+            elif self.enabled_controller == controller:
+                self.enabled_controller = None
+        return reason
 
     async def _set(self, client, value: bool, what: str) -> str | None:
         """Call a std_srvs/SetBool service and await its answer; the reason it failed, or None."""
