@@ -203,7 +203,8 @@ class ControllerNode(Node):
 
     # --- the step --------------------------------------------------------------------------------
     def _answer(self) -> None:
-        """Publish the command for the newest complete stamp unless it has one already."""
+        """Publish the command for the newest complete stamp, if it is handed to this node and has
+        no command yet."""
         ns = self._odom_ns
         if (not self.enabled or ns != self._reference_ns or ns <= self._answered_ns
                 or (self._needs_wheels and ns != self._observed_ns) or ns not in self._handed):
