@@ -124,8 +124,8 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, basel
     for run in runs:
         assert run.returncode == 0, run.report()
         summary = run.plant_summary()
-        # one command per step: the state of the step before hands each step to one controller,
-        # also at a switch whose incoming controller lags behind (docs/faults.md, fix 9)
+        # one command per step: the newest supervisor state before a step hands it to one
+        # controller, also at a switch whose incoming controller lags behind (docs/faults.md, fix 9)
         assert summary['invalid'] == 0 and summary['duplicates'] == 0, summary
         assert_recorded_every_step(run, but_last=1)  # 14 processes on 2 cores: seen once
         assert completion_stamp(run) == completion_stamp(baseline)
@@ -246,7 +246,6 @@ def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_
 
 # The plant's command_timeout in the controller-kill run [steps of 1 ms]; and the robot (config/robot.yaml)
 TIMEOUT_STEPS = 20
-STEP_NS = 1_000_000  # the control period (config/robot.yaml)
 MASS, INERTIA, D = 5.0, 0.01, 0.01
 
 
@@ -276,13 +275,12 @@ def killed_run(tmp_path, node: str, at: float, **kwargs) -> ScenarioRun:
     return run
 
 
-def test_supervisor_killed_the_robot_gets_zero_torque_and_the_run_fails_clearly(tmp_path):
-    """Lockstep; the supervisor is SIGKILLed. No state hands a step to a controller any more, so
-    no step after the last one handed over gets a command: the plant waits lockstep_timeout (1.5 s
-    here) for each, then applies zero torque and steps on (command timeouts, supervisor-missing
-    steps). No supervisor state means no verdict from the monitor; the run ends at the end of
-    --fault-grace with status 1, naming the supervisor."""
-    from wmr_analysis import bag_reader
+def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
+    """Lockstep; the supervisor is SIGKILLed. The plant does not wait for its state forever: each
+    step proceeds after lockstep_timeout (1.5 s here) with the controller's command (the newest
+    state it saw named it), counted as a supervisor-missing step. No supervisor state means no
+    verdict from the monitor; the run ends at the end of --fault-grace with status 1, naming the
+    supervisor."""
     run = killed_run(tmp_path, 'supervisor', 0.3, params={'plant': {'lockstep_timeout': 1.5}},
                      args=('--fault-grace', '8'))
     assert 'supervisor stopped during the run (status 137 (killed by SIGKILL))' in run.stderr
@@ -290,22 +288,10 @@ def test_supervisor_killed_the_robot_gets_zero_torque_and_the_run_fails_clearly(
     summary = run.plant_summary()
     print(f'supervisor killed: {summary}')
     assert summary['supervisor_missing'] >= 3, summary
-    # every step without a state had no command, but up to two: the supervisor's last state may
-    # reach the controller (which answers the step it hands over) and not the plant, which then
-    # misses the state of that step and of the next
-    assert summary['supervisor_missing'] - 2 <= summary['command_timeouts'] <= \
-        summary['supervisor_missing'], summary
-    log = run.log('plant')
-    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 1.5 s: proceeding without it', log)
-    assert re.search(r'no valid /wheel_torque_cmd for t = [\d.]+ s within 1.5 s: zero torque', log)
+    assert summary['command_timeouts'] == 0  # the position controller commanded every step
+    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 1.5 s: proceeding without it',
+                     run.log('plant'))
     assert_recorded_every_step(run)
-    # /wheel_states at t_k+1 carries the torque applied over [t_k, t_k+1): from two steps after the
-    # last command on, zero
-    last = max(stamp_ns(m.message)
-               for m in bag_reader.iter_messages(str(run.bag), ['/wheel_torque_cmd']))
-    applied = [tuple(m.message.effort) for m in bag_reader.iter_messages(str(run.bag), ['/wheel_states'])
-               if stamp_ns(m.message) >= last + 2 * STEP_NS]
-    assert len(applied) >= 2 and set(applied) == {(0.0, 0.0)}, applied
 
 
 def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):

@@ -7,8 +7,8 @@ for, and waits for the same inputs before it answers, so a step has the same hop
 - plant: publishes /clock, /odom, /wheel_states for step k; waits for /wheel_torque_cmd and
   /supervisor/state of step k; then step k+1;
 - generator: on /clock publishes /reference;
-- controller (enabled / disabled): on /odom + /wheel_states + /reference of a stamp and the
-  /supervisor/state of the step before (the hand-over; step 0 without), publishes
+- controller (enabled / disabled): on /odom + /wheel_states + /reference of a stamp, once the
+  /supervisor/state of the step before has come (the hand-over; step 0 without), publishes
   /wheel_torque_cmd if enabled;
 - supervisor: on /odom + /reference publishes /supervisor/state;
 - sink (recorder, monitor): subscribes to every topic.
@@ -133,23 +133,22 @@ class Controller(Joiner):
                                 ('/reference', MultiDOFJointTrajectory)])
         self.enabled = enabled
         self.pub = self.create_publisher(JointState, '/wheel_torque_cmd', STEP_QOS)
-        self.handed, self.ready = {0}, {}  # stamps handed over by a state; stamps with all inputs
+        self.newest_state, self.ready = -1, {}  # newest state stamp; stamps with all inputs
         self.create_subscription(DiagnosticArray, '/supervisor/state', self.on_state, STEP_QOS)
 
     def on_state(self, msg):
-        key = _key(msg.header.stamp) + PERIOD_NS
-        self.handed.add(key)
-        self.command(key)
+        self.newest_state = max(self.newest_state, _key(msg.header.stamp))
+        for key in [k for k in self.ready if k <= self.newest_state + PERIOD_NS]:
+            self.command(self.ready.pop(key))
 
     def answer(self, stamp):
-        self.ready[_key(stamp)] = stamp
-        self.command(_key(stamp))
+        key = _key(stamp)
+        if key == 0 or key <= self.newest_state + PERIOD_NS:
+            self.command(stamp)
+        else:
+            self.ready[key] = stamp
 
-    def command(self, key):
-        if key not in self.handed or key not in self.ready:
-            return
-        self.handed.discard(key)
-        stamp = self.ready.pop(key)
+    def command(self, stamp):
         if self.enabled:
             cmd = JointState(name=list(WHEEL_JOINTS), effort=[0.0, 0.0])
             cmd.header.stamp = stamp

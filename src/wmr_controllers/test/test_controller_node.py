@@ -180,8 +180,8 @@ def test_publishes_only_while_enabled_once_per_stamp(graph):
 
 
 def test_a_step_is_answered_once_the_state_before_it_hands_it_over(graph):
-    """Step 0 needs only enable(true); step k > 0 also the /supervisor/state of step k - 1 naming
-    this node as next_controller, whenever that comes."""
+    """Step 0 needs only enable(true); step k > 0 also a /supervisor/state from before t_k, the
+    newest of them naming this node as next_controller, whenever that comes."""
     controller, fake = setup_controller(graph)
     set_enabled(graph, fake, True)
     publish_step(graph, fake, 0, hand=False)
@@ -200,6 +200,11 @@ def test_a_step_is_answered_once_the_state_before_it_hands_it_over(graph):
     assert graph.spin_until(lambda: fake.stamps() == [0, one])
     publish_step(graph, fake, two, hand=False)  # handed over before its inputs came
     assert graph.spin_until(lambda: fake.stamps() == [0, one, two])
+    # real time under load: the supervisor skipped steps 2 and 3, the newest earlier state (of
+    # step 1) hands step 4 over
+    four = 4 * PERIOD_NS
+    publish_step(graph, fake, four, hand=False)
+    assert graph.spin_until(lambda: fake.stamps() == [0, one, two, four])
 
 
 def test_at_a_switch_a_lagging_incoming_controller_answers_nothing_of_the_outgoing_ones(graph):

@@ -15,12 +15,13 @@ a different ``kind``. The node:
 * offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
 
 A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (no state precedes
-it), step k > 0 by the ``/supervisor/state`` of step k - 1 when its ``next_controller`` names this
-node. The service says who may command, the state says from which step: at a switch decided at
-step k the outgoing controller answers step k (the state of k - 1 named it) and the incoming one
-answers from step k + 1 (the state of k names it), whatever order its messages and the enable
-call reach it in -- never two controllers' commands for one step. Without supervisor states no step
-after 0 is answered, and the plant applies zero torque after its timeout.
+it), step k > 0 by the newest ``/supervisor/state`` it has seen from before t_k, when that state's
+``next_controller`` names this node. The service says who may command, the state says from which
+step: at a switch decided at step k every state before t_k names the outgoing controller, so the
+incoming one answers from step k + 1 (the state of k names it), whatever order its messages and
+the enable call reach it in. In lockstep that is never two controllers' commands for one step. In
+real time the supervisor may skip steps under load, which is why the newest earlier state, not
+exactly that of step k - 1, hands a step over.
 
 While disabled it keeps receiving, so on ``enable(true)`` it can answer at once: if the newest step
 is complete, handed to it and unanswered on ``/wheel_torque_cmd``, the node answers it in the
@@ -51,7 +52,7 @@ from wmr_common.shared import SHARED, Limits, RobotParams
 from .controllers import CONTROLLER_SCHEMA, make_controller
 
 _NO_STAMP = -1
-_HANDED_KEPT = 64  # stamps of recent steps handed to this node, kept for late inputs
+_STATES_KEPT = 64  # recent /supervisor/state stamps (and whether they name this node)
 
 
 def stamp_nanoseconds(stamp) -> int:
@@ -133,8 +134,7 @@ class ControllerNode(Node):
         self._reference_ns = _NO_STAMP
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
         self._answered_ns = _NO_STAMP  # newest stamp with a command on /wheel_torque_cmd (anyone's)
-        self._period_ns = round(values['control_period'] * 1e9)
-        self._handed: set[int] = {0}  # stamps of the steps handed to this node
+        self._states: dict[int, bool] = {}  # stamp -> whether that state names this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS)
@@ -180,15 +180,22 @@ class ControllerNode(Node):
             self._answered_ns = ns
 
     def _on_supervisor_state(self, msg: DiagnosticArray) -> None:
-        """A state of step k that names this node as ``next_controller`` hands it step k + 1."""
         if not msg.status:
             return
-        if any(kv.key == 'next_controller' and kv.value == self.get_name()
-               for kv in msg.status[0].values):
-            self._handed.add(stamp_nanoseconds(msg.header.stamp) + self._period_ns)
-            if len(self._handed) > _HANDED_KEPT:
-                self._handed.remove(min(self._handed))
-            self._answer()
+        name = self.get_name()
+        self._states[stamp_nanoseconds(msg.header.stamp)] = any(
+            kv.key == 'next_controller' and kv.value == name for kv in msg.status[0].values)
+        if len(self._states) > _STATES_KEPT:
+            del self._states[min(self._states)]
+        self._answer()
+
+    def _handed(self, ns: int) -> bool:
+        """Whether step ``ns`` is handed to this node: step 0 always; a later one when the newest
+        state seen from before it names this node."""
+        if ns == 0:
+            return True
+        earlier = [stamp for stamp in self._states if stamp < ns]
+        return bool(earlier) and self._states[max(earlier)]
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         state = 'enabled' if request.data else 'disabled'
@@ -207,7 +214,7 @@ class ControllerNode(Node):
         no command yet."""
         ns = self._odom_ns
         if (not self.enabled or ns != self._reference_ns or ns <= self._answered_ns
-                or (self._needs_wheels and ns != self._observed_ns) or ns not in self._handed):
+                or (self._needs_wheels and ns != self._observed_ns) or not self._handed(ns)):
             return
         tau_r, tau_l = self.core.torques(measurement_from_odom(self._odom),
                                          reference_from_message(self._reference))
