@@ -8,6 +8,7 @@ To import this module from a test anywhere in the tree (pytest runs with ``--imp
 from __future__ import annotations
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -46,6 +47,16 @@ def wheels_msg(ns, omega_r=0.0, omega_l=0.0, applied=(0.0, 0.0)) -> JointState:
     msg = JointState(name=['right_wheel_joint', 'left_wheel_joint'], position=[0.0, 0.0],
                      velocity=[omega_r, omega_l], effort=list(applied))
     msg.header.stamp = stamp_of(ns)
+    return msg
+
+
+def hand_over_msg(ns, controller) -> DiagnosticArray:
+    """A /supervisor/state of step ``ns`` with only ``next_controller``: it hands the next step
+    to ``controller``."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp_of(ns)
+    msg.status = [DiagnosticStatus(name='supervisor', values=[
+        KeyValue(key='next_controller', value=controller)])]
     return msg
 
 

@@ -15,7 +15,7 @@ import subprocess
 import sys
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,8 +32,8 @@ from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import (inputs, ns_of, odom_msg, reference_msg, seconds, stamp_of,  # noqa: E402
-                      wheels_msg)
+from messages import (hand_over_msg, inputs, ns_of, odom_msg, reference_msg,  # noqa: E402
+                      seconds, stamp_of, wheels_msg)
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
@@ -84,11 +84,7 @@ class FakeSupervisorPlant(Node):
     def hand(self, ns, to=None):
         """The supervisor state of the step before ``ns``, naming ``to`` (default: the controller
         under test) as the controller of step ``ns``."""
-        msg = DiagnosticArray()
-        msg.header.stamp = stamp_of(ns - PERIOD_NS)
-        msg.status = [DiagnosticStatus(name='supervisor', values=[
-            KeyValue(key='next_controller', value=to or self.controller)])]
-        self.state.publish(msg)
+        self.state.publish(hand_over_msg(ns - PERIOD_NS, to or self.controller))
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ import subprocess
 import sys
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -36,7 +36,7 @@ from wmr_supervisor.supervisor_node import SupervisorNode
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import inputs, ns_of, odom_msg, reference_msg, stamp_of, wheels_msg  # noqa: E402
+from messages import hand_over_msg, inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
@@ -110,11 +110,7 @@ class FakePlantGenerator(Node):
 
     def hand_over(self, ns, controller):
         """A /supervisor/state of step ``ns`` that only names ``controller`` as next_controller."""
-        msg = DiagnosticArray()
-        msg.header.stamp = stamp_of(ns)
-        msg.status = [DiagnosticStatus(name='supervisor', values=[
-            KeyValue(key='next_controller', value=controller)])]
-        self.state_pub.publish(msg)
+        self.state_pub.publish(hand_over_msg(ns, controller))
 
     def state_at(self, ns):
         found = [s for s in self.states if ns_of(s.header.stamp) == ns]

@@ -307,11 +307,7 @@ class SupervisorNode(Node):
     def _state(self, stamp, decision: Decision) -> DiagnosticArray:
         """``/supervisor/state`` for one step (docs/architecture.md)."""
         faulted = self.supervisor.faulted
-        pairs = [('mode', decision.mode),
-                 ('controller', self.automaton.modes[decision.mode].controller),
-                 ('next_mode', decision.next_mode),
-                 ('next_controller', self.enabled_controller or 'none'),
-                 ('reference_held', _flag(self._held))]
+        pairs = self._mode_pairs(decision.mode, decision.next_mode)
         signals = decision.signals
         pairs += [(f'V.{mode}', _text(signals[f'V.{mode}'])) for mode in self.automaton.modes]
         pairs += [(f'signal.{name}', _text(value)) for name, value in signals.items()
@@ -326,6 +322,12 @@ class SupervisorNode(Node):
                        'none' if record.v_prev_end is None else _text(record.v_prev_end)),
                       ('mlf.held', _flag(record.mlf_held))]
         return self._array(stamp, decision.mode, faulted, pairs)
+
+    def _mode_pairs(self, mode: str, next_mode: str) -> list[tuple[str, str]]:
+        """The keys every state starts with: the modes, their controller, the hold."""
+        return [('mode', mode), ('controller', self.automaton.modes[mode].controller),
+                ('next_mode', next_mode), ('next_controller', self.enabled_controller or 'none'),
+                ('reference_held', _flag(self._held))]
 
     def _array(self, stamp, mode: str, faulted: bool, pairs) -> DiagnosticArray:
         status = DiagnosticStatus()
@@ -343,10 +345,7 @@ class SupervisorNode(Node):
         """The one state a supervisor that failed to start publishes before it exits: stamped with
         the newest /odom seen (zero if none), the initial mode, no V or signal values."""
         mode = self.supervisor.mode
-        pairs = [('mode', mode), ('controller', self.automaton.modes[mode].controller),
-                 ('next_mode', mode), ('next_controller', self.enabled_controller or 'none'),
-                 ('reference_held', _flag(self._held))]
-        msg = self._array(self._latest_stamp or Time(), mode, True, pairs)
+        msg = self._array(self._latest_stamp or Time(), mode, True, self._mode_pairs(mode, mode))
         self._state_publisher.publish(msg)
         self._state_publisher.wait_for_all_acked(Duration(seconds=1.0))
 
