@@ -1,5 +1,10 @@
-"""Test-session isolation: every session on its own DDS domain, discovery on loopback only
-(ENVIRONMENT.md). scripts/test.sh sets these; this covers a bare `pytest`."""
+"""Test-session isolation. The tests start nodes and whole graphs under the same node names and
+topics as any other run, and two graphs on one DDS domain join into one (every plant's /odom
+reaching every controller, every supervisor calling every enable: docs/faults.md, "Isolation is
+by domain"). So each test session gets its own ROS_DOMAIN_ID, drawn from 1-100 (the multi-process
+tests give each of their graphs one from 101-232), and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+keeps discovery on this machine: nothing is seen from, or announced to, other machines.
+scripts/test.sh sets both; this covers a bare `pytest`."""
 import os
 import random
 

@@ -1,4 +1,4 @@
-plant:
+/**/plant:
   ros__parameters:
     physics_substep: 0.0005    # s, RK4 step (2 kHz); control_period must be a whole number of substeps
     friction:                  # per wheel, a disturbance the controllers do not model (Sec. 3.2)

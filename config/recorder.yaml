@@ -1,4 +1,4 @@
-recorder:
+/**/recorder:
   ros__parameters:
     output: ''                 # bag directory (must not exist); set by scripts/run_scenario.sh
     topics: []                 # empty: every topic of the graph

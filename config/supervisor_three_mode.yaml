@@ -4,7 +4,7 @@
 #   settle --(0.5 s in the mode and P_c close to the reference, MLF)--> track
 # track and settle both use Controller 1 (position), turn uses Controller 2 (heading).
 # Guards are conjunctions of "<signal> <op> <number>" and "mlf" (wmr_supervisor.automaton).
-supervisor:
+/**/supervisor:
   ros__parameters:
     automaton:
       initial_mode: track

@@ -1,4 +1,4 @@
-trajectory_generator:
+/**/trajectory_generator:
   ros__parameters:
     trajectory: dense          # sparse | dense | polyline | circle | figure_eight
     speed: 1.0                 # m/s along the path (Sec. 4.2: 1 m/s alternately in x and y)

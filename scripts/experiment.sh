@@ -1,15 +1,32 @@
 #!/usr/bin/env bash
 # The main job: the paper's experiment on the node graph. Sets the workspace up first, then runs
 # both schemes on both staircases, each as a separate multi-process graph recorded to a bag
-# (scripts/run_scenario.sh), and writes the report (report.md, results.json, table.md, figures)
-# into the folder it prints:   scripts/experiment.sh [DIR]   (default runs/<timestamp>)
+# (scripts/run_scenario.sh, run directories DIR/<trajectory>-scheme<NAME>), and writes the report
+# (report.md, results.json, table.md, figures) into the folder it prints:
+#   scripts/experiment.sh [--scheme NAME ...] [DIR]   (default DIR: runs/<timestamp>)
+# --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml on both staircases instead
+# of the default 1 and 2.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
+usage() { sed -n '2,${/^#/!q;s/^# \{0,1\}//;p}' "$0"; }
+out='' schemes=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --scheme) [ $# -ge 2 ] || { echo "experiment.sh: error: --scheme needs a value" >&2; exit 2; }
+              schemes+=(--scheme "$2"); shift 2 ;;
+    --scheme=*) schemes+=(--scheme "${1#*=}"); shift ;;
+    -*) echo "experiment.sh: error: unknown option '$1'" >&2; usage >&2; exit 2 ;;
+    *) [ -z "$out" ] || { echo "experiment.sh: error: one DIR only (got '$out' and '$1')" >&2; exit 2; }
+       out="$1"; shift ;;
+  esac
+done
 bash scripts/setup.sh
 set +u
 # shellcheck disable=SC1091
 source scripts/env.sh
 set -u
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
-exec python -m wmr_analysis.experiment graph --out "${1:-$ROOT/runs/$(date +%Y%m%d-%H%M%S)}"
+exec python -m wmr_analysis.experiment graph --out "${out:-$ROOT/runs/$(date +%Y%m%d-%H%M%S)}" \
+  "${schemes[@]+"${schemes[@]}"}"

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The paper's comparison offline (the cores composed in one loop, no ROS):
-#   scripts/offline_experiment.sh --out DIR [--no-variants]
+#   scripts/offline_experiment.sh --out DIR [--no-variants] [--scheme NAME ...]
 # writes DIR/results.json, DIR/table.md, DIR/report.md, DIR/summary.json and the PNG figures.
+# --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml on both staircases instead
+# of the default 1 and 2.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ -z "${WMR_ROOT:-}" ]; then

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs one scenario on the node graph, each node a separate process started with `ros2 run` through
-# its scripts/run_<node>.sh, and waits for the scenario monitor's verdict (docs/nodes.md).
+# its scripts/run_<node>.sh (each controller the automaton's modes use through
+# scripts/run_controller.sh), and waits for the scenario monitor's verdict (docs/nodes.md).
 #
-#   scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
+#   scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
 #                           [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
 #
 # Writes DIR/scenario.yaml (this run's overrides), DIR/logs/<node>.log and, when the recorder is
@@ -61,10 +62,11 @@ rclpy.try_shutdown()
 sys.exit(status)
 '
 
-USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme 1|2 --out DIR
+USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
                               [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
   --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
-  --scheme 1|2           1: the hybrid automaton (config/supervisor_scheme1.yaml); 2: Controller 1 only
+  --scheme NAME          the automaton config/supervisor_NAME.yaml: 1 the paper's hybrid automaton,
+                         2 Controller 1 only, or another (python -m wmr_supervisor.schemes names)
   --out DIR              run directory: a new or empty directory
   --realtime-factor F    0 (default): lockstep; F > 0: the plant paces itself at F x wall time
   --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)
@@ -98,7 +100,6 @@ done
 [ -n "$trajectory" ] || usage_error "--trajectory is required"
 [ -n "$scheme" ] || usage_error "--scheme is required"
 [ -n "$out" ] || usage_error "--out is required"
-case "$scheme" in 1|2) ;; *) usage_error "--scheme must be 1 or 2 (got '$scheme')" ;; esac
 if [ -n "$rtf" ]; then
   [[ "$rtf" =~ ^[0-9]+([.][0-9]+)?$ ]] || usage_error "--realtime-factor must be a number >= 0 (got '$rtf')"
   awk -v f="$rtf" 'BEGIN { exit !(f <= 100) }' || usage_error "--realtime-factor must be <= 100 (got '$rtf')"
@@ -126,6 +127,22 @@ case " $names " in
   *" $trajectory "*) ;;
   *) usage_error "--trajectory must be one of: $names (got '$trajectory')" ;;
 esac
+# The controller nodes of the scheme's modes, as the supervisor will read its automaton.
+controller_files=()
+for file in "${params_abs[@]+"${params_abs[@]}"}"; do controller_files+=(--params-file "$file"); done
+listed="$(python -m wmr_supervisor.schemes controllers "$scheme" --config "$ROOT/config" \
+  "${controller_files[@]+"${controller_files[@]}"}" 2>&1)" || usage_error "--scheme: ${listed#schemes: error: }"
+CONTROLLERS=()
+while IFS= read -r name; do
+  [ -n "$name" ] || continue
+  case "$name" in
+    plant|trajectory_generator|supervisor|recorder|scenario_monitor)
+      usage_error "scheme $scheme: a mode's controller is named $name, like another node of the graph" ;;
+  esac
+  [[ "$name" =~ ^[A-Za-z_][A-Za-z0-9_]*$ ]] \
+    || usage_error "scheme $scheme: a mode's controller '$name' is not a node name"
+  CONTROLLERS+=("$name")
+done <<< "$listed"
 
 # --- the run directory -----------------------------------------------------------------------------
 mkdir -p "$out/logs" || { echo "[run_scenario] error: cannot create '$out'" >&2; exit 2; }
@@ -135,11 +152,11 @@ LOGS="$OUT/logs"
   echo "# Written by scripts/run_scenario.sh: the overrides of this run (given to every node after"
   echo "# the configuration files and any --params-file)."
   echo "# scenario: trajectory=$trajectory scheme=$scheme realtime_factor=${rtf:-0.0}"
-  echo "trajectory_generator:"
+  echo "/**/trajectory_generator:"
   echo "  ros__parameters:"
   echo "    trajectory: $trajectory"
   if [ -n "$rtf" ]; then
-    echo "plant:"
+    echo "/**/plant:"
     echo "  ros__parameters:"
     echo "    realtime_factor: $rtf"
   fi
@@ -237,11 +254,11 @@ say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }run directory $O
 wall_start=$(date +%s%N)
 
 use_recorder=0 no_recorder=''
-executables="$(ros2 pkg executables wmr_analysis 2>&1)"
-if ! grep -qx 'wmr_analysis recorder' <<< "$executables"; then
-  no_recorder="'ros2 pkg executables wmr_analysis' does not list recorder"
-elif ! module_check="$(python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("wmr_analysis.recorder_node") is None)' 2>&1)"; then
-  no_recorder="its module wmr_analysis.recorder_node is not installed${module_check:+: $module_check}"
+executables="$(ros2 pkg executables wmr_bag 2>&1)"
+if ! grep -qx 'wmr_bag recorder' <<< "$executables"; then
+  no_recorder="'ros2 pkg executables wmr_bag' does not list recorder"
+elif ! module_check="$(python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("wmr_bag.recorder_node") is None)' 2>&1)"; then
+  no_recorder="its module wmr_bag.recorder_node is not installed${module_check:+: $module_check}"
 fi
 if [ -z "$no_recorder" ]; then
   use_recorder=1
@@ -257,15 +274,15 @@ fi
 if [ "$use_recorder" = 0 ] || running recorder; then
   start plant run_plant.sh
   start trajectory_generator run_trajectory_generator.sh
-  start position_controller run_position_controller.sh
-  start heading_controller run_heading_controller.sh
+  for name in "${CONTROLLERS[@]+"${CONTROLLERS[@]}"}"; do start "$name" run_controller.sh "$name"; done
   start scenario_monitor run_scenario_monitor.sh
   # The supervisor calls the enable and hold services from its first step: start it once they
   # are on the graph (or a node has stopped, or GRAPH_READY s have passed: it then reports it).
   live=()
   for name in "${STARTED[@]}"; do live+=("${PID[$name]}"); done
-  python -c "$WAIT_FOR_SERVICES" "$GRAPH_READY" "${live[*]}" \
-    /trajectory_generator/hold /position_controller/enable /heading_controller/enable
+  services=(/trajectory_generator/hold)
+  for name in "${CONTROLLERS[@]+"${CONTROLLERS[@]}"}"; do services+=("/$name/enable"); done
+  python -c "$WAIT_FOR_SERVICES" "$GRAPH_READY" "${live[*]}" "${services[@]}"
   # 0: all there; 3: not within GRAPH_READY s (the supervisor then reports what is missing);
   # otherwise a node has stopped, which the wait below reports.
   case $? in 0|3) start supervisor run_supervisor.sh --scheme "$scheme" ;; esac

@@ -1,28 +1,22 @@
 #!/usr/bin/env bash
 # The supervisor (hybrid automaton, enables one controller at a time, /supervisor/state).
-#   scripts/run_supervisor.sh [--scheme 1|2] [ROS arguments...]
-# Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then the node's
-# own file, so the node's own section overrides a shared value (rcl applies sections in the order
-# in which they first appear; docs/nodes.md, "Overriding"). A plain `-p name:=value` joins the
-# shared `/**` section: to override a value of the node's own file use `-p <node>:name:=value`
-# or a further `--params-file`.
+#   scripts/run_supervisor.sh [--scheme NAME] [ROS arguments...]
+# NAME: the scheme, the automaton file config/supervisor_NAME.yaml (default 1; 1: the paper's
+# hybrid automaton, 2: Controller 1 only; `python -m wmr_supervisor.schemes names` lists them).
+# Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then the scheme's
+# file; the node's own section overrides a shared value (scripts/lib/run_node.sh).
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
+node_help "$@"
 scheme=1
 case "${1:-}" in
   --scheme) scheme="${2:-}"; shift 2 || shift ;;
   --scheme=*) scheme="${1#--scheme=}"; shift ;;
 esac
-if [ "$scheme" != 1 ] && [ "$scheme" != 2 ]; then
-  echo "run_supervisor.sh: --scheme must be 1 or 2 (got '$scheme')" >&2
+node_env
+file="$(python -m wmr_supervisor.schemes file "$scheme" --config "$WMR_CONFIG" 2>&1)" || {
+  echo "run_supervisor.sh: error: --scheme: ${file#schemes: error: }" >&2
   exit 2
-fi
-if [ "${WMR_ROOT:-}" != "$ROOT" ] || ! command -v ros2 >/dev/null 2>&1; then
-  # shellcheck disable=SC1091
-  source "$ROOT/scripts/env.sh"
-fi
-exec ros2 run wmr_supervisor supervisor --ros-args \
-  --params-file "$ROOT/config/robot.yaml" --params-file "$ROOT/config/scenario.yaml" \
-  --params-file "$ROOT/config/supervisor_scheme$scheme.yaml" \
-  "$@"
+}
+run_node wmr_supervisor supervisor "$file" -- "$@"

@@ -1,19 +1,9 @@
 #!/usr/bin/env bash
 # The trajectory generator (/reference, /reference_path, /reference_events, ~/hold).
 #   scripts/run_trajectory_generator.sh [ROS arguments...]
-# Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then the node's
-# own file, so the node's own section overrides a shared value (rcl applies sections in the order
-# in which they first appear; docs/nodes.md, "Overriding"). A plain `-p name:=value` joins the
-# shared `/**` section: to override a value of the node's own file use `-p <node>:name:=value`
-# or a further `--params-file`.
+# Files: config/robot.yaml and config/scenario.yaml (the shared `/**` sections), then
+# config/trajectory.yaml; the node's own section overrides a shared value (scripts/lib/run_node.sh).
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-if [ "${WMR_ROOT:-}" != "$ROOT" ] || ! command -v ros2 >/dev/null 2>&1; then
-  # shellcheck disable=SC1091
-  source "$ROOT/scripts/env.sh"
-fi
-exec ros2 run wmr_trajectory trajectory_generator --ros-args \
-  --params-file "$ROOT/config/robot.yaml" --params-file "$ROOT/config/scenario.yaml" \
-  --params-file "$ROOT/config/trajectory.yaml" \
-  "$@"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
+run_node wmr_trajectory trajectory_generator trajectory.yaml -- "$@"

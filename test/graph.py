@@ -1,15 +1,6 @@
-"""In-process test harness: several nodes of the graph in one process, on a private rclpy context.
-
-    from graph import Graph
-    with Graph(tmp_path, overrides={'plant': {'lockstep_timeout': 0.2}}) as graph:
-        plant = graph.add(PlantNode)
-        graph.spin_until(lambda: plant.step >= 10, timeout=10.0, what='ten steps')
-
-The context is initialised with ``--ros-args --params-file`` for the configuration files (the same
-files the scripts pass: ``config/robot.yaml``, ``config/scenario.yaml`` and every node's own file)
-followed by a temporary file holding ``overrides``; each node picks its own section, exactly as
-when it runs alone. One :class:`~rclpy.executors.SingleThreadedExecutor` spins every node added.
-Leaving the ``with`` block (or :meth:`Graph.close`) destroys the nodes and shuts the context down.
+"""The in-process harness of the tests: :mod:`wmr_common.graph` (several nodes on a private
+context), plus the whole graph of a scheme run in one process and its comparison with the offline
+runner.
 
 To import this module from a test anywhere in the tree (pytest runs with ``--import-mode=importlib``)::
 
@@ -17,110 +8,80 @@ To import this module from a test anywhere in the tree (pytest runs with ``--imp
 """
 from __future__ import annotations
 
-import time
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Iterable, Mapping
 
-import rclpy
-import yaml
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
+
+from wmr_common.codec import stamp_ns
+from wmr_common.graph import Graph, config_files, write_parameter_file  # noqa: F401
+from wmr_common.node_support import STEP_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
 
 
-def config_files(scheme: int | str = 1) -> list[Path]:
-    """The parameter files of the whole graph for supervisor scheme ``scheme``
-    (``config/supervisor_scheme<scheme>.yaml``)."""
-    return [CONFIG / 'robot.yaml', CONFIG / 'scenario.yaml', CONFIG / 'plant.yaml',
-            CONFIG / 'trajectory.yaml', CONFIG / 'controllers.yaml',
-            CONFIG / f'supervisor_scheme{scheme}.yaml', CONFIG / 'recorder.yaml']
+class OdomLog(Node):
+    """Keeps every odom sample: stamp [ns] -> (x, y, qz, qw, v, omega)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('odom_log', **kwargs)
+        self.samples = {}
+        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
+
+    def _on_odom(self, msg):
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        self.samples[stamp_ns(msg.header.stamp)] = (p.x, p.y, q.z, q.w, msg.twist.twist.linear.x,
+                                                    msg.twist.twist.angular.z)
 
 
-def _nested(flat: Mapping[str, Any]) -> dict:
-    """{'friction.enabled': True} -> {'friction': {'enabled': True}} (a parameter file's shape)."""
-    tree: dict = {}
-    for name, value in flat.items():
-        *parents, leaf = name.split('.')
-        branch = tree
-        for part in parents:
-            branch = branch.setdefault(part, {})
-        branch[leaf] = value
-    return tree
+def run_in_one_process(tmp_path: Path, trajectory: str, scheme: str = '1', *, timeout: float = 900.0,
+                       steps: int | None = None, config_dir: Path = CONFIG,
+                       extra_files: Iterable[Path] = (), overrides=None):
+    """The whole graph of ``scheme`` in one process, one controller node (the generic one) per
+    controller of the automaton, run until the monitor's verdict (or ``steps`` steps).
+
+    Returns (verdict, {stamp: odom fields}, the supervisor's transitions, the plant node).
+    """
+    from wmr_analysis.monitor_node import ScenarioMonitorNode
+    from wmr_analysis.scenario import load_scenario
+    from wmr_controllers.controller_node import ControllerNode
+    from wmr_dynamics_sim.plant_node import PlantNode
+    from wmr_supervisor.supervisor_node import SupervisorNode
+    from wmr_trajectory.generator_node import TrajectoryGeneratorNode
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    extra_files = [Path(f) for f in extra_files]
+    cfg = load_scenario(trajectory, scheme, str(config_dir), [str(f) for f in extra_files])
+    files = config_files(scheme, config_dir) + extra_files
+    sections = {'trajectory_generator': {'trajectory': trajectory}, **(overrides or {})}
+    with Graph(tmp_path, overrides=sections, files=files) as graph:
+        log = graph.add(OdomLog)
+        monitor = graph.add(ScenarioMonitorNode, exit_on_verdict=False)
+        plant = graph.add(PlantNode)
+        graph.add(TrajectoryGeneratorNode)
+        for name in cfg.automaton.controllers:
+            graph.add(ControllerNode, node_name=name)
+        supervisor = graph.add(SupervisorNode)
+        if steps is None:
+            graph.spin_until(lambda: monitor.verdict is not None, timeout, "the monitor's verdict")
+        else:
+            graph.spin_until(lambda: plant.step >= steps, timeout, f'{steps} steps')
+        return monitor.verdict, dict(log.samples), list(supervisor.transitions), plant
 
 
-def write_parameter_file(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
-    """Write ``{node name or '/**': {dotted parameter name: value}}`` as a ROS 2 parameter file."""
-    document = {section: {'ros__parameters': _nested(values)} for section, values in sections.items()}
-    path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
-    return path
-
-
-class Graph:
-    """Nodes in one process: a private context, one executor, a wall-time-bounded spin."""
-
-    def __init__(self, tmp_path: Path | None = None,
-                 overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 scheme: int | str = 1, files: Iterable[Path] | None = None,
-                 domain_id: int | None = None, ros_args: Iterable[str] = ()):
-        files = list(files) if files is not None else config_files(scheme)
-        if overrides:
-            if tmp_path is None:
-                raise ValueError('overrides need tmp_path to write their parameter file into')
-            files.append(write_parameter_file(Path(tmp_path) / 'overrides.yaml', overrides))
-        args = ['--ros-args', *ros_args]
-        for path in files:
-            args += ['--params-file', str(path)]
-        self.context = Context()
-        rclpy.init(args=args, context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.nodes: list[Node] = []
-
-    def add(self, factory: Callable[..., Node], **kwargs) -> Node:
-        """Build a node with ``factory(context=..., **kwargs)`` and spin it with the others."""
-        node = factory(context=self.context, **kwargs)
-        self.nodes.append(node)
-        self.executor.add_node(node)
-        return node
-
-    def spin_until(self, condition: Callable[[], bool], timeout: float = 10.0,
-                   what: str = 'the condition') -> bool:
-        """Spin until ``condition()`` is true and return True; AssertionError after ``timeout`` s
-        of wall time."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
-        return True
-
-    def spin_for(self, seconds: float):
-        """Spin for ``seconds`` of wall time."""
-        deadline = time.monotonic() + seconds
-        while (remaining := deadline - time.monotonic()) > 0.0:
-            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
-
-    def call(self, client, request, timeout: float = 30.0):
-        """Call a service through ``client`` and return its response."""
-        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'an answer from {client.srv_name}')
-        return future.result()
-
-    def close(self):
-        self.executor.shutdown()
-        for node in self.nodes:
-            node.destroy_node()
-        self.nodes.clear()
-        self.context.try_shutdown()
-
-    def __enter__(self) -> 'Graph':
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+def assert_graph_equals_offline(odom: Mapping[int, tuple], transitions, data) -> list[dict]:
+    """The graph stepped through every step of the offline run ``data`` (a RunData) with the same
+    P_o (to 1e-6 m) and took the same transitions at the same stamps; returns the graph's
+    transition records."""
+    import numpy as np
+    stamps = np.round(data.t * 1e9).astype(np.int64)
+    common = [s for s in stamps if s in odom]
+    assert len(common) == len(stamps), 'the graph must have stepped through every offline step'
+    graph_xy = np.array([odom[s][:2] for s in common])
+    assert np.max(np.abs(graph_xy - np.column_stack([data.x, data.y]))) <= 1e-6
+    records = [t.as_dict() for t in transitions]
+    assert [(round(r['stamp'], 9), r['source'], r['target']) for r in records] == \
+        [(round(r['stamp'], 9), r['source'], r['target']) for r in data.transitions]
+    return records

@@ -33,16 +33,16 @@ NS = 1_000_000_000
 # The short trajectory of the fault tests: 1 m along +x, a corner, 1 m along +y (2 s at 1 m/s;
 # about 4 s simulated with Scheme 1's turn on the spot, 30 s of wall time on the shared machine).
 SHORT_PATH = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0]
-# Executable of each node, as the last two parts of the path `ros2 run` executes.
+# Executable of each node, as the last two parts of the path `ros2 run` executes; the controllers
+# are the generic executable, told apart by their `-r __node:=NAME`.
 EXECUTABLES = {
     'plant': 'wmr_dynamics_sim/plant',
     'trajectory_generator': 'wmr_trajectory/trajectory_generator',
-    'position_controller': 'wmr_controllers/position_controller',
-    'heading_controller': 'wmr_controllers/heading_controller',
     'supervisor': 'wmr_supervisor/supervisor',
-    'recorder': 'wmr_analysis/recorder',
+    'recorder': 'wmr_bag/recorder',
     'scenario_monitor': 'wmr_analysis/scenario_monitor',
 }
+CONTROLLER_EXECUTABLE = 'wmr_controllers/controller'
 SUMMARY = re.compile(
     r'\[plant\] summary: (?P<steps>\d+) steps, sim time (?P<sim>[\d.]+) s; published /clock '
     r'(?P<clock>\d+), /odom (?P<odom>\d+), /wheel_states (?P<wheels>\d+); command timeouts '
@@ -112,7 +112,7 @@ class ScenarioRun:
     (node -> {name: value}). stdout and stderr go to DIR.stdout / DIR.stderr beside DIR."""
 
     def __init__(self, out: Path, domain: int, params: Mapping[str, Mapping[str, Any]] | None = None,
-                 scheme: int = 1, args: tuple = (), trajectory: str = 'polyline'):
+                 scheme: str = '1', args: tuple = (), trajectory: str = 'polyline'):
         self.out = Path(out)
         self.domain = domain
         self.out.parent.mkdir(parents=True, exist_ok=True)
@@ -169,10 +169,15 @@ class ScenarioRun:
                 argv = Path(f'/proc/{child}/cmdline').read_bytes().split(b'\0')
             except OSError:
                 continue
-            text = ' '.join(a.decode(errors='replace') for a in argv[:2])
+            args = [a.decode(errors='replace') for a in argv]
+            text = ' '.join(args[:2])
             for name, executable in EXECUTABLES.items():
                 if f'/lib/{executable}' in text:
                     out[name] = child
+            if f'/lib/{CONTROLLER_EXECUTABLE}' in text:
+                names = [a.split(':=', 1)[1] for a in args if a.startswith('__node:=')]
+                if names:
+                    out[names[-1]] = child
         return out
 
     def pid_of(self, node: str) -> int:
@@ -245,7 +250,7 @@ class ScenarioRun:
 
 def odom_sequence(bag) -> list[tuple]:
     """(stamp ns, x, y, qz, qw, v, omega) of every /odom of a bag, in stamp order."""
-    from wmr_analysis import bag_reader
+    from wmr_bag import reader as bag_reader
     out = []
     for m in bag_reader.iter_messages(str(bag), ['/odom']):
         o = m.message

@@ -5,7 +5,7 @@ case and what the system did.
 
 Already covered elsewhere (and not repeated here): run_scenario.sh's own arguments and a plant
 refusing friction.coulomb < 0 (test/test_run_scenario.py); the recorder's parameters
-(src/wmr_analysis/test/test_recorder.py); in one process, the plant's command validation and
+(src/wmr_bag/test/test_recorder.py); in one process, the plant's command validation and
 timeouts (src/wmr_dynamics_sim/test/test_plant_node.py), enable idempotence
 (src/wmr_controllers/test/test_controller_node.py) and hold idempotence
 (src/wmr_trajectory/test/test_generator_node.py).
@@ -250,22 +250,18 @@ def test_run_scenario_names_the_node_that_refused_and_leaves_no_bag(scenario_ref
     assert 'failed: a node refused its parameters' in run.stdout
 
 
-def test_run_scenario_reports_an_automaton_naming_an_absent_controller(scenario_refusals):
-    """A valid node name that no process answers to: only the graph can tell, so the supervisor
-    fails its start-up (not a refusal): one fault state, exit 1, naming the controller and the
-    parameter; the run fails. The recorder records from the first /clock after t = 0 (as rosbag2
-    under simulation time), so the bag of a graph that never left step 0 is finalized and empty."""
+def test_run_scenario_refuses_an_automaton_naming_a_controller_without_a_kind(scenario_refusals):
+    """run_scenario.sh starts one controller process per controller the automaton names; a name
+    with no section in config/controllers.yaml (here ``ghost_controller``) has no ``kind``, so that
+    process refuses its parameters: exit 3, naming the node and the parameter, and no bag."""
     run = scenario_refusals['absent-controller']
-    assert run.returncode == 1, run.report()
-    assert run.statuses()['supervisor'] == '1'
-    fault = ("controller 'ghost_controller' (automaton.mode.turn.controller) did not appear: no "
-             "service /ghost_controller/get_parameters within 3 s")
-    assert fault in run.log('supervisor')
-    assert fault in run.stderr  # the report quotes the supervisor's log (and the monitor's verdict)
-    # (The monitor reports it too when the one fault state reaches it before the supervisor exits;
-    # the state is published and awaited for 1 s, which on a loaded machine can be too short.)
-    if run.bag.exists():
-        assert (run.bag / 'metadata.yaml').exists(), 'half-written bag'
+    assert run.returncode == 3, run.report()
+    assert run.statuses()['ghost_controller'] == '2'
+    assert re.search(r"\[run_scenario\] ghost_controller refused its parameters: \[ghost_controller\] "
+                     r"error: parameter 'kind' of node 'ghost_controller': required", run.stderr), \
+        run.report()
+    assert 'Traceback' not in run.stderr + run.stdout
+    assert not run.bag.exists(), 'a bag was left behind'
 
 
 # --- torque commands to a plant process --------------------------------------------------------------

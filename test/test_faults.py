@@ -181,7 +181,7 @@ def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_
     service vanish when DDS drops the dead participant (its lease, about 20 s of wall time) and
     enters its fault mode, published at level ERROR; the recorder records all of it; the monitor
     reports the fault and run_scenario.sh exits 1 naming the controller and the fault."""
-    from wmr_analysis import bag_reader
+    from wmr_bag import reader as bag_reader
     with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.1'),
                      params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001}}) as run:
         with Peer(run.domain, 'speedometer') as peer:  # the robot's speed, live from /odom
@@ -301,13 +301,14 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
     an unbroken prefix of each topic, /odom equal to the unloaded run's, readable by rosbags."""
     from rosbags.highlevel import AnyReader
 
-    from wmr_analysis import bag_reader
+    from wmr_bag import reader as bag_reader
+    from wmr_bag import recovery
     run = killed_run(tmp_path, 'recorder', 1.0, params={'recorder': {'chunk_size': 16384}},
                      args=('--fault-grace', '0'))
     assert sorted(os.listdir(run.bag)) == ['bag_0.mcap']
-    with pytest.raises(bag_reader.BagReadError, match='bag_recover'):
+    with pytest.raises(bag_reader.BagReadError, match='wmr_bag.recovery'):
         list(bag_reader.iter_raw(str(run.bag)))
-    report = bag_reader.recover(str(run.bag / 'bag_0.mcap'), str(tmp_path / 'recovered'))
+    report = recovery.recover(str(run.bag / 'bag_0.mcap'), str(tmp_path / 'recovered'))
     assert not report.complete and report.message_count > 0
     odom = odom_sequence(tmp_path / 'recovered')
     print(f'recorder killed at t >= 1 s: recovered {report.message_count} messages, /odom '

@@ -39,7 +39,7 @@ SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
 NS = 1_000_000_000
 NODES = ('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
          'supervisor', 'scenario_monitor')
-GRAPH_MODULES = ('wmr_controllers.position_controller_node', 'wmr_controllers.heading_controller_node',
+GRAPH_MODULES = ('wmr_controllers.controller_node',
                  'wmr_supervisor.supervisor_node')
 _missing = [m for m in GRAPH_MODULES if importlib.util.find_spec(m) is None]
 needs_graph = pytest.mark.skipif(bool(_missing), reason=f'not in the tree yet: {", ".join(_missing)}')
@@ -60,7 +60,7 @@ def exit_statuses(output: str) -> dict:
     ((), '--trajectory is required'),
     (('--trajectory', 'dense', '--out', '{out}'), '--scheme is required'),
     (('--trajectory', 'dense', '--scheme', '1'), '--out is required'),
-    (('--trajectory', 'dense', '--scheme', '3', '--out', '{out}'), '--scheme must be 1 or 2'),
+    (('--trajectory', 'dense', '--scheme', '3', '--out', '{out}'), "unknown scheme '3'"),
     (('--trajectory', 'zigzag', '--scheme', '1', '--out', '{out}'), '--trajectory must be one of'),
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', 'fast'),
      '--realtime-factor must be a number'),
@@ -333,7 +333,7 @@ def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1):
     from wmr_analysis.scenario import load_scenario
     monitor = (dense_scheme1.out / 'logs' / 'scenario_monitor.log').read_text()
     t_graph = float(re.search(r'complete at t=(\S+) s', monitor).group(1))
-    cfg = load_scenario('dense', 1)
+    cfg = load_scenario('dense', '1')
     metrics, _ = run_metrics(cfg)
     assert abs(t_graph - metrics['completion_time_s']) < 0.5 * cfg.period
 
@@ -350,7 +350,7 @@ def test_dense_scheme1_bag_analysis_equals_the_offline_runner(dense_scheme1):
                              '--json'], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     graph = json.loads(result.stdout)
-    offline, _ = run_metrics(load_scenario('dense', 1))
+    offline, _ = run_metrics(load_scenario('dense', '1'))
     for key in METRIC_KEYS:
         if isinstance(offline[key], float):
             assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key

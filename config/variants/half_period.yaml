@@ -2,6 +2,6 @@
 /**:
   ros__parameters:
     control_period: 0.0005
-plant:
+/**/plant:
   ros__parameters:
     physics_substep: 0.00025

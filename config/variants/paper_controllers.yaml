@@ -1,7 +1,7 @@
 # Variant: the controllers as printed in the paper, without disturbance compensation.
-position_controller:
+/**/position_controller:
   ros__parameters:
     disturbance_compensation: false
-heading_controller:
+/**/heading_controller:
   ros__parameters:
     disturbance_compensation: false

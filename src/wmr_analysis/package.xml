@@ -3,16 +3,23 @@
 <package format="3">
   <name>wmr_analysis</name>
   <version>0.1.0</version>
-  <description>Offline runner, MCAP recorder, scenario monitor, bag analysis, metrics, figures and reports.</description>
+  <description>Offline runner, scenario monitor, bag analysis, metrics, figures and reports.</description>
   <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>wmr_common</exec_depend>
+  <exec_depend>wmr_bag</exec_depend>
   <exec_depend>wmr_dynamics_sim</exec_depend>
   <exec_depend>wmr_trajectory</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -14,12 +14,11 @@ setup(
     zip_safe=True,
     maintainer='WMR hybrid-control maintainers',
     maintainer_email='maintainers@wmr-hybrid-control.org',
-    description='Offline runner, MCAP recorder, scenario monitor, bag analysis, metrics, figures and reports.',
+    description='Offline runner, scenario monitor, bag analysis, metrics, figures and reports.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'offline = wmr_analysis.offline_runner:main',
-            'recorder = wmr_analysis.recorder_node:main',
             'scenario_monitor = wmr_analysis.monitor_node:main',
             'analyze = wmr_analysis.analyze:main',
             'compare = wmr_analysis.compare:main',

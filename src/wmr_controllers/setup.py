@@ -18,6 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'controller = wmr_controllers.controller_node:main',
             'position_controller = wmr_controllers.position_controller_node:main',
             'heading_controller = wmr_controllers.heading_controller_node:main',
         ],

@@ -15,7 +15,7 @@ LIMIT_MARGIN = 1.02  # measured maxima may exceed a limit by at most 2 %
 def results():
     out = {}
     for trajectory in ('sparse', 'dense'):
-        for scheme in (1, 2):
+        for scheme in ('1', '2'):
             cfg = load_scenario(trajectory, scheme)
             metrics, run = run_metrics(cfg)
             out[trajectory, scheme] = (cfg, metrics, run)
@@ -24,12 +24,12 @@ def results():
 
 @pytest.mark.parametrize('trajectory', ['sparse', 'dense'])
 def test_hybrid_scheme_cuts_the_worst_corner_overshoot_to_a_third(results, trajectory):
-    hybrid = results[trajectory, 1][1]['max_corner_overshoot_m']
-    single = results[trajectory, 2][1]['max_corner_overshoot_m']
+    hybrid = results[trajectory, '1'][1]['max_corner_overshoot_m']
+    single = results[trajectory, '2'][1]['max_corner_overshoot_m']
     assert hybrid <= single / 3.0, (hybrid, single)
 
 
-@pytest.mark.parametrize('key', [('sparse', 1), ('sparse', 2), ('dense', 1), ('dense', 2)])
+@pytest.mark.parametrize('key', [('sparse', '1'), ('sparse', '2'), ('dense', '1'), ('dense', '2')])
 def test_every_run_completes_within_the_limits(results, key):
     cfg, metrics, _ = results[key]
     limits = cfg.limits
@@ -42,7 +42,7 @@ def test_every_run_completes_within_the_limits(results, key):
 
 @pytest.mark.parametrize('trajectory', ['sparse', 'dense'])
 def test_hybrid_switches_at_every_corner_and_back_and_the_mlf_condition_holds(results, trajectory):
-    cfg, metrics, run = results[trajectory, 1]
+    cfg, metrics, run = results[trajectory, '1']
     corners = cfg.trajectory.corners()
     transitions = run.data.transitions
     assert len(transitions) == 2 * len(corners)
@@ -57,12 +57,12 @@ def test_hybrid_switches_at_every_corner_and_back_and_the_mlf_condition_holds(re
 
 @pytest.mark.parametrize('trajectory', ['sparse', 'dense'])
 def test_controller_1_alone_never_switches(results, trajectory):
-    assert results[trajectory, 2][1]['switch_count'] == 0
+    assert results[trajectory, '2'][1]['switch_count'] == 0
 
 
 @pytest.mark.parametrize('trajectory,length', [('sparse', 160.0), ('dense', 24.0)])
 def test_average_speed_is_path_length_over_completion_time(results, trajectory, length):
-    for scheme in (1, 2):
+    for scheme in ('1', '2'):
         m = results[trajectory, scheme][1]
         assert math.isclose(m['average_speed_mps'], length / m['completion_time_s'], rel_tol=1e-12)
         # the reference itself takes length / 1 m/s; nothing can finish earlier at 1 m/s
@@ -73,6 +73,6 @@ def test_a_turn_on_the_spot_under_3_rad_s2_takes_at_least_the_bang_bang_time(res
     # 90 degrees under |omega'| <= 3 rad/s^2 needs 2 sqrt((pi/2)/3) = 1.447 s at least
     bound = 2.0 * math.sqrt((math.pi / 2.0) / 3.0)
     for trajectory in ('sparse', 'dense'):
-        transitions = results[trajectory, 1][2].data.transitions
+        transitions = results[trajectory, '1'][2].data.transitions
         for into, out in zip(transitions[0::2], transitions[1::2]):
             assert out['stamp'] - into['stamp'] >= bound

@@ -11,18 +11,19 @@ import json
 import os
 import sys
 
-from wmr_common.params import ConfigError, load_parameter_files, validate
+from wmr_bag.errors import BagReadError
+from wmr_common.params import SHARED_FILES, ConfigError, load_parameter_files, validate
 from wmr_common.shared import SHARED, SHARED_NAMES, RobotParams, ScenarioParams
+from wmr_supervisor.schemes import scheme_file, scheme_names
 
 from .bag_analysis import load_run
-from .bag_reader import BagReadError
 from .metrics import compute_metrics
 from .report import print_table, write_figures
 from .scenario import default_config_dir
 
 
 def shared_values(config_dir: str) -> dict:
-    files = [os.path.join(config_dir, f) for f in ('robot.yaml', 'scenario.yaml')]
+    files = [os.path.join(config_dir, f) for f in SHARED_FILES]
     return validate(SHARED, load_parameter_files(files, 'analyze'), 'analyze', SHARED_NAMES)
 
 
@@ -48,9 +49,12 @@ def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None):
     return run, metrics
 
 
-def mlf_tolerances(config_dir: str, scheme) -> tuple[float, float]:
-    path = os.path.join(config_dir, f'supervisor_scheme{scheme}.yaml')
-    raw = load_parameter_files([path], 'supervisor') if os.path.isfile(path) else {}
+def mlf_tolerances(config_dir: str, scheme: str) -> tuple[float, float]:
+    """The MLF tolerances (abs, rel) of the scheme's file; the supervisor's defaults for a
+    scheme that has no file in ``config_dir`` (a bag of an automaton given otherwise)."""
+    raw = {}
+    if scheme in scheme_names(config_dir):
+        raw = load_parameter_files([scheme_file(scheme, config_dir)], 'supervisor')
     return float(raw.get('mlf.abs_tolerance', 1e-6)), float(raw.get('mlf.rel_tolerance', 1e-3))
 
 
@@ -64,9 +68,8 @@ def main(argv=None) -> int:
     parser.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     args = parser.parse_args(argv)
     config_dir = args.config or default_config_dir()
-    scheme = int(args.scheme) if args.scheme and args.scheme.isdigit() else args.scheme
     try:
-        run, metrics = analyze_bag(args.bag, config_dir, args.trajectory, scheme)
+        run, metrics = analyze_bag(args.bag, config_dir, args.trajectory, args.scheme)
     except (BagReadError, ConfigError) as exc:
         print(f'analyze: error: {exc}', file=sys.stderr)
         return 2

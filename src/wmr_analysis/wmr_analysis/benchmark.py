@@ -75,10 +75,8 @@ def graph_multi(root: str, work: str) -> tuple[float, int]:
 def graph_single(work: str) -> tuple[float, int]:
     """Every node in one process (the harness the integration tests use)."""
     code = f'''
-import sys, time
-sys.path.insert(0, {os.path.join(os.environ.get("WMR_ROOT", "."), "test")!r})
 from pathlib import Path
-from graph import Graph
+from wmr_common.graph import Graph
 from wmr_analysis.monitor_node import ScenarioMonitorNode
 from wmr_controllers.controller_node import ControllerNode
 from wmr_dynamics_sim.plant_node import PlantNode

@@ -4,10 +4,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from wmr_bag.errors import BagReadError
 from wmr_common.params import ConfigError
 
 from .analyze import analyze_bag
-from .bag_reader import BagReadError
 from .report import comparison_table, print_table
 from .scenario import default_config_dir
 

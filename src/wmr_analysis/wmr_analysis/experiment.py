@@ -1,9 +1,10 @@
 """The paper's experiment: Scheme 1 and Scheme 2 on the sparse and dense staircases (Fig. 5), with
-the same limits and friction, and a report beside the paper's figures.
+the same limits and friction, and a report beside the paper's figures. ``--scheme NAME``
+(repeatable) runs other schemes instead (``wmr_supervisor.schemes``; default: 1 and 2).
 
 ``python -m wmr_analysis.experiment graph --out DIR`` (the main job, ``scripts/experiment.sh``) runs
 each scenario as a separate multi-process node graph through ``scripts/run_scenario.sh``, recorded
-to a bag, analyses the four bags, and checks them against the offline runner.
+to a bag, analyses the bags, and checks them against the offline runner.
 
 ``python -m wmr_analysis.experiment offline --out DIR`` composes the cores without ROS (the offline
 runner); it also runs the variants that explain the differences from the paper (the turn on the
@@ -19,20 +20,34 @@ import sys
 import time
 
 from wmr_common.params import ConfigError
+from wmr_supervisor.schemes import scheme_file
 
 from .metrics import METRIC_KEYS
 from .offline_runner import run_metrics
 from .report import comparison_table, print_table, write_report
 from .scenario import default_config_dir, load_scenario
 
-RUNS = (('sparse', 1), ('sparse', 2), ('dense', 1), ('dense', 2))
+TRAJECTORIES = ('sparse', 'dense')
+SCHEMES = ('1', '2')  # the paper's Scheme 1 and Scheme 2
 VARIANTS = {
     'unlimited_turn': 'turn on the spot not held to 3 rad/s^2 (Controller 2 only)',
     'paper_controllers': 'controllers as printed: no disturbance compensation',
 }
 
 
-def offline_runs(config_dir: str, extra=(), runs=RUNS, progress=print):
+def experiment_runs(schemes=SCHEMES) -> list[tuple[str, str]]:
+    """The (trajectory, scheme) pairs of the experiment: every scheme on each staircase."""
+    return [(trajectory, scheme) for trajectory in TRAJECTORIES for scheme in schemes]
+
+
+def schemes_title(schemes) -> str:
+    """'Scheme 1 and Scheme 2' for ('1', '2')."""
+    names = [f'Scheme {s}' for s in schemes]
+    return ' and '.join([', '.join(names[:-1]), names[-1]] if len(names) > 1 else names)
+
+
+def offline_runs(config_dir: str, extra=(), runs=None, progress=print):
+    runs = experiment_runs() if runs is None else runs
     metrics, data = [], []
     for trajectory, scheme in runs:
         started = time.perf_counter()
@@ -65,22 +80,23 @@ def convergence(base: list[dict], half: list[dict]) -> tuple[str, float]:
     return '\n'.join(lines), worst
 
 
-def run_offline(out: str, config_dir: str, with_variants: bool = True) -> int:
+def run_offline(out: str, config_dir: str, with_variants: bool = True, schemes=SCHEMES) -> int:
     os.makedirs(out, exist_ok=True)
+    runs = experiment_runs(schemes)
     started = time.perf_counter()
-    metrics, data = offline_runs(config_dir)
+    metrics, data = offline_runs(config_dir, runs=runs)
     elapsed = time.perf_counter() - started
-    notes = [f'Offline runner, {elapsed:.1f} s wall for the four runs.']
+    notes = [f'Offline runner, {elapsed:.1f} s wall for the {len(runs)} runs.']
     summary = {'main': metrics, 'wall_time_s': elapsed}
     if with_variants:
         for name, text in VARIANTS.items():
             variant = os.path.join(config_dir, 'variants', f'{name}.yaml')
-            vm, _ = offline_runs(config_dir, [variant])
+            vm, _ = offline_runs(config_dir, [variant], runs)
             summary[name] = vm
             notes += ['', f'## Variant: {text} (`config/variants/{name}.yaml`)', '',
                       comparison_table(vm)]
         half_file = os.path.join(config_dir, 'variants', 'half_period.yaml')
-        hm, _ = offline_runs(config_dir, [half_file])
+        hm, _ = offline_runs(config_dir, [half_file], runs)
         table, worst = convergence(metrics, hm)
         summary['half_period'] = hm
         summary['convergence_worst_relative_change'] = worst
@@ -88,7 +104,7 @@ def run_offline(out: str, config_dir: str, with_variants: bool = True) -> int:
                   '(`config/variants/half_period.yaml`)',
                   '', 'Relative change of each figure:', '', table, '',
                   f'Largest change: {100 * worst:.2f} %.']
-    report = write_report(out, metrics, data, 'Offline experiment: Scheme 1 and Scheme 2 on the '
+    report = write_report(out, metrics, data, f'Offline experiment: {schemes_title(schemes)} on the '
                           'staircases of Fig. 5', '\n'.join(notes))
     with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as f:
         json.dump(summary, f, indent=2)
@@ -98,19 +114,20 @@ def run_offline(out: str, config_dir: str, with_variants: bool = True) -> int:
     return 0
 
 
-def run_graph(out: str, config_dir: str, root: str, timeout: float) -> int:
+def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES) -> int:
     """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags."""
     import subprocess
     from .analyze import analyze_bag, check_mlf, mlf_tolerances
     os.makedirs(out, exist_ok=True)
     print(f'[experiment] report folder: {out}', flush=True)
     metrics, data, failures, walls = [], [], [], {}
-    for i, (trajectory, scheme) in enumerate(RUNS, 1):
+    runs = experiment_runs(schemes)
+    for i, (trajectory, scheme) in enumerate(runs, 1):
         run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
-        print(f'[experiment] run {i}/{len(RUNS)}: {trajectory}, scheme {scheme} -> {run_dir}', flush=True)
+        print(f'[experiment] run {i}/{len(runs)}: {trajectory}, scheme {scheme} -> {run_dir}', flush=True)
         started = time.perf_counter()
         status = subprocess.call(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'),
-                                  '--trajectory', trajectory, '--scheme', str(scheme),
+                                  '--trajectory', trajectory, '--scheme', scheme,
                                   '--out', run_dir], timeout=timeout)
         walls[f'{trajectory}-{scheme}'] = time.perf_counter() - started
         if status != 0:
@@ -121,7 +138,7 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float) -> int:
         metrics.append(m)
         data.append(run)
     print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
-    offline, _ = offline_runs(config_dir, progress=lambda line: print(line, flush=True))
+    offline, _ = offline_runs(config_dir, runs=runs, progress=lambda line: print(line, flush=True))
     notes = ['Each run: a separate multi-process node graph (scripts/run_scenario.sh), lockstep, '
              'recorded to `<run>/bag`; figures computed from the bags.', '',
              'Wall time per run: ' + ', '.join(f'{k} {v:.0f} s' for k, v in walls.items()) + '.', '',
@@ -155,18 +172,25 @@ def main(argv=None) -> int:
     off = sub.add_parser('offline', help='compose the cores without ROS')
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
-    off.add_argument('--no-variants', action='store_true', help='only the four main runs')
+    off.add_argument('--no-variants', action='store_true', help='only the main runs')
     graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
     graph.add_argument('--out', required=True, help='report directory')
     graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     graph.add_argument('--timeout', type=float, default=3600.0, help='wall seconds per run')
+    for command in (off, graph):
+        command.add_argument('--scheme', action='append', metavar='NAME', dest='schemes',
+                             help='a scheme to run on both staircases (config/supervisor_NAME.yaml; '
+                             'repeatable; default: 1 and 2)')
     args = parser.parse_args(argv)
     config_dir = args.config or default_config_dir()
+    schemes = tuple(dict.fromkeys(args.schemes)) if args.schemes else SCHEMES
     try:
+        for scheme in schemes:
+            scheme_file(scheme, config_dir)  # an unknown scheme is refused before any run
         if args.mode == 'graph':
             root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
-            return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout)
-        return run_offline(args.out, config_dir, not args.no_variants)
+            return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes)
+        return run_offline(args.out, config_dir, not args.no_variants, schemes)
     except ConfigError as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2

@@ -8,7 +8,8 @@ an offline run of the same scenario give the same figures.
 Definitions (docs/results.md):
 
 - completion: the first step at which the reference has reached its end and P_c is within
-  ``goal_tolerance`` of the goal; ``completion_time_s`` is its stamp;
+  ``goal_tolerance`` of the goal (``wmr_common.protocol.run_complete``, here over every step at
+  once); ``completion_time_s`` is its stamp;
 - ``average_speed_mps``: path length from start to goal over the completion time (the paper's);
 - ``max_corner_overshoot_m``: over all corners, the largest distance of P_c from the reference path
   among the samples whose closest point of the path lies within ``corner_window`` of the corner,
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wmr_common.protocol import run_complete
 from wmr_trajectory.geometry import corner_overshoot, distance_to_polyline
 
 METRIC_KEYS = ('completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
@@ -35,10 +37,10 @@ METRIC_KEYS = ('completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m
 
 # Section 4.2 of the paper.
 PAPER = {
-    ('sparse', 1): {'completion_time_s': 163.2, 'average_speed_mps': 0.980},
-    ('sparse', 2): {'completion_time_s': 160.6, 'average_speed_mps': 0.996},
-    ('dense', 1): {'completion_time_s': 27.2, 'average_speed_mps': 0.882},
-    ('dense', 2): {'completion_time_s': 24.6, 'average_speed_mps': 0.976},
+    ('sparse', '1'): {'completion_time_s': 163.2, 'average_speed_mps': 0.980},
+    ('sparse', '2'): {'completion_time_s': 160.6, 'average_speed_mps': 0.996},
+    ('dense', '1'): {'completion_time_s': 27.2, 'average_speed_mps': 0.882},
+    ('dense', '2'): {'completion_time_s': 24.6, 'average_speed_mps': 0.976},
 }
 
 
@@ -54,7 +56,7 @@ class RunData:
     """
 
     trajectory: str
-    scheme: int
+    scheme: str
     period: float
     d: float
     t: np.ndarray
@@ -81,20 +83,11 @@ class RunData:
         return np.column_stack([self.x + self.d * np.cos(self.yaw), self.y + self.d * np.sin(self.yaw)])
 
 
-def run_failed(stamp: float, duration: float, held_total: float, current_hold: float,
-               settle_time: float) -> bool:
-    """True once a run can no longer count as complete: ``settle_time`` after the reference
-    ended (its ``duration`` plus all the time it was held), or when one hold has lasted longer
-    than ``settle_time`` (the robot does not finish its turn)."""
-    return stamp > duration + held_total + settle_time or current_hold > settle_time
-
-
 def completion_index(run: RunData, goal_tolerance: float) -> int | None:
     """Index of the first step at which the run is complete, or None."""
     pc = run.pc
-    finished = run.progress >= run.duration - 1e-9
-    near = np.hypot(pc[:, 0] - run.goal[0], pc[:, 1] - run.goal[1]) <= goal_tolerance
-    hits = np.flatnonzero(finished & near)
+    distance = np.hypot(pc[:, 0] - run.goal[0], pc[:, 1] - run.goal[1])
+    hits = np.flatnonzero(run_complete(run.progress, run.duration, distance, goal_tolerance))
     return int(hits[0]) if hits.size else None
 
 

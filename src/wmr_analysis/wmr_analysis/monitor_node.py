@@ -13,7 +13,7 @@ Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
 * 1 -- the supervisor published level ERROR (its fault is printed);
 * 3 -- not settled: the simulated time exceeded duration + time held + ``scenario.settle_time``
   without completion, or one hold of the reference lasted longer than ``scenario.settle_time``
-  (a turn that does not finish; the same two conditions as ``metrics.run_failed`` offline);
+  (a turn that does not finish; the same two conditions as the offline runner, ``wmr_common.protocol.run_failed``);
 * 4 -- stalled: ``wall_timeout`` seconds of wall time passed without a new step (the graph
   stopped stepping or never started);
 * 5 -- stopped by a signal before a verdict.
@@ -32,8 +32,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.conventions import Measurement
+from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
+                              reference_progress_ns, stamp_ns, stamp_seconds, supervisor_status)
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.protocol import reference_finished, run_complete, run_failed
 from wmr_common.params import DOUBLE, Param
 from wmr_common.shared import SHARED, RobotParams, ScenarioParams
 
@@ -43,8 +45,6 @@ EXIT_NOT_SETTLED = 3
 EXIT_WALL_TIMEOUT = 4
 EXIT_INTERRUPTED = 5
 
-# A progress within this of the duration counts as the end (as wmr_trajectory.trajectories).
-END_TOLERANCE = 1e-12
 NS = 1_000_000_000
 # Unmatched /odom and /reference messages kept before the older ones are dropped.
 MAX_PENDING = 4000
@@ -96,9 +96,9 @@ class ScenarioMonitorNode(Node):
         self._started = False
         self._watching = False        # /odom and /reference subscribed
 
-        self.create_subscription(Path, '/reference_path', self._on_path, LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, '/reference_events', self._on_events, LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, '/supervisor/state', self._on_supervisor, STEP_QOS)
+        self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, 'reference_events', self._on_events, LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor, STEP_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(values['progress_period'], self._on_progress_timer, clock=steady)
         self._last_step_wall = time.monotonic()  # wall time at which t last advanced
@@ -117,39 +117,44 @@ class ScenarioMonitorNode(Node):
     @property
     def finished(self) -> bool:
         return (self.duration is not None and self.progress is not None
-                and self.progress >= self.duration - END_TOLERANCE)
+                and bool(reference_finished(self.progress, self.duration)))
+
+    @property
+    def current_hold(self) -> float:
+        """Length of the current hold of the reference [s] (0 while it runs)."""
+        if self._hold_start_ns is None:
+            return 0.0
+        return max(0, round(self.t * NS) - self._hold_start_ns) * 1e-9
 
     # --- inputs ---------------------------------------------------------------------------------
     def _on_path(self, msg: Path):
-        if not msg.poses:
+        try:
+            path = decode_path(msg)
+        except CodecError:
             return
-        last = msg.poses[-1]
-        self.duration = last.header.stamp.sec + last.header.stamp.nanosec * 1e-9
-        self.goal = (last.pose.position.x, last.pose.position.y)
+        self.duration, self.goal = path.duration, path.goal
 
     def _on_events(self, msg: DiagnosticArray):
-        stamp_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-        for status in msg.status:
-            self.events.append(status.name)
-            if status.name == 'hold' and self._hold_start_ns is None:
-                self._hold_start_ns = stamp_ns
-            elif status.name == 'release' and self._hold_start_ns is not None:
-                self._held_ns += stamp_ns - self._hold_start_ns
+        ns = stamp_ns(msg.header.stamp)
+        for kind, _ in decode_events(msg):
+            self.events.append(kind)
+            if kind == 'hold' and self._hold_start_ns is None:
+                self._hold_start_ns = ns
+            elif kind == 'release' and self._hold_start_ns is not None:
+                self._held_ns += ns - self._hold_start_ns
                 self._hold_start_ns = None
-            elif status.name == 'end' and not self._watching:
+            elif kind == 'end' and not self._watching:
                 self._watching = True
-                self.create_subscription(MultiDOFJointTrajectory, '/reference',
+                self.create_subscription(MultiDOFJointTrajectory, 'reference',
                                          self._on_reference, STEP_QOS)
-                self.create_subscription(Odometry, '/odom', self._on_odom, STEP_QOS)
+                self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
 
     def _on_supervisor(self, msg: DiagnosticArray):
-        stamp = msg.header.stamp
-        t = (stamp.sec * NS + stamp.nanosec) * 1e-9
+        t = stamp_seconds(msg.header.stamp)
         self._advance_time(t)
         self._announce()
-        for status in msg.status:
-            if status.name != 'supervisor':
-                continue
+        status = supervisor_status(msg)
+        if status is not None:
             for kv in status.values:
                 if kv.key == 'mode':
                     self.mode = kv.value
@@ -162,20 +167,20 @@ class ScenarioMonitorNode(Node):
     def _check_hold(self, t: float):
         """A hold longer than the settle time ends the run: the reference is frozen, so the
         end-of-run condition alone would never come."""
-        if self.verdict is not None or self._hold_start_ns is None:
+        if self.verdict is not None or self._hold_start_ns is None or self.duration is None:
             return
         start = self._hold_start_ns * 1e-9
-        if t - start > self._scenario.settle_time:
+        if run_failed(t, self.duration, self.held, t - start, self._scenario.settle_time):
             self._decide(EXIT_NOT_SETTLED, f'not settled: the reference has been held since '
                          f't={start:.9g} s, {t - start:.3f} s at t={t:.9g} s, longer than the '
                          f'settle time {self._scenario.settle_time:g} s (the turn does not finish)')
 
     def _on_reference(self, msg: MultiDOFJointTrajectory):
-        if not msg.points:
+        try:
+            progress = reference_progress_ns(msg) * 1e-9
+        except CodecError:
             return
-        ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-        tfs = msg.points[0].time_from_start
-        progress = (tfs.sec * NS + tfs.nanosec) * 1e-9
+        ns = stamp_ns(msg.header.stamp)
         centre = self._pending_odom.pop(ns, None)
         if centre is None:
             self._pending_reference[ns] = progress
@@ -183,15 +188,9 @@ class ScenarioMonitorNode(Node):
             self._judge(ns, progress, centre)
 
     def _on_odom(self, msg: Odometry):
-        stamp = msg.header.stamp
-        ns = stamp.sec * NS + stamp.nanosec
+        ns = stamp_ns(msg.header.stamp)
         self._advance_time(ns * 1e-9)
-        pose = msg.pose.pose
-        q = pose.orientation
-        m = Measurement.from_odom_fields(ns * 1e-9, pose.position.x, pose.position.y, q.x, q.y,
-                                         q.z, q.w, msg.twist.twist.linear.x,
-                                         msg.twist.twist.angular.z)
-        centre = m.centre_of_mass(self._d)
+        centre = decode_odom(msg).centre_of_mass(self._d)
         progress = self._pending_reference.pop(ns, None)
         if progress is None:
             self._pending_odom[ns] = centre
@@ -222,13 +221,12 @@ class ScenarioMonitorNode(Node):
             return
         self._announce()
         t = ns * 1e-9
-        if self.finished:
-            distance = math.hypot(centre[0] - self.goal[0], centre[1] - self.goal[1])
-            if distance <= self._scenario.goal_tolerance:
-                self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (P_c {distance:.4f} m '
-                             f'from the goal, held {self.held:.3f} s, switches {self.switches})')
-                return
-        if t > self.duration + self.held + self._scenario.settle_time:
+        distance = math.hypot(centre[0] - self.goal[0], centre[1] - self.goal[1])
+        if bool(run_complete(progress, self.duration, distance, self._scenario.goal_tolerance)):
+            self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (P_c {distance:.4f} m '
+                         f'from the goal, held {self.held:.3f} s, switches {self.switches})')
+            return
+        if run_failed(t, self.duration, self.held, self.current_hold, self._scenario.settle_time):
             self._decide(EXIT_NOT_SETTLED, f'not settled: t={t:.9g} s > duration '
                          f'{self.duration:g} s + held {self.held:.3f} s + settle time '
                          f'{self._scenario.settle_time:g} s, P_c not within '

@@ -22,13 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_common.conventions import Measurement, as_received
+from wmr_common.protocol import ReferenceProgress, run_complete
 from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, odom_fields
 from wmr_supervisor.automaton import Supervisor
 from wmr_supervisor.signals import SignalComputer
 from wmr_trajectory.trajectories import reference_at
 
-from .metrics import RunData, compute_metrics, run_failed
+from .metrics import RunData, compute_metrics
 from .scenario import ScenarioConfig, load_scenario
 
 
@@ -54,7 +55,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     goal = traj.goal
 
     state = np.array(cfg.plant.initial, dtype=float)
-    progress_ns, held, held_ns, hold_ns = 0, False, 0, 0
+    progress = ReferenceProgress()
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
     lyap = {name: [] for name in automaton.modes}
@@ -63,14 +64,13 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     while max_steps is None or k < max_steps:
         stamp = k * period_ns * 1e-9
         m = Measurement.as_received(stamp, odom_fields(robot, state))
-        ref = as_received(reference_at(traj, stamp, progress_ns * 1e-9, held))
+        ref = as_received(reference_at(traj, stamp, progress.progress, progress.held))
         for core in cfg.controllers.values():  # every controller follows /wheel_states
             core.observe(stamp, state[OMEGA_R], state[OMEGA_L], applied)
         controller = cfg.controllers[automaton.modes[supervisor.mode].controller]
         tau = controller.torques(m, ref)
-        decision = supervisor.step(stamp, signals.compute(m, ref, held))
-        for reset in decision.resets:
-            held = reset == 'hold_reference'
+        decision = supervisor.step(stamp, signals.compute(m, ref, progress.held))
+        progress.apply_resets(decision.resets)
         rows.append((stamp, m.x, m.y, m.yaw, m.v, m.omega, ref.x, ref.y, ref.progress, tau[0], tau[1]))
         states.append(state)
         modes.append(decision.mode)
@@ -80,10 +80,9 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
 
         if remaining is None:
             px, py = m.centre_of_mass(robot.d)
-            if ref.finished and np.hypot(px - goal[0], py - goal[1]) <= tol:
+            if bool(run_complete(ref.progress, traj.duration, np.hypot(px - goal[0], py - goal[1]), tol)):
                 remaining = extra_steps
-            elif run_failed(stamp, traj.duration, held_ns * 1e-9, hold_ns * 1e-9,
-                            cfg.scenario.settle_time):
+            elif progress.failed(stamp, traj.duration, cfg.scenario.settle_time):
                 break
         if remaining is not None:
             if stop_at_completion and remaining <= 0:
@@ -91,12 +90,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
             remaining -= 1
         state = integrator.step(state, *tau)
         applied = tau
-        if held:
-            held_ns += period_ns
-            hold_ns += period_ns
-        else:
-            progress_ns += period_ns
-            hold_ns = 0
+        progress.advance(period_ns)
         k += 1
 
     arr = np.array(rows)
@@ -120,15 +114,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='offline', description='Run one scenario offline (no ROS) '
                                      'and print its figures as JSON.')
     parser.add_argument('--trajectory', required=True, help='trajectory name (config/trajectory.yaml)')
-    parser.add_argument('--scheme', default='1', help='1 (hybrid), 2 (Controller 1 only), or NAME '
-                        'for config/supervisor_schemeNAME.yaml')
+    parser.add_argument('--scheme', default='1', metavar='NAME',
+                        help='the scheme config/supervisor_NAME.yaml: 1 (hybrid, the default), '
+                        '2 (Controller 1 only) or another (python -m wmr_supervisor.schemes names)')
     parser.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')
     parser.add_argument('--params-file', action='append', default=[],
                         help='extra parameter file applied to every node (repeatable)')
     args = parser.parse_args(argv)
-    scheme = int(args.scheme) if args.scheme.isdigit() else args.scheme
     try:
-        cfg = load_scenario(args.trajectory, scheme, args.config, args.params_file)
+        cfg = load_scenario(args.trajectory, args.scheme, args.config, args.params_file)
     except ConfigError as exc:
         print(f'offline: error: {exc}', file=sys.stderr)
         return 2

@@ -12,39 +12,27 @@ import os
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from wmr_common.params import ConfigError, load_parameter_files, validate
+from wmr_common.params import SHARED_FILES, default_config_dir, load_parameter_files, validate
+from wmr_common.protocol import RESETS
 from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
-from wmr_controllers.controllers import CONTROLLER_SCHEMA, TrackingController, make_controller
+from wmr_controllers.controllers import TrackingController, controller_values, make_controller
 from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
 from wmr_supervisor.automaton import Automaton, load_automaton, supervisor_schema
-from wmr_supervisor.signals import RESETS, signal_names
+from wmr_supervisor.schemes import scheme_file
+from wmr_supervisor.signals import signal_names
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, Trajectory, make_trajectory
 
-SHARED_FILES = ('robot.yaml', 'scenario.yaml')
 NODE_FILES = {
     'plant': ('plant.yaml',),
     'trajectory_generator': ('trajectory.yaml',),
-    'position_controller': ('controllers.yaml',),
-    'heading_controller': ('controllers.yaml',),
-    'supervisor': (),  # supervisor_scheme<N>.yaml, chosen by the scheme
+    'supervisor': (),  # the scheme's file (wmr_supervisor.schemes)
 }
-SCHEMES = (1, 2)
-
-
-def default_config_dir() -> str:
-    """``$WMR_ROOT/config`` (set by scripts/env.sh), else ``config`` in the working directory."""
-    root = os.environ.get('WMR_ROOT')
-    return os.path.join(root, 'config') if root else os.path.abspath('config')
-
-
-def supervisor_file(scheme: int | str) -> str:
-    return f'supervisor_scheme{scheme}.yaml'
 
 
 @dataclass
 class ScenarioConfig:
     trajectory_name: str
-    scheme: int | str
+    scheme: str
     period: float
     robot: RobotParams
     limits: Limits
@@ -57,11 +45,12 @@ class ScenarioConfig:
     files: dict[str, list[str]]
 
 
-def node_files(config_dir: str, node: str, scheme: int | str, extra: Sequence[str] = ()) -> list[str]:
+def node_files(config_dir: str, node: str, scheme: str, extra: Sequence[str] = ()) -> list[str]:
     own = NODE_FILES.get(node, ('controllers.yaml',))  # any further controller node: controllers.yaml
+    own_paths = [os.path.join(config_dir, f) for f in own]
     if node == 'supervisor':
-        own = (supervisor_file(scheme),)
-    return [os.path.join(config_dir, f) for f in SHARED_FILES + tuple(own)] + list(extra)
+        own_paths = [scheme_file(scheme, config_dir)]
+    return [os.path.join(config_dir, f) for f in SHARED_FILES] + own_paths + list(extra)
 
 
 def _values(files: Sequence[str], node: str, schema, overrides: dict[str, Any] | None = None):
@@ -70,17 +59,16 @@ def _values(files: Sequence[str], node: str, schema, overrides: dict[str, Any] |
     return validate(tuple(schema) + SHARED, raw, node, SHARED_NAMES)
 
 
-def load_scenario(trajectory: str, scheme: int | str, config_dir: str | None = None,
+def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
                   extra_files: Sequence[str] = ()) -> ScenarioConfig:
-    """Read and validate every role's parameters for a run of ``trajectory`` under ``scheme``
-    (1: hybrid, 2: Controller 1 only, or the name of another ``supervisor_scheme<name>.yaml``).
+    """Read and validate every role's parameters for a run of ``trajectory`` under the scheme
+    named ``scheme`` (``'1'``: hybrid, ``'2'``: Controller 1 only, or any other scheme:
+    ``wmr_supervisor.schemes``).
 
-    Raises ConfigError naming the node and the parameter.
+    Raises ConfigError naming the node and the parameter (``scheme`` for an unknown scheme).
     """
     config_dir = config_dir or default_config_dir()
     files = {node: node_files(config_dir, node, scheme, extra_files) for node in NODE_FILES}
-    if not os.path.isfile(os.path.join(config_dir, supervisor_file(scheme))):
-        raise ConfigError('scheme', f'no automaton file {supervisor_file(scheme)} in {config_dir}')
 
     plant_values = _values(files['plant'], 'plant', PLANT_SCHEMA)
     plant = PlantConfig.from_values(plant_values)
@@ -98,12 +86,8 @@ def load_scenario(trajectory: str, scheme: int | str, config_dir: str | None = N
     controllers = {}
     for name in automaton.controllers:
         files.setdefault(name, node_files(config_dir, name, scheme, extra_files))
-        values = _values(files[name], name, CONTROLLER_SCHEMA)
-        controllers[name] = make_controller(values['kind'], RobotParams.from_values(values),
-                                            Limits.from_values(values), values['kp'], values['kd'],
-                                            values['control_period'],
-                                            values['disturbance_compensation'],
-                                            values['disturbance_gain'])
+        controllers[name] = make_controller(
+            controller_values(load_parameter_files(files[name], name), name))
     return ScenarioConfig(trajectory, scheme, plant.period, robot, limits, scenario, plant, traj,
                           automaton, (sup_values['mlf.abs_tolerance'], sup_values['mlf.rel_tolerance']),
                           controllers, files)

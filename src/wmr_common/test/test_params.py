@@ -12,7 +12,7 @@ def write(tmp_path, name, text):
     return str(path)
 
 
-def rclpy_overrides(paths, node_name):
+def rclpy_overrides(paths, node_name, namespace='/'):
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -22,7 +22,7 @@ def rclpy_overrides(paths, node_name):
     context = Context()
     rclpy.init(args=args, context=context)
     try:
-        node = Node(node_name, context=context)
+        node = Node(node_name, namespace=namespace, context=context)
         values = {k: p.value for k, p in node._parameter_overrides.items()}
         node.destroy_node()
         return values
@@ -38,13 +38,18 @@ CASES = [
     ['/**:\n  ros__parameters:\n    a: 2.0\nplant:\n  ros__parameters:\n    a: 1.0\n',
      '/**:\n  ros__parameters:\n    a: 5.0\n    n: {x: 1, y: [1.0, 2.0], e: []}\n'],
     ['other:\n  ros__parameters:\n    a: 9.0\n/plant:\n  ros__parameters:\n    s: hi\n'],
+    # sections for a node in any namespace, and for one namespace
+    ['/**:\n  ros__parameters:\n    a: 2.0\n/**/plant:\n  ros__parameters:\n    a: 1.0\n',
+     'plant:\n  ros__parameters:\n    b: 3.0\n/robot1/plant:\n  ros__parameters:\n    c: 4.0\n'
+     '/*/plant:\n  ros__parameters:\n    d: 5.0\n/**/other:\n  ros__parameters:\n    e: 6.0\n'],
 ]
 
 
+@pytest.mark.parametrize('namespace', ['/', '/robot1', '/fleet/robot2'])
 @pytest.mark.parametrize('texts', CASES)
-def test_loader_matches_rcl_precedence(tmp_path, texts):
+def test_loader_matches_rcl_precedence(tmp_path, texts, namespace):
     paths = [write(tmp_path, f'p{i}.yaml', t) for i, t in enumerate(texts)]
-    assert load_parameter_files(paths, 'plant') == rclpy_overrides(paths, 'plant')
+    assert load_parameter_files(paths, 'plant', namespace) == rclpy_overrides(paths, 'plant', namespace)
 
 
 def test_validate_refuses_unknown_wrong_type_and_range():

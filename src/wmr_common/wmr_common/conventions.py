@@ -1,8 +1,9 @@
 """Numeric conventions shared by the nodes and the offline runner (no rclpy).
 
 The nodes exchange float64 message fields; the offline runner passes the same numbers through the
-same functions here, so both see bit-identical inputs (DESIGN.md: a lockstep graph run and an
-offline run give the same numbers).
+same functions here, so both see bit-identical inputs and a lockstep run of the graph gives the
+same numbers as the offline run of the same scenario (docs/architecture.md, "Time: lockstep and
+real time").
 
 Frames (REP 103/105): ``odom`` is the world frame, ``base_link`` sits at the axle midpoint P_o,
 x forward. Yaw is the heading phi.
@@ -101,6 +102,15 @@ class Reference:
     yaw_accel: float
     progress: float
     finished: bool = False
+
+    @classmethod
+    def from_sample(cls, stamp: float, sample, progress: float,
+                    finished: bool = False) -> 'Reference':
+        """The reference at ``stamp`` whose pose, velocity, acceleration and heading rates are the
+        fields of ``sample`` (a ``wmr_trajectory.trajectories.Sample``: x, y, yaw, vx, vy,
+        yaw_rate, ax, ay, yaw_accel)."""
+        return cls(stamp, sample.x, sample.y, sample.yaw, sample.vx, sample.vy, sample.yaw_rate,
+                   sample.ax, sample.ay, sample.yaw_accel, progress, finished)
 
 
 def reference_fields(ref: Reference) -> tuple:

@@ -17,8 +17,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, WILDCARDS, ConfigError, Param,
-                     load_parameter_files, read_parameter_file, validate)
+from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, ConfigError, Param,
+                     load_parameter_files, validate)
 from .shared import SHARED_NAMES
 
 # Exit status of a node that refused its configuration.
@@ -66,13 +66,10 @@ def declare_schema(node: Node, schema: Sequence[Param], allowed_extra: Iterable[
 
     Raises ConfigError.
     """
-    given = {}
-    overrides = node._parameter_overrides  # name -> Parameter, from --params-file and -p
-    for name, parameter in overrides.items():
-        given[name] = parameter.value
+    given = given_parameters(node)
     command_line = _COMMAND_LINES.get(node.context)
-    if command_line is not None and node.get_namespace() == '/':
-        _check_files_applied(schema, given, node.get_name(), *command_line)
+    if command_line is not None:
+        _check_files_applied(schema, given, node.get_name(), node.get_namespace(), *command_line)
     values = validate(schema, given, node.get_name(), allowed_extra)
     for param in schema:
         value = values[param.name]
@@ -80,6 +77,17 @@ def declare_schema(node: Node, schema: Sequence[Param], allowed_extra: Iterable[
             value = _EMPTY_ARRAY_TYPE[param.type]  # an empty list has no type of its own
         node.declare_parameter(param.name, value, _descriptor(param), ignore_override=True)
     return values
+
+
+def given_parameters(node: Node) -> dict[str, Any]:
+    """The parameter values ``node`` was given (parameter files, ``-p``, ``parameter_overrides``),
+    by dotted name, before any is declared: what a node reads to choose its schema (a controller's
+    ``kind``, the supervisor's modes and edges)."""
+    # rclpy keeps the overrides in Node._parameter_overrides and offers no getter for them; the
+    # public alternative (automatically_declare_parameters_from_overrides) would declare every
+    # value without its descriptor and without the schema's check. This is the one place that
+    # reads them.
+    return {name: parameter.value for name, parameter in node._parameter_overrides.items()}
 
 
 # The parameter files and the names set with -p of each context that run_node initialised.
@@ -121,22 +129,18 @@ def _canonical(value: Any):
     return ('other', value)
 
 
-def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, files: list[str],
-                         cli_names: set[str]) -> None:
+def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, namespace: str,
+                         files: list[str], cli_names: set[str]) -> None:
     """Refuse a value of the parameter files that rcl did not apply.
 
     rcl keeps the first type a name was given in a section: a later file's value of another type
     for the same name is dropped without a word. The files are read again as rcl documents it
     (:func:`~wmr_common.params.load_parameter_files`, the later file wins) and compared with what
     the node received; a value that differs is checked against the schema (which names the
-    parameter and the type it must have). Names set with ``-p`` are not compared, nor files with
-    sections other than node names and ``/**`` (which the reader does not match as rcl does).
+    parameter and the type it must have). Names set with ``-p`` are not compared.
     """
     try:
-        if not all(section in WILDCARDS or ('*' not in section and '/' not in section.lstrip('/'))
-                   for path in files for section in read_parameter_file(path)):
-            return
-        from_files = load_parameter_files(files, node_name)
+        from_files = load_parameter_files(files, node_name, namespace)
     except ConfigError:
         return  # unreadable files: rcl has refused them already
     params = {p.name: p for p in schema}
@@ -183,7 +187,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         executor.add_node(node)
         executor.spin()
     except ConfigError as exc:
-        print(f'[{_program()}] error: {exc}', file=sys.stderr)
+        print(f'[{exc.node or _program()}] error: {exc}', file=sys.stderr)
         status = EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -14,10 +14,22 @@ A schema is a tuple of :class:`Param`. Names are the dotted ROS parameter names
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
+
+
+# The files of the shared ``/**`` sections, given to every node before its own (scripts/lib/run_node.sh).
+SHARED_FILES = ('robot.yaml', 'scenario.yaml')
+
+
+def default_config_dir() -> str:
+    """``$WMR_ROOT/config`` (set by scripts/env.sh), else ``config`` in the working directory:
+    where the parameter files are when no directory is given."""
+    root = os.environ.get('WMR_ROOT')
+    return os.path.join(root, 'config') if root else os.path.abspath('config')
 
 
 class ConfigError(ValueError):
@@ -172,6 +184,25 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
 WILDCARDS = ('/**', '**')
 
 
+def _tokens_match(pattern: list[str], name: list[str]) -> bool:
+    if not pattern:
+        return not name
+    head, rest = pattern[0], pattern[1:]
+    if head == '**':  # zero or more tokens
+        return any(_tokens_match(rest, name[i:]) for i in range(len(name) + 1))
+    return bool(name) and (head == '*' or head == name[0]) and _tokens_match(rest, name[1:])
+
+
+def section_matches(section: str, node_name: str, namespace: str = '/') -> bool:
+    """Whether a parameter-file section applies to the node ``namespace``/``node_name``, as rcl
+    decides it: the section is a fully qualified node name (a leading ``/`` is implied) whose
+    tokens may be ``*`` (one token) or ``**`` (any number, none included). So ``plant`` and
+    ``/plant`` apply to /plant only, ``/**/plant`` to a node named plant in any namespace, ``/**``
+    to every node."""
+    fqn = [t for t in namespace.split('/') if t] + [node_name]
+    return _tokens_match([t for t in section.split('/') if t], fqn)
+
+
 def read_parameter_file(path: str) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 parameter file: ``{section: {dotted name: value}}`` (sections as written)."""
     try:
@@ -194,12 +225,13 @@ def read_parameter_file(path: str) -> dict[str, dict[str, Any]]:
     return sections
 
 
-def load_parameter_files(paths: Sequence[str], node_name: str) -> dict[str, Any]:
-    """The parameter values that node ``node_name`` would receive from ``--params-file`` ``paths``.
+def load_parameter_files(paths: Sequence[str], node_name: str, namespace: str = '/') -> dict[str, Any]:
+    """The parameter values that node ``node_name`` in ``namespace`` would receive from
+    ``--params-file`` ``paths``.
 
     Follows rcl (checked against rclpy in the tests): sections are kept by name in the order in
     which a name first appears across the files, a later file's values overriding the same
-    section's; the sections that match the node (``/**``, ``**``, ``name``, ``/name``) are then
+    section's; the sections that match the node (:func:`section_matches`) are then
     applied in that order, so a section that appeared later overrides one that appeared earlier.
     An empty list (``[]``) reaches the node as an unset value, read here as ``None``.
     """
@@ -210,13 +242,6 @@ def load_parameter_files(paths: Sequence[str], node_name: str) -> dict[str, Any]
                 {k: (None if v == [] else v) for k, v in values.items()})
     merged: dict[str, Any] = {}
     for section, values in sections.items():
-        if section in WILDCARDS or section.lstrip('/') == node_name:
+        if section_matches(section, node_name, namespace):
             merged.update(values)
     return merged
-
-
-def describe_schema(schema: Sequence[Param]) -> str:
-    """A plain-text table of a schema (for ``--help`` and docs)."""
-    width = max(len(p.name) for p in schema)
-    return '\n'.join(f'{p.name:<{width}}  {p.type:<12} default {p.default!r:<10} {p.describe()}'
-                     for p in schema)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from .params import DOUBLE, Param
 
@@ -55,6 +55,12 @@ SHARED = ROBOT + LIMITS + TIMING + SCENARIO
 SHARED_NAMES = frozenset(p.name for p in SHARED)
 
 
+def _section(schema: Sequence[Param], values: Mapping[str, Any]) -> dict[str, Any]:
+    """The values of ``schema``'s parameters, keyed by their names without the section prefix
+    (``robot.d`` -> ``d``): the keyword arguments of the dataclass that holds the section."""
+    return {p.name.split('.', 1)[1]: values[p.name] for p in schema}
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Geometry and inertia of the WMR (Table 1 of the paper), SI units."""
@@ -75,7 +81,7 @@ class RobotParams:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'RobotParams':
-        return cls(**{p.name.split('.', 1)[1]: values[p.name] for p in ROBOT})
+        return cls(**_section(ROBOT, values))
 
 
 @dataclass(frozen=True)
@@ -88,7 +94,7 @@ class Limits:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'Limits':
-        return cls(**{p.name.split('.', 1)[1]: values[p.name] for p in LIMITS})
+        return cls(**_section(LIMITS, values))
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,7 @@ class ScenarioParams:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ScenarioParams':
-        return cls(**{p.name.split('.', 1)[1]: values[p.name] for p in SCENARIO})
+        return cls(**_section(SCENARIO, values))
 
 
 def steps_of(duration: float, period: float, what: str) -> int:

@@ -24,10 +24,9 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.node_support import STEP_QOS
-from wmr_common.params import ConfigError, load_parameter_files, validate
-from wmr_common.shared import SHARED, Limits, RobotParams
+from wmr_common.params import ConfigError, load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
-from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+from wmr_controllers.controllers import controller_values, make_controller
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
@@ -39,10 +38,10 @@ CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml')
 
 
-def config_values(node_name, schema=CONTROLLER_SCHEMA + SHARED):
-    """What the parameter files give ``node_name``, read without rclpy."""
+def config_values(node_name):
+    """What the parameter files give ``node_name``, read and validated without rclpy."""
     raw = load_parameter_files([str(CONFIG / name) for name in FILES], node_name)
-    return validate(schema, raw, node_name)
+    return controller_values(raw, node_name)
 
 
 PERIOD_NS = round(config_values('position_controller')['control_period'] * 1e9)
@@ -50,11 +49,7 @@ PERIOD_NS = round(config_values('position_controller')['control_period'] * 1e9)
 
 def expected_core(node_name, **overrides):
     """The controller core of ``node_name`` built from the parameter files, without the node."""
-    values = {**config_values(node_name), **overrides}
-    return make_controller(values['kind'], RobotParams.from_values(values),
-                           Limits.from_values(values), values['kp'], values['kd'],
-                           values['control_period'], values['disturbance_compensation'],
-                           values['disturbance_gain'])
+    return make_controller({**config_values(node_name), **overrides})
 
 
 def observe(core, wheels: JointState):
@@ -311,14 +306,29 @@ def test_without_compensation_no_wheel_states_are_needed(graph):
 
 def test_kind_that_is_not_the_executables_is_refused(graph):
     with pytest.raises(ConfigError) as caught:
-        ControllerNode('heading', node_name='position_controller', context=graph.context)
+        ControllerNode('position_controller', kind='heading', context=graph.context)
+    assert caught.value.parameter == 'kind'
+
+
+def test_the_generic_node_runs_the_kind_its_section_names(graph):
+    """``controller`` named heading_controller (as ``-r __node:=heading_controller`` does) reads
+    ``kind: heading`` and the gains from that section of config/controllers.yaml."""
+    node = ControllerNode('heading_controller', context=graph.context)
+    assert node.kind == 'heading'
+    assert (node.core.kp, node.core.kd) == ((100.0, 25.0), (20.0, 10.0))  # config/controllers.yaml
+    node.destroy_node()
+
+
+def test_the_generic_node_needs_a_kind(graph):
+    with pytest.raises(ConfigError, match='required') as caught:
+        ControllerNode('unnamed_controller', context=graph.context)
     assert caught.value.parameter == 'kind'
 
 
 @pytest.mark.parametrize('name, value', [('kp', [-1.0, 1.0]), ('kd', [0.0, 8.0]), ('kp', [1.0])])
 def test_bad_gains_are_refused(graph, name, value):
     with pytest.raises(ConfigError) as caught:
-        ControllerNode('position', context=graph.context,
+        ControllerNode(kind='position', context=graph.context,
                        parameter_overrides=[Parameter(name, value=value)])
     assert caught.value.parameter == name
 

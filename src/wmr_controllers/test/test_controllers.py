@@ -21,7 +21,9 @@ from hypothesis import strategies as st
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
 from wmr_common.shared import Limits, RobotParams
-from wmr_controllers.controllers import (HeadingController, PositionController, make_controller)
+from wmr_common.params import ConfigError
+from wmr_controllers.controllers import (HeadingController, PositionController, controller_class,
+                                         controller_values, make_controller, register)
 from wmr_dynamics_sim.model import NO_FRICTION, Integrator, Model, kinematic_matrix, odom_fields
 
 PAPER = RobotParams()
@@ -470,10 +472,31 @@ def test_phi_2_is_constant_and_regular():
     assert np.linalg.det(phi_2) == pytest.approx(-robot.r * robot.c, rel=1e-12)
 
 
-def test_make_controller():
-    assert isinstance(make_controller('position', PAPER, NO_LIMITS, (1, 1), (1, 1), 0.005),
-                      PositionController)
-    assert isinstance(make_controller('heading', PAPER, NO_LIMITS, (1, 1), (1, 1), 0.005),
-                      HeadingController)
-    with pytest.raises(ValueError):
-        make_controller('pid', PAPER, NO_LIMITS, (1, 1), (1, 1), 0.005)
+def test_the_registry_builds_each_kind_from_its_validated_values():
+    shared = {'control_period': 0.005, 'robot.d': 0.02}
+    for kind, cls in (('position', PositionController), ('heading', HeadingController)):
+        values = controller_values({**shared, 'kind': kind, 'kp': [1.0, 2.0], 'kd': [3.0, 4.0]})
+        ctrl = make_controller(values)
+        assert type(ctrl) is cls
+        assert (ctrl.kp, ctrl.kd, ctrl.period, ctrl.robot.d) == ((1.0, 2.0), (3.0, 4.0), 0.005, 0.02)
+        assert ctrl.compensation  # the schema's default
+    with pytest.raises(ConfigError, match="'kind'.*must be one of position, heading"):
+        controller_values({'kind': 'pid'})
+    with pytest.raises(ConfigError, match="'kind'.*required"):
+        controller_values({'kp': [1.0, 1.0]})
+    with pytest.raises(ConfigError, match="'kpp'.*unknown parameter"):
+        controller_values({'kind': 'position', 'kpp': [1.0, 1.0]})
+
+
+def test_a_kind_is_registered_once_under_a_valid_name():
+    class Twice(PositionController):
+        kind = 'position'
+
+    class Unnamed(PositionController):
+        kind = 'not a name'
+
+    with pytest.raises(ValueError, match='already registered'):
+        register(Twice)
+    with pytest.raises(ValueError, match='not a valid name'):
+        register(Unnamed)
+    assert controller_class('position') is PositionController

@@ -33,13 +33,13 @@ V~_2 = (x_e^2 + y_e^2) / 2 (Kanayama position error, the internal dynamics of Co
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, Param
-from wmr_common.shared import Limits, RobotParams
+from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, Param, validate
+from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams
 from wmr_dynamics_sim.model import (body_jacobian, body_to_wheel, coriolis, kinematic_matrix,
                                     mass_matrix, wheel_to_body)
 
@@ -77,10 +77,23 @@ class DisturbanceObserver:
         self.estimate = (ev + self.gain * (rv - ev), ew + self.gain * (rw - ew))
 
 
+TRACKING_SCHEMA = (
+    Param('kp', DOUBLE_ARRAY, [16.0, 16.0], 'proportional gains K_p of the two output channels',
+          '1/s^2', low=0.0, low_open=True, length=2),
+    Param('kd', DOUBLE_ARRAY, [8.0, 8.0], 'derivative gains K_d of the two output channels',
+          '1/s', low=0.0, low_open=True, length=2),
+    Param('disturbance_compensation', BOOL, True, 'compensate the disturbance estimated from the '
+          'last period (false: the paper\'s controller as printed)'),
+    Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
+          'estimate (1: the last period\'s residual)', '', low=0.0, low_open=True, high=1.0),
+)
+
+
 class TrackingController:
     """Common pipeline of the input-output linearising controllers; subclasses give the output."""
 
     kind = ''
+    SCHEMA = TRACKING_SCHEMA
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
                  period: float, compensation: bool = True, observer_gain: float = 1.0):
@@ -95,6 +108,25 @@ class TrackingController:
         self.p = lyapunov_matrix(self.kp, self.kd)
         self.compensation = compensation
         self.observer = DisturbanceObserver(robot, observer_gain)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'TrackingController':
+        """A controller from the validated values of ``SCHEMA`` plus the shared robot, limits and
+        control period (``wmr_common.shared.SHARED``)."""
+        return cls(RobotParams.from_values(values), Limits.from_values(values), values['kp'],
+                   values['kd'], values['control_period'], values['disturbance_compensation'],
+                   values['disturbance_gain'])
+
+    @property
+    def needs_wheel_states(self) -> bool:
+        """Whether a step's torques need that step's wheel_states first (the observer's estimate
+        enters them only with compensation on)."""
+        return self.compensation
+
+    def describe(self) -> str:
+        """The gains, for the node's start-up line."""
+        return (f'kp={list(self.kp)}, kd={list(self.kd)}, disturbance compensation '
+                f'{"on" if self.compensation else "off"}')
 
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
         """Feed one step's wheel state (rates and the torques applied over the last period)."""
@@ -199,27 +231,70 @@ class HeadingController(TrackingController):
         return self.jacobian_inv @ nu  # Phi_2 = J and Phi_2' = 0
 
 
-KINDS = {cls.kind: cls for cls in (PositionController, HeadingController)}
-
-CONTROLLER_SCHEMA = (
-    Param('kind', STRING, 'position', 'which controller this node runs', choices=tuple(KINDS)),
-    Param('kp', DOUBLE_ARRAY, [16.0, 16.0], 'proportional gains K_p of the two output channels',
-          '1/s^2', low=0.0, low_open=True, length=2),
-    Param('kd', DOUBLE_ARRAY, [8.0, 8.0], 'derivative gains K_d of the two output channels',
-          '1/s', low=0.0, low_open=True, length=2),
-    Param('disturbance_compensation', BOOL, True, 'compensate the disturbance estimated from the '
-          'last period (false: the paper\'s controller as printed)'),
-    Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
-          'estimate (1: the last period\'s residual)', '', low=0.0, low_open=True, high=1.0),
-)
+# --- the registry of controller kinds ---------------------------------------------------------------
+_KINDS: dict[str, type] = {}
 
 
-def make_controller(kind: str, robot: RobotParams, limits: Limits, kp: Sequence[float],
-                    kd: Sequence[float], period: float, compensation: bool = True,
-                    observer_gain: float = 1.0) -> TrackingController:
-    """The controller of ``kind`` ('position' or 'heading'); ValueError for an unknown kind."""
+def register(cls: type) -> type:
+    """Class decorator: make ``cls`` a controller kind, by its ``kind`` attribute.
+
+    A kind gives ``kind`` (its name), ``SCHEMA`` (its own parameters, besides ``kind`` and the
+    shared robot / limits / period ones), ``from_values(values)`` (an instance from the validated
+    values of both), and the instance methods ``observe``, ``torques`` and ``lyapunov`` of
+    :class:`TrackingController`. Registering is all it takes for the controller node, the
+    supervisor and the offline runner to run it (docs/architecture.md, "Adding a controller").
+    """
+    if not cls.kind or not cls.kind.isidentifier():
+        raise ValueError(f'controller kind {cls.kind!r} of {cls.__name__} is not a valid name')
+    if _KINDS.get(cls.kind, cls) is not cls:
+        raise ValueError(f'controller kind {cls.kind!r} is already registered '
+                         f'({_KINDS[cls.kind].__name__})')
+    _KINDS[cls.kind] = cls
+    return cls
+
+
+def kinds() -> tuple[str, ...]:
+    """The registered controller kinds, in registration order."""
+    return tuple(_KINDS)
+
+
+def controller_class(kind: str) -> type:
+    """The class registered as ``kind``; ValueError for an unknown kind."""
     try:
-        cls = KINDS[kind]
+        return _KINDS[kind]
     except KeyError:
-        raise ValueError(f"unknown controller kind {kind!r} (known: {', '.join(KINDS)})") from None
-    return cls(robot, limits, kp, kd, period, compensation, observer_gain)
+        raise ValueError(f"unknown controller kind {kind!r} (known: {', '.join(_KINDS)})") from None
+
+
+def kind_parameter(default: str = '') -> Param:
+    """The ``kind`` parameter: one of the registered kinds (the choices are read when called)."""
+    return Param('kind', STRING, default, 'which controller this node runs', choices=kinds())
+
+
+def controller_schema(kind: str) -> tuple[Param, ...]:
+    """Every parameter a controller of ``kind`` reads besides the shared ones: ``kind`` (defaulting
+    to ``kind``) and the kind's own ``SCHEMA``. ValueError for an unknown kind."""
+    return (kind_parameter(kind),) + tuple(controller_class(kind).SCHEMA)
+
+
+def controller_values(raw: Mapping[str, Any], node: str = '', kind: str = '') -> dict[str, Any]:
+    """Validate the parameters a controller node receives (``raw``, by dotted name): ``kind`` first
+    (``kind`` here is its default), then the kind's own schema and the shared parameters.
+
+    Raises ConfigError naming the node and the parameter (an unknown kind lists the known ones).
+    """
+    chosen = kind_parameter(kind).check(raw.get('kind', kind), node) if 'kind' in raw or kind else ''
+    if not chosen:
+        raise ConfigError('kind', f"required: which controller this node runs (one of: "
+                          f"{', '.join(kinds())})", node)
+    return validate(controller_schema(chosen) + SHARED, raw, node, SHARED_NAMES)
+
+
+def make_controller(values: Mapping[str, Any]):
+    """The controller of ``values['kind']`` from the validated values of
+    ``controller_schema(kind) + SHARED``; ValueError for an unknown kind."""
+    return controller_class(values['kind']).from_values(values)
+
+
+register(PositionController)
+register(HeadingController)

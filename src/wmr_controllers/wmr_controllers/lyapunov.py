@@ -1,6 +1,6 @@
 """Lyapunov functions of the linearised subsystems (Section 4.1).
 
-With the outer loop nu = y_r'' + K_d e' + K_p e, each output channel's tracking error
+With the outer loop nu = y_r'' - K_d e' - K_p e, each output channel's tracking error
 e = y - y_r obeys e'' + k_d e' + k_p e = 0, i.e. z' = A z with z = (e, e') and
 
     A = [[0, 1], [-k_p, -k_d]].

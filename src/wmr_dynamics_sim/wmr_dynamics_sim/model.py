@@ -84,12 +84,19 @@ def mass_matrix(robot: RobotParams) -> np.ndarray:
     return jac.T @ np.diag([m, inertia]) @ jac + robot.wheel_inertia * np.eye(2)
 
 
+def coriolis_terms(r: float, c: float, md: float, omega_r: float,
+                   omega_l: float) -> tuple[float, float]:
+    """(C_r, C_l) = C(Theta') of eq. (2) = J^T (-md omega^2, md v omega) for wheel radius ``r``,
+    c = r/(2b) and md = M_c d, with (v, omega) = J Theta' (:func:`wheel_to_body`)."""
+    v = 0.5 * r * (omega_r + omega_l)
+    omega = c * (omega_r - omega_l)
+    f_v, f_w = -md * omega * omega, md * v * omega
+    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
+
+
 def coriolis(robot: RobotParams, omega_r: float, omega_l: float) -> np.ndarray:
     """C(Theta') of eq. (2): the centrifugal term of the offset centre of mass."""
-    v, omega = wheel_to_body(robot, omega_r, omega_l)
-    md = robot.mass * robot.d
-    f_v, f_w = -md * omega * omega, md * v * omega
-    return np.array([0.5 * robot.r * f_v + robot.c * f_w, 0.5 * robot.r * f_v - robot.c * f_w])
+    return np.array(coriolis_terms(robot.r, robot.c, robot.mass * robot.d, omega_r, omega_l))
 
 
 def kinematic_matrix(robot: RobotParams, phi: float) -> np.ndarray:
@@ -131,12 +138,9 @@ class Model:
     def wheel_accelerations(self, omega_r: float, omega_l: float, tau_r: float,
                             tau_l: float) -> tuple[float, float]:
         """Theta'' = M^-1 (tau + tau_friction - C(Theta'))."""
-        r, c = self.robot.r, self.robot.c
-        v = 0.5 * r * (omega_r + omega_l)
-        omega = c * (omega_r - omega_l)
-        f_v, f_w = -self._md * omega * omega, self._md * v * omega
-        rhs_r = tau_r + self.friction.torque(omega_r) - (0.5 * r * f_v + c * f_w)
-        rhs_l = tau_l + self.friction.torque(omega_l) - (0.5 * r * f_v - c * f_w)
+        c_r, c_l = coriolis_terms(self.robot.r, self.robot.c, self._md, omega_r, omega_l)
+        rhs_r = tau_r + self.friction.torque(omega_r) - c_r
+        rhs_l = tau_l + self.friction.torque(omega_l) - c_l
         a, b, cc, dd = self._minv
         return a * rhs_r + b * rhs_l, cc * rhs_r + dd * rhs_l
 

@@ -27,7 +27,6 @@ import signal
 import sys
 import time
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -35,8 +34,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from wmr_common.conventions import (BASE_FRAME, ODOM_FRAME, RIGHT_WHEEL_JOINT,
-                                    WHEEL_JOINTS, step_stamp)
+from wmr_common.codec import (CodecError, decode_torque_command, encode_odom, encode_wheel_states,
+                              set_stamp, stamp_ns)
 from wmr_common.node_support import STEP_QOS, declare_schema, run_node
 from wmr_common.shared import SHARED
 
@@ -55,7 +54,6 @@ TOPICS = ('/clock', '/odom', '/wheel_states')
 # handler does not interrupt it there. rclpy shuts the context down from its own signal thread, so a
 # publish can still fail at shutdown: each topic's count goes up only once its publish returned.
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-_JOINT_SET = frozenset(WHEEL_JOINTS)
 
 
 class PlantNode(Node):
@@ -92,20 +90,16 @@ class PlantNode(Node):
         self._invalid_logged = dict.fromkeys(INVALID_REASONS, -math.inf)
         self._rt_timer = None
 
-        self._stamp = Time()
         self._clock_msg = ClockMsg()
-        self._odom_msg = Odometry()
-        self._odom_msg.header.frame_id = ODOM_FRAME
-        self._odom_msg.child_frame_id = BASE_FRAME
-        self._wheel_msg = JointState()
-        self._wheel_msg.name = list(WHEEL_JOINTS)
+        self._odom_msg = encode_odom(0, odom_fields(self._robot, self.state))
+        self._wheel_msg = encode_wheel_states(0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
 
-        self._clock_pub = self.create_publisher(ClockMsg, '/clock', STEP_QOS)
-        self._odom_pub = self.create_publisher(Odometry, '/odom', STEP_QOS)
-        self._wheel_pub = self.create_publisher(JointState, '/wheel_states', STEP_QOS)
-        self._command_sub = self.create_subscription(JointState, '/wheel_torque_cmd',
+        self._clock_pub = self.create_publisher(ClockMsg, 'clock', STEP_QOS)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', STEP_QOS)
+        self._wheel_pub = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
+        self._command_sub = self.create_subscription(JointState, 'wheel_torque_cmd',
                                                      self._on_command, STEP_QOS)
-        self._supervisor_sub = self.create_subscription(DiagnosticArray, '/supervisor/state',
+        self._supervisor_sub = self.create_subscription(DiagnosticArray, 'supervisor/state',
                                                         self._on_supervisor_state, STEP_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog, clock=self._steady)
@@ -119,45 +113,21 @@ class PlantNode(Node):
     # --- stepping -------------------------------------------------------------------------------
     def _publish_step(self):
         """Publish /clock, /odom and /wheel_states of step ``self.step`` and open it for input."""
-        sec, nanosec = step_stamp(self.step, self._period_ns)
-        self._pending_ns = self.step * self._period_ns
+        ns = self._pending_ns = self.step * self._period_ns
         self._command = None
         self._supervisor_seen = False
         self._wait_start = time.monotonic() if self.step > 0 else None
-
-        stamp = self._stamp
-        stamp.sec, stamp.nanosec = sec, nanosec
         s = self.state
-        x, y, qx, qy, qz, qw, v, omega = odom_fields(self._robot, s)
-
-        self._clock_msg.clock = stamp
+        set_stamp(self._clock_msg.clock, ns)
         self._send('/clock', self._clock_pub, self._clock_msg)
-
-        odom = self._odom_msg
-        odom.header.stamp = stamp
-        pose = odom.pose.pose
-        pose.position.x, pose.position.y = x, y
-        q = pose.orientation
-        q.x, q.y, q.z, q.w = qx, qy, qz, qw
-        odom.twist.twist.linear.x = v
-        odom.twist.twist.angular.z = omega
-        self._send('/odom', self._odom_pub, odom)
-
-        wheels = self._wheel_msg
-        wheels.header.stamp = stamp
-        wheels.position = [s[THETA_R], s[THETA_L]]
-        wheels.velocity = [s[OMEGA_R], s[OMEGA_L]]
-        wheels.effort = list(self._applied)
-        self._send('/wheel_states', self._wheel_pub, wheels)
+        self._send('/odom', self._odom_pub, encode_odom(ns, odom_fields(self._robot, s), self._odom_msg))
+        self._send('/wheel_states', self._wheel_pub, encode_wheel_states(
+            ns, (s[THETA_R], s[THETA_L]), (s[OMEGA_R], s[OMEGA_L]), self._applied, self._wheel_msg))
 
     def _send(self, topic: str, publisher, msg):
         """Publish ``msg`` and count it (an exception, as at shutdown, leaves the count alone)."""
         publisher.publish(msg)
         self.publish_counts[topic] += 1
-
-    def _advance(self, tau_r: float, tau_l: float):
-        """Integrate one period under (tau_r, tau_l) and publish the next step."""
-        self._step_and_publish(tau_r, tau_l)
 
     def _step_and_publish(self, *tau):
         """With SIGINT and SIGTERM held back on this thread: integrate under ``tau`` (if given),
@@ -182,13 +152,13 @@ class PlantNode(Node):
                 self._start_realtime()
             return
         if self._supervisor_seen:
-            self._advance(*self._command)
+            self._step_and_publish(*self._command)
 
     def _start_realtime(self):
         """Integrate the first step and pace the following ones on a wall timer."""
         tau = self._command if self._command is not None else (0.0, 0.0)
         self._last_valid_step = 0
-        self._advance(*tau)
+        self._step_and_publish(*tau)
         period = self.config.period / self.config.realtime_factor
         self._rt_timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
 
@@ -202,7 +172,7 @@ class PlantNode(Node):
                 tau = (0.0, 0.0)
             else:
                 tau = self._applied
-        self._advance(*tau)
+        self._step_and_publish(*tau)
 
     def _on_watchdog(self):
         if self._rt_timer is not None:
@@ -234,29 +204,21 @@ class PlantNode(Node):
             self.get_logger().error(
                 f'no /supervisor/state for t = {t:.3f} s within {self.config.lockstep_timeout:g} '
                 f's: proceeding without it ({self.supervisor_missing} so far)')
-        self._advance(*tau)
+        self._step_and_publish(*tau)
 
     # --- inputs ---------------------------------------------------------------------------------
     def _on_command(self, msg: JointState):
-        names, effort = msg.name, msg.effort
-        if len(names) != 2 or set(names) != _JOINT_SET:
-            return self._refuse('joints', f'joints {list(names)}')
-        if len(effort) != 2:
-            return self._refuse('effort', f'{len(effort)} efforts')
-        if names[0] == RIGHT_WHEEL_JOINT:
-            tau_r, tau_l = effort[0], effort[1]
-        else:
-            tau_r, tau_l = effort[1], effort[0]
-        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
-            return self._refuse('not_finite', f'effort {list(effort)}')
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if stamp_ns != self._pending_ns:
-            reason = 'stale_stamp' if stamp_ns < self._pending_ns else 'future_stamp'
-            return self._refuse(reason, f'stamp {stamp_ns * 1e-9:.9f} s')
+        try:
+            ns, tau_r, tau_l = decode_torque_command(msg)
+        except CodecError as exc:
+            return self._refuse(exc.reason, exc.detail)
+        if ns != self._pending_ns:
+            reason = 'stale_stamp' if ns < self._pending_ns else 'future_stamp'
+            return self._refuse(reason, f'stamp {ns * 1e-9:.9f} s')
         if self._command is not None:
             self.duplicate_commands += 1
             return None
-        self._command = (float(tau_r), float(tau_l))
+        self._command = (tau_r, tau_l)
         self._try_advance()
         return None
 
@@ -271,8 +233,7 @@ class PlantNode(Node):
                 f'({self.invalid_commands[reason]} of this kind so far)')
 
     def _on_supervisor_state(self, msg: DiagnosticArray):
-        stamp = msg.header.stamp
-        if stamp.sec * 1_000_000_000 + stamp.nanosec == self._pending_ns:
+        if stamp_ns(msg.header.stamp) == self._pending_ns:
             self._supervisor_seen = True
             self._try_advance()
 

@@ -437,7 +437,7 @@ def test_supervisor_refuses_meaningless_tolerances_and_periods(abs_tol, rel_tol,
 # --- the configurations -----------------------------------------------------------------------
 
 def test_scheme1_loads_as_the_papers_two_mode_automaton():
-    values, automaton = load_file(CONFIG / 'supervisor_scheme1.yaml')
+    values, automaton = load_file(CONFIG / 'supervisor_1.yaml')
     assert automaton.initial_mode == 'track'
     assert {m: mode.controller for m, mode in automaton.modes.items()} == {
         'track': 'position_controller', 'turn': 'heading_controller'}
@@ -468,7 +468,7 @@ def test_scheme1_loads_as_the_papers_two_mode_automaton():
 
 
 def test_scheme2_loads_as_one_mode_without_edges():
-    values, automaton = load_file(CONFIG / 'supervisor_scheme2.yaml')
+    values, automaton = load_file(CONFIG / 'supervisor_2.yaml')
     assert list(automaton.modes) == ['track'] and automaton.edges == ()
     assert automaton.controllers == ('position_controller',)
     assert (values['mlf.abs_tolerance'], values['mlf.rel_tolerance']) == (1e-6, 1e-3)
@@ -479,7 +479,7 @@ def test_scheme2_loads_as_one_mode_without_edges():
 
 
 def test_schema_of_scheme1_is_the_static_part_plus_one_entry_per_mode_and_edge():
-    raw = load_parameter_files([str(CONFIG / 'supervisor_scheme1.yaml')], 'supervisor')
+    raw = load_parameter_files([str(CONFIG / 'supervisor_1.yaml')], 'supervisor')
     schema = supervisor_schema(raw)
     names = [p.name for p in schema]
     assert names[:len(SUPERVISOR_STATIC_SCHEMA)] == [p.name for p in SUPERVISOR_STATIC_SCHEMA]

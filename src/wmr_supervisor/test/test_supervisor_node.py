@@ -26,10 +26,9 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.node_support import STEP_QOS
-from wmr_common.params import load_parameter_files, validate
-from wmr_common.shared import SHARED, Limits, RobotParams
+from wmr_common.params import load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
-from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+from wmr_controllers.controllers import controller_values, make_controller
 from wmr_supervisor.signals import BASE_SIGNALS
 from wmr_supervisor.supervisor_node import SupervisorNode
 
@@ -39,7 +38,7 @@ from graph import Graph  # noqa: E402  (the shared in-process harness, test/grap
 from messages import hand_over_msg, inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
-FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_scheme1.yaml')
+FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_1.yaml')
 
 
 def config_values(node_name):
@@ -54,11 +53,7 @@ D = SUPERVISOR['robot.d']  # P_c is D ahead of P_o
 
 # --- messages and expectations -------------------------------------------------------------------
 def core(node_name):
-    values = validate(CONTROLLER_SCHEMA + SHARED, config_values(node_name), node_name)
-    return make_controller(values['kind'], RobotParams.from_values(values),
-                           Limits.from_values(values), values['kp'], values['kd'],
-                           values['control_period'], values['disturbance_compensation'],
-                           values['disturbance_gain'])
+    return make_controller(controller_values(config_values(node_name), node_name))
 
 
 def values_of(state: DiagnosticArray) -> dict:
@@ -71,7 +66,7 @@ class RecordingController(ControllerNode):
 
     def __init__(self, kind, events, **kwargs):
         self.events = events
-        super().__init__(kind, **kwargs)
+        super().__init__(kind=kind, **kwargs)
 
     def _on_enable(self, request, response):
         self.events.append(('enable', self.get_name(), request.data))

@@ -23,8 +23,6 @@ from wmr_common.conventions import Measurement, Reference, wrap_angle
 
 BASE_SIGNALS = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
                 'speed', 'position_error', 'reference_held')
-# Resets the supervisor can carry out, by name (an edge's `reset` list).
-RESETS = ('hold_reference', 'release_reference')
 
 
 def signal_names(modes) -> tuple[str, ...]:

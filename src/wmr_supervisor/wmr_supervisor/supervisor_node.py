@@ -24,8 +24,7 @@ import math
 import time
 from typing import Awaitable
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -39,22 +38,20 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.node_support import STEP_QOS, declare_schema, run_node
-from wmr_common.params import ConfigError, validate
-from wmr_common.shared import SHARED, Limits, RobotParams
-from wmr_controllers.controller_node import (measurement_from_odom, reference_from_message,
-                                             stamp_nanoseconds)
-from wmr_controllers.controllers import CONTROLLER_SCHEMA, make_controller
+from wmr_common.codec import (SupervisorState, decode_odom, decode_reference,
+                              encode_supervisor_state, stamp_ns)
+from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
+from wmr_common.params import ConfigError
+from wmr_common.protocol import RESET_HOLD, RESETS
+from wmr_common.shared import SHARED
+from wmr_controllers.controllers import controller_schema, controller_values, make_controller
 
 from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
-from .signals import RESETS, SignalComputer, signal_names
+from .signals import SignalComputer, signal_names
 
 # Exit status after a fault (a start-up that could not complete, or a fault during the run).
 EXIT_FAULT = 1
 HOLD_SERVICE = 'trajectory_generator/hold'
-# What each reset asks of the trajectory generator's hold service.
-RESET_HOLD = {'hold_reference': True, 'release_reference': False}
-GAIN_PARAMETERS = ('kind', 'kp', 'kd')
 _POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
 
@@ -65,10 +62,6 @@ class _Unavailable:
     @staticmethod
     def lyapunov(measurement, reference) -> float:
         return math.nan
-
-
-def _text(value: float) -> str:
-    return repr(float(value))
 
 
 def _flag(value: bool) -> str:
@@ -102,15 +95,14 @@ class SupervisorNode(Node):
                  **kwargs):
         super().__init__(node_name, **kwargs)
         name = self.get_name()
-        raw = {key: parameter.value for key, parameter in self._parameter_overrides.items()}
-        values = declare_schema(self, supervisor_schema(raw, name) + SHARED)
+        values = declare_schema(self, supervisor_schema(given_parameters(self), name) + SHARED)
+        self._shared = {p.name: values[p.name] for p in SHARED}
         signals = signal_names(values['automaton.modes'])
         self.automaton = load_automaton(values, signals, RESETS, name)
         self._period = values['control_period']
         self.supervisor = Supervisor(self.automaton, values['mlf.abs_tolerance'],
                                      values['mlf.rel_tolerance'], self._period)
-        self._robot = RobotParams.from_values(values)
-        self._limits = Limits.from_values(values)
+        self._d = values['robot.d']
         self._timeout = values['service_timeout']
         self._exit_on_startup_failure = exit_on_startup_failure
         self.transitions: list[TransitionRecord] = []
@@ -125,7 +117,7 @@ class SupervisorNode(Node):
         self._command_waiters: dict[int, Future] = {}
         self._last_ns = -1
         self._wake: Future | None = None
-        self._latest_stamp = None
+        self._latest_ns = 0
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._enable = {}
@@ -158,16 +150,16 @@ class SupervisorNode(Node):
 
     # --- messages --------------------------------------------------------------------------------
     def _on_odom(self, msg: Odometry) -> None:
-        ns = stamp_nanoseconds(msg.header.stamp)
+        ns = stamp_ns(msg.header.stamp)
         if ns > self._last_ns:
             self._odom[ns] = msg
-            self._latest_stamp = msg.header.stamp
+            self._latest_ns = ns
             if len(self._odom) > _MAX_PENDING:
                 del self._odom[min(self._odom)]
             self._wake_up()
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        ns = stamp_nanoseconds(msg.header.stamp)
+        ns = stamp_ns(msg.header.stamp)
         if ns > self._last_ns:
             self._reference[ns] = msg
             if len(self._reference) > _MAX_PENDING:
@@ -175,7 +167,7 @@ class SupervisorNode(Node):
             self._wake_up()
 
     def _on_command(self, msg: JointState) -> None:
-        ns = stamp_nanoseconds(msg.header.stamp)
+        ns = stamp_ns(msg.header.stamp)
         if ns < self._last_ns:
             return
         self._commands.add(ns)
@@ -194,7 +186,7 @@ class SupervisorNode(Node):
         self._start_timer.cancel()
         reason = await self._start_up()
         self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
-        self._signals = SignalComputer(self._robot.d, self._period, {
+        self._signals = SignalComputer(self._d, self._period, {
             name: self._cores.get(mode.controller, _Unavailable())
             for name, mode in self.automaton.modes.items()})
         if reason is not None:
@@ -236,27 +228,42 @@ class SupervisorNode(Node):
         return await self._set_enabled(initial, True)
 
     async def _read_controller(self, controller: str) -> str | None:
-        """Read the controller's kind and gains from its node and build its core (for V)."""
+        """Read the controller's kind and its kind's parameters from its node and build its core
+        (for V) from the controller registry."""
         client = self._get_parameters[controller]
         if not await self._wait_for_service(client):
             return self._absent(self._named(controller), client)
-        future = client.call_async(GetParameters.Request(names=list(GAIN_PARAMETERS)))
-        if not await self._wait_for(future, self._timeout):
-            client.remove_pending_request(future)
-            return (f'controller {controller!r}: no answer from {self._service(client)} within '
-                    f'{self._timeout:g} s')
-        got = {name: parameter_value_to_python(value)
-               for name, value in zip(GAIN_PARAMETERS, future.result().values)}
-        missing = [name for name in GAIN_PARAMETERS if got.get(name) is None]
-        if missing:
-            return f"controller {controller!r} has no parameter {', '.join(missing)}"
+        got, reason = await self._get(client, controller, ['kind'])
+        if reason is not None:
+            return reason
         try:
-            gains = validate(CONTROLLER_SCHEMA, got, controller)
+            names = [p.name for p in controller_schema(got['kind'])]
+        except ValueError as exc:
+            return f'controller {controller!r}: {exc}'
+        got, reason = await self._get(client, controller, names)
+        if reason is not None:
+            return reason
+        try:
+            values = controller_values({**self._shared, **got}, controller)
         except ConfigError as exc:
             return f'controller {controller!r}: {exc}'
-        self._cores[controller] = make_controller(gains['kind'], self._robot, self._limits,
-                                                  gains['kp'], gains['kd'], self._period)
+        self._cores[controller] = make_controller(values)
         return None
+
+    async def _get(self, client, controller: str, names: list[str]):
+        """The values of parameters ``names`` of ``controller`` (by name), and the reason it failed
+        or None."""
+        future = client.call_async(GetParameters.Request(names=names))
+        if not await self._wait_for(future, self._timeout):
+            client.remove_pending_request(future)
+            return None, (f'controller {controller!r}: no answer from {self._service(client)} '
+                          f'within {self._timeout:g} s')
+        got = {name: parameter_value_to_python(value)
+               for name, value in zip(names, future.result().values)}
+        missing = [name for name in names if got.get(name) is None]
+        if missing:
+            return None, f"controller {controller!r} has no parameter {', '.join(missing)}"
+        return got, None
 
     # --- one step --------------------------------------------------------------------------------
     async def _step(self, ns: int) -> None:
@@ -266,8 +273,8 @@ class SupervisorNode(Node):
         for pending in (self._odom, self._reference):  # older ones can no longer be matched
             for stale in [s for s in pending if s < ns]:
                 del pending[stale]
-        measurement = measurement_from_odom(odom)
-        signals = self._signals.compute(measurement, reference_from_message(reference), self._held)
+        measurement = decode_odom(odom)
+        signals = self._signals.compute(measurement, decode_reference(reference), self._held)
         if not self.supervisor.faulted:
             active = self.automaton.modes[self.supervisor.mode].controller
             if not self._enable[active].service_is_ready():
@@ -280,7 +287,7 @@ class SupervisorNode(Node):
             reason = await self._switch(ns, decision)
             if reason is not None:
                 self._fault(reason)
-        self._state_publisher.publish(self._state(odom.header.stamp, decision))
+        self._state_publisher.publish(self._state(ns, decision))
 
     async def _switch(self, ns: int, decision: Decision) -> str | None:
         """Carry out a transition decided at step ``ns``; the reason it failed, or None."""
@@ -304,48 +311,30 @@ class SupervisorNode(Node):
             self._held = hold
         return None
 
-    def _state(self, stamp, decision: Decision) -> DiagnosticArray:
-        """``/supervisor/state`` for one step (docs/architecture.md)."""
-        faulted = self.supervisor.faulted
-        pairs = self._mode_pairs(decision.mode, decision.next_mode)
+    def _state(self, ns: int, decision: Decision) -> DiagnosticArray:
+        """``supervisor/state`` for one step (docs/architecture.md)."""
         signals = decision.signals
-        pairs += [(f'V.{mode}', _text(signals[f'V.{mode}'])) for mode in self.automaton.modes]
-        pairs += [(f'signal.{name}', _text(value)) for name, value in signals.items()
-                  if not name.startswith('V.')]
         record = decision.transition
-        if record is not None:
-            pairs += [('transition.edge', record.edge), ('transition.source', record.source),
-                      ('transition.target', record.target),
-                      ('transition.guard', '; '.join(record.guard)),
-                      ('mlf.v_end', _text(record.v_end)),
-                      ('mlf.v_prev_end',
-                       'none' if record.v_prev_end is None else _text(record.v_prev_end)),
-                      ('mlf.held', _flag(record.mlf_held))]
-        return self._array(stamp, decision.mode, faulted, pairs)
+        return encode_supervisor_state(self._status(
+            ns, decision.mode, decision.next_mode,
+            lyapunov={mode: signals[f'V.{mode}'] for mode in self.automaton.modes},
+            signals={name: value for name, value in signals.items() if not name.startswith('V.')},
+            transition=None if record is None else record.as_dict()))
 
-    def _mode_pairs(self, mode: str, next_mode: str) -> list[tuple[str, str]]:
-        """The keys every state starts with: the modes, their controller, the hold."""
-        return [('mode', mode), ('controller', self.automaton.modes[mode].controller),
-                ('next_mode', next_mode), ('next_controller', self.enabled_controller or 'none'),
-                ('reference_held', _flag(self._held))]
-
-    def _array(self, stamp, mode: str, faulted: bool, pairs) -> DiagnosticArray:
-        status = DiagnosticStatus()
-        status.level = DiagnosticStatus.ERROR if faulted else DiagnosticStatus.OK
-        status.name = 'supervisor'
-        status.hardware_id = 'wmr'
-        status.message = f'fault: {self.supervisor.fault_reason}' if faulted else mode
-        status.values = [KeyValue(key=key, value=value) for key, value in pairs]
-        msg = DiagnosticArray()
-        msg.header.stamp = stamp
-        msg.status = [status]
-        return msg
+    def _status(self, ns: int, mode: str, next_mode: str, **content) -> SupervisorState:
+        """The state of step ``ns``: the modes, their controller, the hold, the fault, and
+        ``content`` (V, signals, transition)."""
+        return SupervisorState(
+            stamp_ns=ns, mode=mode, controller=self.automaton.modes[mode].controller,
+            next_mode=next_mode, next_controller=self.enabled_controller or 'none',
+            reference_held=self._held,
+            fault=self.supervisor.fault_reason if self.supervisor.faulted else None, **content)
 
     def _publish_startup_fault(self) -> None:
         """The one state a supervisor that failed to start publishes before it exits: stamped with
-        the newest /odom seen (zero if none), the initial mode, no V or signal values."""
+        the newest odom seen (zero if none), the initial mode, no V or signal values."""
         mode = self.supervisor.mode
-        msg = self._array(self._latest_stamp or Time(), mode, True, self._mode_pairs(mode, mode))
+        msg = encode_supervisor_state(self._status(self._latest_ns, mode, mode))
         self._state_publisher.publish(msg)
         self._state_publisher.wait_for_all_acked(Duration(seconds=1.0))
 

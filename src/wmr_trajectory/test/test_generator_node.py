@@ -15,7 +15,8 @@ from wmr_common.conventions import quaternion_to_yaw, reference_fields
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import load_parameter_files
 from wmr_trajectory.generator_node import TrajectoryGeneratorNode
-from wmr_trajectory.trajectories import END_TOLERANCE, make_trajectory, reference_at
+from wmr_common.protocol import END_TOLERANCE
+from wmr_trajectory.trajectories import make_trajectory, reference_at
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / 'test'))
 from graph import CONFIG, Graph  # noqa: E402
@@ -117,7 +118,7 @@ def test_hold_freezes_the_progress_exactly_and_release_resumes_it(tmp_path):
         traj = dense()
         assert fields(held[0]) == reference_fields(reference_at(traj, 0.0, frozen * 1e-9, True))
         assert fields(held[0])[6:] == (0.0,) * 6
-        assert h.gen.held
+        assert h.gen.progress.held
         answer = h.hold(False)
         assert answer.success and 'running' in answer.message
         assert h.hold(False).success

@@ -20,26 +20,25 @@ from __future__ import annotations
 
 import sys
 
-from builtin_interfaces.msg import Duration
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Transform, Twist
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.conventions import ODOM_FRAME, reference_fields, seconds_to_stamp, yaw_to_quaternion
+from wmr_common.codec import (encode_events, encode_reference, event_status,
+                              new_reference_message, stamp_ns)
+from wmr_common.conventions import ODOM_FRAME, seconds_to_stamp, yaw_to_quaternion
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.protocol import ReferenceProgress
 from wmr_common.shared import SHARED
 
 from .trajectories import TRAJECTORY_SCHEMA, make_trajectory, reference_at
 
 # Spacing of the poses of /reference_path along the path [m].
 PATH_SPACING = 0.05
-REFERENCE_JOINT = 'reference'
-HARDWARE_ID = 'wmr'
-NS = 1_000_000_000
 
 
 def progress_along(points) -> list[float]:
@@ -54,16 +53,10 @@ def progress_along(points) -> list[float]:
     return fractions
 
 
-def event_status(kind: str, message: str, values: dict) -> DiagnosticStatus:
-    """One event of /reference_events: ``name`` = the kind, values written with ``repr``."""
-    return DiagnosticStatus(
-        level=DiagnosticStatus.OK, name=kind, message=message, hardware_id=HARDWARE_ID,
-        values=[KeyValue(key=k, value=v if isinstance(v, str) else repr(v)) for k, v in values.items()])
-
-
 class TrajectoryGeneratorNode(Node):
-    """The ``trajectory_generator`` node. ``progress_ns`` is the reference progress [ns] of the last
-    published /reference, ``held`` whether the progress is held."""
+    """The ``trajectory_generator`` node. ``progress`` (a
+    :class:`~wmr_common.protocol.ReferenceProgress`) holds the reference progress of the last
+    published reference and whether it is held."""
 
     def __init__(self, **kwargs):
         super().__init__('trajectory_generator', **kwargs)
@@ -72,27 +65,17 @@ class TrajectoryGeneratorNode(Node):
         self._corners = self.trajectory.corners()
         self._next_corner = 0           # index into _corners of the next corner to announce
         self._ended = False
-        self.held = False
-        self.progress_ns = 0
+        self.progress = ReferenceProgress()
         self._clock_ns = None           # stamp of the last /clock handled [ns]
         self.published = 0              # /reference messages
 
-        self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, '/reference', STEP_QOS)
-        self._path_pub = self.create_publisher(Path, '/reference_path', LATCHED_QOS)
-        self._events_pub = self.create_publisher(DiagnosticArray, '/reference_events', LATCHED_QOS)
-        self.create_subscription(ClockMsg, '/clock', self._on_clock, STEP_QOS)
+        self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
+        self._path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
+        self._events_pub = self.create_publisher(DiagnosticArray, 'reference_events', LATCHED_QOS)
+        self.create_subscription(ClockMsg, 'clock', self._on_clock, STEP_QOS)
         self.create_service(SetBool, '~/hold', self._on_hold)
 
-        self._msg = MultiDOFJointTrajectory()
-        self._msg.header.frame_id = ODOM_FRAME
-        self._msg.joint_names = [REFERENCE_JOINT]
-        self._point = MultiDOFJointTrajectoryPoint()
-        self._transform, self._velocity, self._acceleration = Transform(), Twist(), Twist()
-        self._point.transforms = [self._transform]
-        self._point.velocities = [self._velocity]
-        self._point.accelerations = [self._acceleration]
-        self._point.time_from_start = Duration()
-        self._msg.points = [self._point]
+        self._msg = new_reference_message()
 
         self._path_pub.publish(self._path_message())
         traj = self.trajectory
@@ -126,29 +109,14 @@ class TrajectoryGeneratorNode(Node):
 
     # --- /reference -----------------------------------------------------------------------------
     def _on_clock(self, msg: ClockMsg):
-        t_ns = msg.clock.sec * NS + msg.clock.nanosec
+        t_ns = stamp_ns(msg.clock)
         if self._clock_ns is not None and t_ns <= self._clock_ns:
             return  # not a new step
-        if not self.held:
-            self.progress_ns += t_ns - (self._clock_ns if self._clock_ns is not None else 0)
+        self.progress.advance(t_ns - (self._clock_ns if self._clock_ns is not None else 0))
         self._clock_ns = t_ns
-        progress = self.progress_ns * 1e-9
-        ref = reference_at(self.trajectory, t_ns * 1e-9, progress, self.held)
-        x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel = reference_fields(ref)
-
-        out = self._msg
-        out.header.stamp = msg.clock
-        tr = self._transform
-        tr.translation.x, tr.translation.y = x, y
-        r = tr.rotation
-        r.x, r.y, r.z, r.w = qx, qy, qz, qw
-        vel = self._velocity
-        vel.linear.x, vel.linear.y, vel.angular.z = vx, vy, yaw_rate
-        acc = self._acceleration
-        acc.linear.x, acc.linear.y, acc.angular.z = ax, ay, yaw_accel
-        tfs = self._point.time_from_start
-        tfs.sec, tfs.nanosec = divmod(self.progress_ns, NS)
-        self._reference_pub.publish(out)
+        progress = self.progress.progress
+        ref = reference_at(self.trajectory, t_ns * 1e-9, progress, self.progress.held)
+        self._reference_pub.publish(encode_reference(t_ns, self.progress.progress_ns, ref, self._msg))
         self.published += 1
 
         corners = self._corners
@@ -178,20 +146,15 @@ class TrajectoryGeneratorNode(Node):
         return events
 
     def _publish_events(self, statuses: list[DiagnosticStatus]):
-        msg = DiagnosticArray()
-        msg.header.frame_id = ODOM_FRAME
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._clock_ns or 0, NS)
-        msg.status = statuses
-        self._events_pub.publish(msg)
+        self._events_pub.publish(encode_events(self._clock_ns or 0, statuses))
 
     # --- ~/hold ---------------------------------------------------------------------------------
     def _on_hold(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        progress = self.progress_ns * 1e-9
-        changed = request.data != self.held
-        self.held = request.data
-        state = 'held' if self.held else 'running'
+        progress = self.progress.progress
+        changed = self.progress.set_held(request.data)
+        state = 'held' if request.data else 'running'
         if changed:
-            kind = 'hold' if self.held else 'release'
+            kind = 'hold' if request.data else 'release'
             self._publish_events([event_status(
                 kind, f'reference {state} at progress {progress:.3f} s',
                 {'progress': progress, 'stamp': (self._clock_ns or 0) * 1e-9})])

@@ -36,6 +36,42 @@ def _drop_straight_vertices(poly: np.ndarray) -> np.ndarray:
     return poly[keep]
 
 
+def _closest_points(pts: np.ndarray, poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distance (M,), arclength (M,)) of each point to the polyline ``poly`` (N >= 2 vertices,
+    straight vertices already dropped): the distance is min over the segments [a, b] of
+    |p - (a + t (b - a))| with t = clip((p - a).(b - a) / |b - a|^2, 0, 1), the arc length that
+    of the closest point, from the first vertex. The points are processed in chunks so that the
+    temporary arrays stay below about 2^20 elements whatever M and N are."""
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    dx, dy = poly[1:, 0] - ax, poly[1:, 1] - ay
+    length2 = dx * dx + dy * dy
+    # A zero-length segment is its start point: t = 0 whatever the projection.
+    inv_length2 = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0.0)
+    length = np.sqrt(length2)
+    start = np.concatenate([[0.0], np.cumsum(length)[:-1]])
+    dist = np.empty(len(pts))
+    arc = np.empty(len(pts))
+    chunk = max(1, _PAIRS_PER_CHUNK // len(ax))
+    for lo in range(0, len(pts), chunk):
+        p = pts[lo:lo + chunk]
+        wx = p[:, 0:1] - ax  # (m, n): from each segment start to each point
+        wy = p[:, 1:2] - ay
+        t = wx * dx
+        t += wy * dy
+        t *= inv_length2
+        np.clip(t, 0.0, 1.0, out=t)
+        wx -= t * dx  # the offset from the closest point of each segment
+        wy -= t * dy
+        wx *= wx
+        wy *= wy
+        wx += wy  # squared distance to each segment
+        best = np.argmin(wx, axis=1)
+        rows = np.arange(len(p))
+        dist[lo:lo + chunk] = np.sqrt(wx[rows, best])
+        arc[lo:lo + chunk] = start[best] + t[rows, best] * length[best]
+    return dist, arc
+
+
 def distance_to_polyline(points, polyline) -> np.ndarray:
     """Euclidean distance of each point to a polyline.
 
@@ -58,34 +94,12 @@ def distance_to_polyline(points, polyline) -> np.ndarray:
         raise ValueError('polyline must have at least one vertex')
     if len(poly) == 1:
         return np.hypot(pts[:, 0] - poly[0, 0], pts[:, 1] - poly[0, 1])
-    poly = _drop_straight_vertices(poly)
-    ax, ay = poly[:-1, 0], poly[:-1, 1]
-    dx, dy = poly[1:, 0] - ax, poly[1:, 1] - ay
-    length2 = dx * dx + dy * dy
-    # A zero-length segment is its start point: t = 0 whatever the projection.
-    inv_length2 = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0.0)
-    out = np.empty(len(pts))
-    chunk = max(1, _PAIRS_PER_CHUNK // len(ax))
-    for lo in range(0, len(pts), chunk):
-        p = pts[lo:lo + chunk]
-        wx = p[:, 0:1] - ax  # (m, n): from each segment start to each point
-        wy = p[:, 1:2] - ay
-        t = wx * dx
-        t += wy * dy
-        t *= inv_length2
-        np.clip(t, 0.0, 1.0, out=t)
-        wx -= t * dx  # the offset from the closest point of each segment
-        wy -= t * dy
-        wx *= wx
-        wy *= wy
-        wx += wy
-        out[lo:lo + chunk] = np.sqrt(wx.min(axis=1))
-    return out
+    return _closest_points(pts, _drop_straight_vertices(poly))[0]
 
 
 def project_to_polyline(points, polyline) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to a polyline and the arc length [m] (from the first vertex) of
-    the closest point of the polyline. Processed in chunks like :func:`distance_to_polyline`.
+    the closest point of the polyline, as in :func:`distance_to_polyline`.
 
     Returns (distance (M,), arclength (M,)).
     """
@@ -93,25 +107,7 @@ def project_to_polyline(points, polyline) -> tuple[np.ndarray, np.ndarray]:
     poly = _drop_straight_vertices(_as_points(polyline, 'polyline'))
     if len(poly) < 2:
         raise ValueError('polyline must have at least two vertices')
-    ax, ay = poly[:-1, 0], poly[:-1, 1]
-    dx, dy = poly[1:, 0] - ax, poly[1:, 1] - ay
-    length2 = dx * dx + dy * dy
-    inv_length2 = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0.0)
-    start = np.concatenate([[0.0], np.cumsum(np.sqrt(length2))[:-1]])
-    dist = np.empty(len(pts))
-    arc = np.empty(len(pts))
-    chunk = max(1, _PAIRS_PER_CHUNK // len(ax))
-    for lo in range(0, len(pts), chunk):
-        p = pts[lo:lo + chunk]
-        wx = p[:, 0:1] - ax
-        wy = p[:, 1:2] - ay
-        t = np.clip((wx * dx + wy * dy) * inv_length2, 0.0, 1.0)
-        d2 = (wx - t * dx) ** 2 + (wy - t * dy) ** 2
-        best = np.argmin(d2, axis=1)
-        rows = np.arange(len(p))
-        dist[lo:lo + chunk] = np.sqrt(d2[rows, best])
-        arc[lo:lo + chunk] = start[best] + t[rows, best] * np.sqrt(length2[best])
-    return dist, arc
+    return _closest_points(pts, poly)
 
 
 def corner_overshoot(points, polyline, corners: Sequence[Sequence[float]], window: float) -> list[float]:

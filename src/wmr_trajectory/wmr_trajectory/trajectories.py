@@ -28,12 +28,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from wmr_common.conventions import Reference
+from wmr_common.conventions import Reference, wrap_angle
 from wmr_common.params import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ConfigError, Param, validate
+from wmr_common.protocol import reference_finished
 
-# A progress within this many seconds of the end counts as the end (in sample() and in
-# reference_at(), so that the two agree on when the reference has finished).
-END_TOLERANCE = 1e-12
 # Consecutive waypoints closer than this [m] count as the same point.
 MIN_SEGMENT_LENGTH = 1e-9
 # A heading change smaller than this [rad] at a vertex is not a corner (collinear segments).
@@ -95,7 +93,7 @@ class Corner:
     @property
     def turn(self) -> float:
         """Signed heading change ``heading_after - heading_before`` wrapped into [-pi, pi) [rad]."""
-        return (self.heading_after - self.heading_before + math.pi) % (2.0 * math.pi) - math.pi
+        return wrap_angle(self.heading_after - self.heading_before)
 
 
 @dataclass(frozen=True)
@@ -117,6 +115,11 @@ class Sample:
     ax: float
     ay: float
     yaw_accel: float
+
+    @classmethod
+    def at_rest(cls, x: float, y: float, yaw: float) -> 'Sample':
+        """The pose (x, y, yaw) with velocity, acceleration and heading rates zero."""
+        return cls(x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class Trajectory(ABC):
@@ -165,9 +168,6 @@ class Trajectory(ABC):
         """The first corner reached strictly after ``progress`` [s], or None (the look-ahead)."""
         i = bisect_right(self._corner_progress, progress)
         return self._corners[i] if i < len(self._corners) else None
-
-    def _at_rest(self, x: float, y: float, yaw: float) -> Sample:
-        return Sample(x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __repr__(self) -> str:
         return (f'{type(self).__name__}(name={self.name!r}, length={self.length:g} m, '
@@ -234,14 +234,13 @@ class Polyline(Trajectory):
         corners = []
         for i in range(1, len(xs) - 1):
             before, after = headings[i - 1], headings[i]
-            turn = (after - before + math.pi) % (2.0 * math.pi) - math.pi
-            if abs(turn) > MIN_CORNER_ANGLE:
+            if abs(wrap_angle(after - before)) > MIN_CORNER_ANGLE:
                 corners.append(Corner(len(corners), self._t_start[i], xs[i], ys[i], before, after))
         super().__init__(name, cumulative[-1] / speed, cumulative[-1], corners)
 
     def sample(self, progress: float) -> Sample:
-        if progress >= self.duration - END_TOLERANCE:
-            return self._at_rest(self._xs[-1], self._ys[-1], self._headings[-1])
+        if reference_finished(progress, self.duration):
+            return Sample.at_rest(self._xs[-1], self._ys[-1], self._headings[-1])
         if progress < 0.0:
             progress = 0.0
         i = bisect_right(self._t_start, progress) - 1
@@ -312,8 +311,8 @@ class Circle(Trajectory):
                      math.atan2(math.sin(theta), math.cos(theta)))
 
     def sample(self, progress: float) -> Sample:
-        if progress >= self.duration - END_TOLERANCE:
-            return self._at_rest(*self._end)
+        if reference_finished(progress, self.duration):
+            return Sample.at_rest(*self._end)
         if progress < 0.0:
             progress = 0.0
         theta = self._rate * progress
@@ -427,8 +426,8 @@ class FigureEight(Trajectory):
         return 2.0 * math.pi * lap + u
 
     def sample(self, progress: float) -> Sample:
-        if progress >= self.duration - END_TOLERANCE:
-            return self._at_rest(*self._end)
+        if reference_finished(progress, self.duration):
+            return Sample.at_rest(*self._end)
         if progress < 0.0:
             progress = 0.0
         u = self._parameter_at(self.speed * progress)
@@ -507,14 +506,13 @@ def make_trajectory(values: Mapping[str, Any]) -> Trajectory:
 def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False) -> Reference:
     """The :class:`~wmr_common.conventions.Reference` at time ``stamp`` [s] for ``progress`` [s]:
     every field from ``traj.sample(progress)``; ``finished`` once progress has reached the end
-    (within :data:`END_TOLERANCE`).
+    (:func:`wmr_common.protocol.reference_finished`, the rule every role applies).
 
     While the reference is ``held`` its progress does not advance with time, so its time
     derivatives are zero: the pose (and heading) of ``progress`` with zero velocity, heading rate
     and acceleration."""
     s = traj.sample(progress)
-    finished = progress >= traj.duration - END_TOLERANCE
+    finished = reference_finished(progress, traj.duration)
     if held:
-        return Reference(stamp, s.x, s.y, s.yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, progress, finished)
-    return Reference(stamp, s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate, s.ax, s.ay, s.yaw_accel,
-                     progress, finished)
+        s = Sample.at_rest(s.x, s.y, s.yaw)
+    return Reference.from_sample(stamp, s, progress, finished)

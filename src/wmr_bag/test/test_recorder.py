@@ -32,9 +32,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_analysis import bag_format as bf
-from wmr_analysis import bag_reader as br
-from wmr_analysis.recorder_node import RecorderNode
+from wmr_bag import reader as br
+from wmr_bag.errors import BagReadError
+from wmr_bag.qos import parse_qos_profiles
+from wmr_bag.recorder_node import RecorderNode
+from wmr_bag.recovery import recover
 from wmr_common.node_support import STEP_QOS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -274,7 +276,7 @@ def test_in_process_recording_is_complete_and_reads_with_others(tmp_path, domain
         assert {d[5:] for d in deps} == dependency_tree(cls) and len(deps) == len(set(deps))
         assert re.fullmatch(r'RIHS01_[0-9a-f]{64}', channel.metadata['topic_type_hash'])
         assert channel.metadata['topic_type_hash'] == type_hashes[topic]
-        (offer,) = bf.parse_qos_profiles(channel.metadata['offered_qos_profiles'])
+        (offer,) = parse_qos_profiles(channel.metadata['offered_qos_profiles'])
         assert (offer.reliability, offer.durability) == ('reliable', 'transient_local')
 
     # every message: bytes as received, contents as published, through three readers
@@ -406,7 +408,7 @@ class Processes:
         self.started = []
 
     def recorder(self, *params):
-        args = [ROS2, 'run', 'wmr_analysis', 'recorder', '--ros-args']
+        args = [ROS2, 'run', 'wmr_bag', 'recorder', '--ros-args']
         for p in params:
             args += ['-p', p]
         return self._start('recorder', args)
@@ -497,10 +499,10 @@ def test_sigkill_leaves_complete_chunks_that_recover_salvages(tmp_path, processe
     assert recorder.wait(timeout=10) == -signal.SIGKILL
     assert os.listdir(bag) == ['killed_0.mcap']  # no metadata.yaml: it is written on close
     data = (bag / 'killed_0.mcap').read_bytes()
-    with pytest.raises(br.BagReadError, match='bag_recover'):
+    with pytest.raises(BagReadError, match='wmr_bag.recovery'):
         list(br.iter_raw(str(bag)))
 
-    report = br.recover(str(bag / 'killed_0.mcap'), str(tmp_path / 'saved'))
+    report = recover(str(bag / 'killed_0.mcap'), str(tmp_path / 'saved'))
     assert not report.complete and report.chunks > 0
     assert report.message_count == complete_chunk_messages(data) > 0
     with AnyReader([tmp_path / 'saved']) as reader:

@@ -2,8 +2,9 @@
 mcap-ros2-support, the mcap library), and the salvage of truncated files.
 
 Expected values come from elsewhere than the code under test: definition trees from the rclpy
-message classes' own field lists, QoS/metadata text from the yaml-cpp output rosbag2 produces,
-chunk completeness from a record walk written here.
+message classes' own field lists, QoS text from the yaml-cpp output rosbag2 produces, the
+metadata mapping from rosbag2's version-9 layout, chunk completeness from a record walk written
+here.
 """
 import os
 import re
@@ -17,8 +18,14 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmr_analysis import bag_format as bf
-from wmr_analysis import bag_reader as br
+from wmr_bag import reader as br
+from wmr_bag.definitions import MessageDefinition, message_definition, share_lookup
+from wmr_bag.errors import BagFormatError, BagReadError
+from wmr_bag.metadata import BagSummary, TopicRecord, render_metadata_yaml
+from wmr_bag.qos import (QosProfile, RequestedQos, adapt_request_to_offers, parse_qos_profiles,
+                         render_qos_profiles)
+from wmr_bag.recovery import recover
+from wmr_bag.writer import COMPRESSIONS, BagWriter, check_new_bag_directory, mcap_file_name
 
 INFINITE_NS = 9223372036854775807  # RMW_DURATION_INFINITE, as rclpy reports it
 
@@ -31,14 +38,14 @@ def share_directory(package):
         return None
 
 
-LOOKUP = bf.share_lookup(share_directory)
+LOOKUP = share_lookup(share_directory)
 
 
 # -- definitions ---------------------------------------------------------------------------
 
 def dependency_tree(type_name):
     """pkg/Type names reachable from a message class's fields, from rclpy's own field lists."""
-    from wmr_analysis.bag_reader import message_class
+    from wmr_bag.reader import message_class
     found = set()
 
     def walk(cls):
@@ -72,7 +79,7 @@ TYPES = ['nav_msgs/msg/Odometry', 'sensor_msgs/msg/JointState', 'diagnostic_msgs
 
 @pytest.mark.parametrize('type_name', TYPES)
 def test_definition_holds_each_dependency_once_with_its_msg_text(type_name):
-    definition = bf.message_definition(type_name, LOOKUP)
+    definition = message_definition(type_name, LOOKUP)
     assert definition.encoding == 'ros2msg'
     root, deps = blocks(definition.text)
     package, _, name = type_name.split('/')
@@ -87,7 +94,7 @@ def test_definition_holds_each_dependency_once_with_its_msg_text(type_name):
 
 
 def test_odometry_definition_is_depth_first_in_sorted_order():
-    _, deps = blocks(bf.message_definition('nav_msgs/msg/Odometry', LOOKUP).text)
+    _, deps = blocks(message_definition('nav_msgs/msg/Odometry', LOOKUP).text)
     assert [n for n, _ in deps] == [
         'geometry_msgs/PoseWithCovariance', 'geometry_msgs/Pose', 'geometry_msgs/Point',
         'geometry_msgs/Quaternion', 'geometry_msgs/TwistWithCovariance', 'geometry_msgs/Twist',
@@ -106,7 +113,7 @@ def test_definition_rules_on_a_made_up_package():
         'a/msg/Bar.msg': 'b/Baz baz\nint32 x\n',
         'b/msg/Baz.msg': 'float64 y 0.5\n',
     }
-    text = bf.message_definition('a/msg/Top', fake_lookup(files)).text
+    text = message_definition('a/msg/Top', fake_lookup(files)).text
     sep = '=' * 80
     assert text == (files['a/msg/Top.msg'] + f'\n{sep}\nMSG: a/Bar\n' + files['a/msg/Bar.msg']
                     + f'\n{sep}\nMSG: b/Baz\n' + files['b/msg/Baz.msg'])
@@ -115,25 +122,25 @@ def test_definition_rules_on_a_made_up_package():
 def test_missing_msg_falls_back_to_idl_then_unknown():
     files = {'a/msg/Top.msg': 'a/Gone g\n', 'a/msg/Top.idl': '#include "a/msg/Gone.idl"\nmodule a {};\n',
              'a/msg/Gone.idl': 'module a { struct Gone {}; };\n'}
-    definition = bf.message_definition('a/msg/Top', fake_lookup(files))
+    definition = message_definition('a/msg/Top', fake_lookup(files))
     sep = '=' * 80
     assert definition.encoding == 'ros2idl'
     assert definition.text == (f'{sep}\nIDL: a/msg/Top\n' + files['a/msg/Top.idl']
                                + f'\n{sep}\nIDL: a/msg/Gone\n' + files['a/msg/Gone.idl'])
-    assert bf.message_definition('a/msg/None', fake_lookup({})) == bf.MessageDefinition(
+    assert message_definition('a/msg/None', fake_lookup({})) == MessageDefinition(
         'a/msg/None', 'unknown', '')
 
 
 def test_mcap_ros2_parses_our_schema_text():
     from mcap_ros2._dynamic import generate_dynamic
     for type_name in TYPES:
-        definition = bf.message_definition(type_name, LOOKUP)
+        definition = message_definition(type_name, LOOKUP)
         assert generate_dynamic(type_name, definition.text)
 
 
 # -- QoS and metadata YAML -------------------------------------------------------------------
 
-STEP_OFFER = bf.QosProfile.from_policy_values(3, 0, 1, 1, INFINITE_NS, INFINITE_NS, 1, INFINITE_NS, False)
+STEP_OFFER = QosProfile.from_policy_values(3, 0, 1, 1, INFINITE_NS, INFINITE_NS, 1, INFINITE_NS, False)
 
 # What rosbag2 (Jazzy) writes into the channel metadata for a Fast DDS publisher offering
 # reliable + transient local (history is not carried by discovery: unknown, depth 0).
@@ -155,15 +162,15 @@ ROSBAG2_QOS_TEXT = """- history: unknown
 
 
 def test_qos_text_is_rosbag2s():
-    assert bf.render_qos_profiles([STEP_OFFER]) == ROSBAG2_QOS_TEXT
-    assert bf.render_qos_profiles([]) == '[]'
-    assert bf.parse_qos_profiles(ROSBAG2_QOS_TEXT) == [STEP_OFFER]
+    assert render_qos_profiles([STEP_OFFER]) == ROSBAG2_QOS_TEXT
+    assert render_qos_profiles([]) == '[]'
+    assert parse_qos_profiles(ROSBAG2_QOS_TEXT) == [STEP_OFFER]
 
 
 def test_rosbags_reads_our_qos_text():
     from rosbags.interfaces import QosDurability, QosHistory, QosReliability
     from rosbags.rosbag2.metadata import parse_qos
-    (qos,) = parse_qos(bf.render_qos_profiles([STEP_OFFER]))
+    (qos,) = parse_qos(render_qos_profiles([STEP_OFFER]))
     assert qos.history == QosHistory.UNKNOWN and qos.depth == 0
     assert qos.reliability == QosReliability.RELIABLE
     assert qos.durability == QosDurability.TRANSIENT_LOCAL
@@ -173,84 +180,77 @@ def test_rosbags_reads_our_qos_text():
 def test_version_8_numbers_read_as_names():
     node = yaml.safe_load(ROSBAG2_QOS_TEXT)[0]
     node.update(history=1, reliability=2, durability=2, liveliness=1)
-    (profile,) = bf.parse_qos_profiles([node])
+    (profile,) = parse_qos_profiles([node])
     assert (profile.history, profile.reliability, profile.durability) == ('keep_last', 'best_effort', 'volatile')
 
 
-scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**63, 2**64),
-                    st.text(st.characters(blacklist_categories=('Cs',)), max_size=12))
-keys = st.text('abcdefghijklmnopqrstuvwxyz_', min_size=1, max_size=8)
-trees = st.recursive(
-    scalars,
-    lambda children: st.one_of(st.lists(scalars, max_size=4),
-                               st.lists(st.dictionaries(keys, children, max_size=4), max_size=3),
-                               st.dictionaries(keys, children, max_size=4)),
-    max_leaves=20)
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.dictionaries(keys, trees, min_size=1, max_size=5))
-def test_emitted_yaml_reads_back_as_written(tree):
-    assert yaml.safe_load(bf.emit_yaml(tree)) == tree
-
-
 def summary_of(topics, start=1_000, duration=500):
-    return bf.BagSummary('run_0.mcap', topics, start, duration)
+    return BagSummary('run_0.mcap', topics, start, duration)
 
 
 def test_metadata_yaml_layout():
-    topics = [bf.TopicRecord('/odom', 'nav_msgs/msg/Odometry', (STEP_OFFER,), 'RIHS01_' + 'ab' * 32,
-                             message_count=7),
-              bf.TopicRecord('/rosout', 'rcl_interfaces/msg/Log', (), '', message_count=2)]
-    text = bf.render_metadata_yaml(summary_of(topics))
-    assert text.splitlines()[:12] == [
-        'rosbag2_bagfile_information:',
-        '  version: 9',
-        '  storage_identifier: mcap',
-        '  duration:',
-        '    nanoseconds: 500',
-        '  starting_time:',
-        '    nanoseconds_since_epoch: 1000',
-        '  message_count: 9',
-        '  topics_with_message_count:',
-        '    - topic_metadata:',
-        '        name: /odom',
-        '        type: nav_msgs/msg/Odometry']
-    assert '\n        offered_qos_profiles:\n          - history: unknown\n            depth: 0\n' in text
-    assert '\n        offered_qos_profiles: []\n' in text
-    assert text.endswith('  compression_format: ""\n  compression_mode: ""\n  relative_file_paths:\n'
-                         '    - run_0.mcap\n  files:\n    - path: run_0.mcap\n      starting_time:\n'
-                         '        nanoseconds_since_epoch: 1000\n      duration:\n'
-                         '        nanoseconds: 500\n      message_count: 9\n  custom_data: ~\n'
-                         '  ros_distro: jazzy')
-    info = yaml.safe_load(text)['rosbag2_bagfile_information']
-    assert info == bf.metadata_node(summary_of(topics))
+    topics = [TopicRecord('/odom', 'nav_msgs/msg/Odometry', (STEP_OFFER,), 'RIHS01_' + 'ab' * 32,
+                          message_count=7),
+              TopicRecord('/rosout', 'rcl_interfaces/msg/Log', (), '', message_count=2)]
+    text = render_metadata_yaml(summary_of(topics))
+    document = yaml.safe_load(text)
+    assert list(document) == ['rosbag2_bagfile_information']
+    info = document['rosbag2_bagfile_information']
+    # rosbag2_storage's yaml.hpp, version 9: the keys in the order it writes them, and their values
+    assert list(info) == [
+        'version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+        'topics_with_message_count', 'compression_format', 'compression_mode',
+        'relative_file_paths', 'files', 'custom_data', 'ros_distro']
+    assert info == {
+        'version': 9,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': 500},
+        'starting_time': {'nanoseconds_since_epoch': 1000},
+        'message_count': 9,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': '/odom', 'type': 'nav_msgs/msg/Odometry',
+                                'serialization_format': 'cdr',
+                                'offered_qos_profiles': yaml.safe_load(ROSBAG2_QOS_TEXT),
+                                'type_description_hash': 'RIHS01_' + 'ab' * 32},
+             'message_count': 7},
+            {'topic_metadata': {'name': '/rosout', 'type': 'rcl_interfaces/msg/Log',
+                                'serialization_format': 'cdr', 'offered_qos_profiles': [],
+                                'type_description_hash': ''},
+             'message_count': 2}],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': ['run_0.mcap'],
+        'files': [{'path': 'run_0.mcap', 'starting_time': {'nanoseconds_since_epoch': 1000},
+                   'duration': {'nanoseconds': 500}, 'message_count': 9}],
+        'custom_data': None,
+        'ros_distro': 'jazzy',
+    }
 
 
 # -- directories -----------------------------------------------------------------------------
 
 def test_bag_directory_rules(tmp_path):
-    with pytest.raises(bf.BagFormatError, match='empty string'):
-        bf.check_new_bag_directory('')
+    with pytest.raises(BagFormatError, match='empty string'):
+        check_new_bag_directory('')
     (tmp_path / 'full').mkdir()
     (tmp_path / 'full' / 'x').write_text('x')
-    with pytest.raises(bf.BagFormatError, match='not empty'):
-        bf.check_new_bag_directory(str(tmp_path / 'full'))
+    with pytest.raises(BagFormatError, match='not empty'):
+        check_new_bag_directory(str(tmp_path / 'full'))
     (tmp_path / 'file').write_text('x')
-    with pytest.raises(bf.BagFormatError, match='not a directory'):
-        bf.check_new_bag_directory(str(tmp_path / 'file'))
+    with pytest.raises(BagFormatError, match='not a directory'):
+        check_new_bag_directory(str(tmp_path / 'file'))
     (tmp_path / 'empty').mkdir()
-    assert bf.check_new_bag_directory(str(tmp_path / 'empty')) == str(tmp_path / 'empty')
-    assert bf.mcap_file_name(str(tmp_path / 'run1') + '/') == 'run1_0.mcap'
+    assert check_new_bag_directory(str(tmp_path / 'empty')) == str(tmp_path / 'empty')
+    assert mcap_file_name(str(tmp_path / 'run1') + '/') == 'run1_0.mcap'
 
 
 def test_request_adapts_to_offers():
-    volatile = bf.QosProfile('keep_last', 10, 'reliable', 'volatile', 0, 0, 'automatic', 0, False)
-    best_effort = bf.QosProfile('keep_last', 5000, 'best_effort', 'volatile', 0, 0, 'automatic', 0, False)
-    assert bf.adapt_request_to_offers('/a', [STEP_OFFER, STEP_OFFER]) == bf.RequestedQos(True, True, 1000)
-    mixed = bf.adapt_request_to_offers('/a', [STEP_OFFER, volatile])
+    volatile = QosProfile('keep_last', 10, 'reliable', 'volatile', 0, 0, 'automatic', 0, False)
+    best_effort = QosProfile('keep_last', 5000, 'best_effort', 'volatile', 0, 0, 'automatic', 0, False)
+    assert adapt_request_to_offers('/a', [STEP_OFFER, STEP_OFFER]) == RequestedQos(True, True, 1000)
+    mixed = adapt_request_to_offers('/a', [STEP_OFFER, volatile])
     assert (mixed.reliable, mixed.transient_local, len(mixed.warnings)) == (True, False, 1)
-    deep = bf.adapt_request_to_offers('/a', [volatile, best_effort])
+    deep = adapt_request_to_offers('/a', [volatile, best_effort])
     assert (deep.reliable, deep.transient_local, deep.depth) == (False, False, 5000)
 
 
@@ -289,11 +289,11 @@ def write_bag(bag_dir, messages, compression='zstd', chunk_size=4096, close=True
     rclpy's serialization leaves alignment padding uninitialized, so the same message serialized
     twice can differ in those bytes: comparisons use the bytes actually written."""
     from rclpy.serialization import serialize_message
-    writer = bf.BagWriter(str(bag_dir), compression=compression, chunk_size=chunk_size)
+    writer = BagWriter(str(bag_dir), compression=compression, chunk_size=chunk_size)
     written = []
     for k, (topic, type_name, msg) in enumerate(messages):
         if not writer.has_topic(topic):
-            writer.add_topic(topic, type_name, bf.message_definition(type_name, LOOKUP), [STEP_OFFER],
+            writer.add_topic(topic, type_name, message_definition(type_name, LOOKUP), [STEP_OFFER],
                              type_hash(type_name))
         data = bytes(serialize_message(msg))
         writer.write(topic, data, 1_000_000 + k, 5_000_000 + k)
@@ -305,7 +305,7 @@ def write_bag(bag_dir, messages, compression='zstd', chunk_size=4096, close=True
     return writer, written
 
 
-@pytest.mark.parametrize('compression', bf.COMPRESSIONS)
+@pytest.mark.parametrize('compression', COMPRESSIONS)
 def test_written_bag_reads_with_rosbags_mcap_and_ours(tmp_path, compression):
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import Reader
@@ -400,7 +400,7 @@ def test_recover_keeps_exactly_the_complete_chunks(tmp_path_factory, fraction):
     cut = header_end + int(fraction * (len(data) - header_end))
     broken = base / 'broken.mcap'
     broken.write_bytes(data[:cut])
-    report = br.recover(str(broken), str(base / 'saved'))
+    report = recover(str(broken), str(base / 'saved'))
     expected = complete_chunk_messages(data[:cut])
     assert report.message_count == expected and not report.complete
     saved = list(br.iter_raw(str(base / 'saved'), log_time_order=False))
@@ -415,26 +415,26 @@ def test_recover_keeps_exactly_the_complete_chunks(tmp_path_factory, fraction):
 def test_recover_refuses_a_file_cut_inside_its_header(tmp_path):
     writer, _ = write_bag(tmp_path / 'cut', sample_messages(3), close=False)
     (tmp_path / 'head.mcap').write_bytes(Path(writer.mcap_path).read_bytes()[:20])
-    with pytest.raises(br.BagReadError, match='header'):
-        br.recover(str(tmp_path / 'head.mcap'), str(tmp_path / 'out'))
+    with pytest.raises(BagReadError, match='header'):
+        recover(str(tmp_path / 'head.mcap'), str(tmp_path / 'out'))
     assert not (tmp_path / 'out').exists()
 
 
 def test_recover_of_a_complete_file_copies_everything(tmp_path):
     write_bag(tmp_path / 'ok', sample_messages(30))
-    report = br.recover(str(tmp_path / 'ok' / 'ok_0.mcap'), str(tmp_path / 'copy'))
+    report = recover(str(tmp_path / 'ok' / 'ok_0.mcap'), str(tmp_path / 'copy'))
     assert report.complete and report.message_count == 40
     assert br.message_counts(str(tmp_path / 'copy')) == br.message_counts(str(tmp_path / 'ok'))
 
 
 def test_a_truncated_file_is_refused_by_the_reader_with_advice(tmp_path):
     writer, _ = write_bag(tmp_path / 'cut', sample_messages(60), close=False)
-    with pytest.raises(br.BagReadError, match='bag_recover'):
+    with pytest.raises(BagReadError, match='wmr_bag.recovery'):
         list(br.iter_raw(writer.mcap_path))
 
 
 def run_recover(*args):
-    return subprocess.run([sys.executable, '-m', 'wmr_analysis.bag_recover', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'wmr_bag.recovery', *map(str, args)],
                           capture_output=True, text=True, timeout=60)
 
 

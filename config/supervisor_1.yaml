@@ -2,7 +2,7 @@
 #   track --(the reference heading jumps: a corner, and MLF)--> turn      reset: hold the reference
 #   turn  --(heading on the new one, at rest, and MLF)-------------> track     reset: release it
 # Guards are conjunctions of "<signal> <op> <number>" and "mlf" (docs/architecture.md lists the signals).
-supervisor:
+/**/supervisor:
   ros__parameters:
     automaton:
       initial_mode: track

@@ -1,11 +1,11 @@
 """The recorder: subscribes to the graph's topics and writes every message it receives, as the
-serialized bytes received, to a rosbag2-compatible MCAP bag (``wmr_analysis.bag_format``).
+serialized bytes received, to a rosbag2-compatible MCAP bag (:mod:`wmr_bag.writer`).
 
 Topics: with ``topics`` empty, every topic of the graph that has a publisher, except hidden ones
 (a name part starting with ``_``) -- what ``ros2 bag record --all-topics`` records, ``/rosout``
 and ``/parameter_events`` included; otherwise the topics listed. The graph is polled every 0.1 s
 (wall clock) and a topic is subscribed as soon as its type is known. The subscription QoS adapts
-to what the publishers offer (:func:`wmr_analysis.bag_format.adapt_request_to_offers`).
+to what the publishers offer (:func:`wmr_bag.qos.adapt_request_to_offers`).
 
 Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's
 ``/clock``); recording then starts once ``/clock`` has started, as rosbag2 does. A message's log
@@ -31,14 +31,18 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
+from rosgraph_msgs.msg import Clock as ClockMsg
 
-from wmr_common.node_support import EXIT_CONFIG, declare_schema, run_node
+from wmr_common.codec import clock_nanoseconds
+from wmr_common.node_support import EXIT_CONFIG, declare_schema, given_parameters, run_node
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
-from .bag_format import (COMPRESSIONS, DEFAULT_ROS_DISTRO, BagFormatError, BagWriter,
-                         MessageDefinition, QosProfile, adapt_request_to_offers,
-                         check_new_bag_directory, message_definition, share_lookup)
-from .bag_reader import BagReadError, message_class
+from .definitions import MessageDefinition, message_definition, share_lookup
+from .errors import BagFormatError, BagReadError
+from .metadata import DEFAULT_ROS_DISTRO
+from .qos import QosProfile, adapt_request_to_offers
+from .reader import message_class
+from .writer import COMPRESSIONS, BagWriter, check_new_bag_directory
 
 RECORDER_SCHEMA = (
     Param('output', STRING, '', 'bag directory to create; it must not exist yet (or be an empty '
@@ -55,6 +59,10 @@ DISCOVERY_PERIOD = 0.1      # s, wall clock
 MIN_HISTORY_DEPTH = 1000    # subscription depth: the recorder may fall this far behind
 DRAIN_QUIET = 0.2           # s without a new message that ends the drain at shutdown
 DRAIN_LIMIT = 2.0           # s, longest drain
+# The recorder's own view of the clock topic: the newest stamp is all it needs.
+_CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 BATCH = 100                 # messages of one topic written per callback at most
 
 
@@ -87,7 +95,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        if 'use_sim_time' not in self._parameter_overrides:
+        if 'use_sim_time' not in given_parameters(self):
             # The graph's time is the plant's /clock: log times are simulation times unless the
             # recorder is explicitly given use_sim_time:=false.
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
@@ -116,10 +124,16 @@ class RecorderNode(Node):
         self._waiting_logged = False
         self._finished = False
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        # Simulation time is the newest message on this namespace's clock topic (the plant's),
+        # read raw here: rclpy's own time source listens to /clock alone, whatever the namespace.
+        self._clock_topic = expand_topic_name('clock', self.get_name(), self.get_namespace())
+        self._sim_ns = 0
+        if self._use_sim_time:
+            self.create_subscription(ClockMsg, 'clock', self._on_clock, _CLOCK_QOS, raw=True)
         self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         what = 'all topics' if self._wanted is None else ', '.join(sorted(self._wanted))
-        clock = 'simulation time (/clock)' if self._use_sim_time else 'wall-clock time'
+        clock = f'simulation time ({self._clock_topic})' if self._use_sim_time else 'wall-clock time'
         self.get_logger().info(f"recording {what} to '{self._bag.path}' "
                                f"({values['compression']} chunks of {values['chunk_size']} bytes, "
                                f'log times in {clock})')
@@ -141,10 +155,6 @@ class RecorderNode(Node):
 
     # state
     @property
-    def bag_path(self) -> str:
-        return self._bag.path
-
-    @property
     def counts(self) -> dict[str, int]:
         """Messages written so far, by topic."""
         return self._bag.counts
@@ -155,14 +165,22 @@ class RecorderNode(Node):
 
     # discovery
     def _clock_started(self) -> bool:
-        return not self._use_sim_time or self.get_clock().now().nanoseconds > 0
+        return not self._use_sim_time or self._sim_ns > 0
+
+    def _on_clock(self, data: bytes) -> None:
+        self._sim_ns = max(self._sim_ns, clock_nanoseconds(data))
+
+    def _now(self) -> int:
+        """Log time [ns]: simulation time with use_sim_time, else the wall clock."""
+        return self._sim_ns if self._use_sim_time else self.get_clock().now().nanoseconds
 
     def _discover(self) -> None:
         if self._finished:
             return
         if not self._clock_started():
             if not self._waiting_logged:
-                self.get_logger().info('use_sim_time is set: waiting for /clock before recording')
+                self.get_logger().info(f'use_sim_time is set: waiting for {self._clock_topic} '
+                                       'before recording')
                 self._waiting_logged = True
             return
         for name, types in self.get_topic_names_and_types():
@@ -258,7 +276,7 @@ class RecorderNode(Node):
 
     # messages
     def _write(self, topic: str, data: bytes, info) -> None:
-        log_time = self.get_clock().now().nanoseconds
+        log_time = self._now()
         publish_time = info.get('source_timestamp') or log_time
         self._bag.write(topic, data, log_time, publish_time)
 
@@ -335,7 +353,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run wmr_analysis recorder --ros-args -p output:=DIR [-p topics:=[...]]``."""
+    """``ros2 run wmr_bag recorder --ros-args -p output:=DIR [-p topics:=[...]]``."""
     from rclpy._rclpy_pybind11 import RCLError
     outcome: dict[str, int] = {}
 

@@ -1,34 +1,28 @@
-"""Reading rosbag2 MCAP bags (the recorder's, or rosbag2's own), and salvaging a bag whose
-recorder was killed.
+"""Reading rosbag2 MCAP bags (the recorder's, or rosbag2's own).
 
 * :func:`iter_raw` yields ``(topic, type, log_time_ns, data)`` -- the serialized CDR bytes as
   recorded -- from a bag directory or an ``.mcap`` file, without ROS;
 * :func:`iter_messages` yields the same with ``data`` deserialized into the ROS message class
   (needs rclpy and the message packages, imported only when called);
-* :func:`topics`, :func:`message_counts` and :func:`read_metadata` describe a bag;
-* :func:`recover` copies the complete chunks of a truncated ``.mcap`` (a recorder killed with
-  SIGKILL leaves no summary) into a new, finalized bag directory with ``metadata.yaml``.
+* :func:`topics`, :func:`message_counts` and :func:`read_metadata` describe a bag.
 
-Bad input raises :class:`BagReadError`.
+A file without a summary (a killed recorder) is refused, naming the salvage command
+(:mod:`wmr_bag.recovery`). Bad input raises :class:`wmr_bag.errors.BagReadError`.
 """
 from __future__ import annotations
 
 import glob
 import importlib
 import os
-import struct
-from dataclasses import dataclass, field
 from typing import Any, Iterable, Iterator, NamedTuple, Optional
 
 import yaml
 
-from .bag_format import (CHANNEL_QOS_KEY, CHANNEL_TYPE_HASH_KEY, METADATA_FILE, BagFormatError,
-                         BagWriter, MessageDefinition, check_new_bag_directory, parse_qos_profiles,
-                         parse_type_name, DefinitionNotFoundError)
+from .definitions import parse_type_name
+from .errors import BagReadError, DefinitionNotFoundError
+from .metadata import METADATA_FILE
 
-
-class BagReadError(ValueError):
-    """A path is not a readable bag, or a bag cannot be recovered as asked."""
+SALVAGE_COMMAND = 'python -m wmr_bag.recovery'
 
 
 class RawMessage(NamedTuple):
@@ -105,12 +99,12 @@ def _open_reader(path: str):
         stream.close()
         raise BagReadError(
             f"'{file_path}' is not a finalized MCAP file ({type(exc).__name__}: {exc}); if its "
-            'recorder was killed, salvage it with: python -m wmr_analysis.bag_recover '
-            f'{file_path} NEW_BAG_DIR') from None
+            f'recorder was killed, salvage it with: {SALVAGE_COMMAND} {file_path} NEW_BAG_DIR'
+        ) from None
     if summary is None:
         stream.close()
         raise BagReadError(f"'{file_path}' has no summary section; salvage it with: "
-                           f'python -m wmr_analysis.bag_recover {file_path} NEW_BAG_DIR')
+                           f'{SALVAGE_COMMAND} {file_path} NEW_BAG_DIR')
     return stream, reader, summary
 
 
@@ -179,124 +173,3 @@ def iter_messages(path: str, topics: Optional[Iterable[str]] = None,
             classes[raw.type] = message_class(raw.type)
         yield DecodedMessage(raw.topic, raw.type, raw.log_time_ns,
                              deserialize_message(raw.data, classes[raw.type]))
-
-
-# -- salvaging a truncated file --------------------------------------------------------------------
-
-@dataclass
-class RecoveryReport:
-    """What :func:`recover` kept: ``complete`` is True if the source had its footer (it was not
-    truncated); ``stopped`` says where and why reading ended otherwise."""
-
-    source: str
-    bag_dir: str
-    chunks: int = 0
-    counts: dict[str, int] = field(default_factory=dict)
-    complete: bool = False
-    stopped: str = ''
-    bytes_used: int = 0
-    bytes_total: int = 0
-
-    @property
-    def message_count(self) -> int:
-        return sum(self.counts.values())
-
-
-def recover(src_mcap: str, dst_dir: str, compression: str = 'zstd',
-            chunk_size: int = 1024 * 1024) -> RecoveryReport:
-    """Copy every complete chunk of ``src_mcap`` into a new bag directory ``dst_dir``.
-
-    The source is read record by record from the start; reading stops at the first record that
-    is cut short or fails its CRC (the chunk being written when the recorder was killed). Every
-    message of the chunks before it is written, in order, with its log and publish times, to
-    ``dst_dir/<name>_0.mcap`` with the source's schemas and channels; the new file is finalized and
-    ``metadata.yaml`` written. ``dst_dir`` must not exist or be empty.
-
-    Raises BagReadError if the source is not an MCAP file or ``dst_dir`` cannot be created.
-    """
-    from mcap.exceptions import EndOfFile, InvalidMagic
-    from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
-
-    if not os.path.isfile(src_mcap):
-        raise BagReadError(f"'{src_mcap}' is not a file")
-    try:
-        stream = open(src_mcap, 'rb')
-    except OSError as exc:
-        raise BagReadError(f"cannot open '{src_mcap}': {exc.strerror}") from None
-    with stream:
-        records = StreamReader(stream, emit_chunks=True, record_size_limit=2**31).records
-        try:
-            header = next(records)
-        except (InvalidMagic, StopIteration):
-            raise BagReadError(f"'{src_mcap}' is not an MCAP file (bad magic)") from None
-        except Exception as exc:  # noqa: BLE001
-            raise BagReadError(f"'{src_mcap}' has no readable MCAP header ({exc})") from None
-        if not isinstance(header, Header):
-            raise BagReadError(f"'{src_mcap}' does not start with an MCAP header")
-        try:
-            check_new_bag_directory(dst_dir)
-            writer = BagWriter(dst_dir, compression=compression, chunk_size=chunk_size)
-        except (BagFormatError, OSError) as exc:
-            raise BagReadError(f'cannot create the recovered bag: {exc}') from None
-        report = RecoveryReport(os.path.abspath(src_mcap), writer.path,
-                                bytes_total=os.path.getsize(src_mcap))
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-
-        def add_channel(channel: Channel) -> None:
-            channels[channel.id] = channel
-            if writer.has_topic(channel.topic):
-                return
-            schema = schemas.get(channel.schema_id)
-            definition = (MessageDefinition(schema.name, schema.encoding,
-                                            schema.data.decode('utf-8', errors='replace'))
-                          if schema else MessageDefinition('', 'unknown', ''))
-            try:
-                profiles = parse_qos_profiles(channel.metadata.get(CHANNEL_QOS_KEY, ''))
-            except BagFormatError:
-                profiles = []
-            writer.add_topic(channel.topic, definition.type_name, definition, profiles,
-                             channel.metadata.get(CHANNEL_TYPE_HASH_KEY, ''))
-
-        def take(record) -> None:
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                add_channel(record)
-            elif isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    return  # a message without its channel cannot be typed
-                writer.write(channel.topic, record.data, record.log_time, record.publish_time,
-                             record.sequence)
-
-        try:
-            while True:
-                try:
-                    record = next(records)
-                except StopIteration:
-                    break
-                if isinstance(record, Chunk):
-                    contents = breakup_chunk(record, validate_crc=True)  # raises if damaged
-                    for inner in contents:
-                        take(inner)
-                    report.chunks += 1
-                    report.bytes_used = stream.tell()
-                elif isinstance(record, (DataEnd, Footer)):
-                    report.complete = True
-                    report.bytes_used = stream.tell()
-                    break
-                else:
-                    take(record)
-                    report.bytes_used = stream.tell()
-        except Exception as exc:  # noqa: BLE001 - any damage ends the salvage at that point
-            if isinstance(exc, (EndOfFile, struct.error)):
-                why = 'the file ends inside the next record (it was being written)'
-            else:
-                why = f'{type(exc).__name__}: {exc}'
-            report.stopped = f'kept bytes 0-{report.bytes_used} of {report.bytes_total}; {why}'
-        summary = writer.close()
-    report.counts = {t.name: t.message_count for t in summary.topics}
-    return report
-

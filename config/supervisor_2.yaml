@@ -1,5 +1,5 @@
 # Scheme 2 of the paper: Controller 1 alone, the same supervisor with a one-mode automaton.
-supervisor:
+/**/supervisor:
   ros__parameters:
     automaton:
       initial_mode: track

@@ -1,0 +1,56 @@
+# shellcheck shell=bash
+# What every scripts/run_<node>.sh shares. Sourced, not run:
+#   source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
+#   run_node PKG EXECUTABLE [OWN_FILE...] -- "$@"
+# run_node execs
+#   ros2 run PKG EXECUTABLE --ros-args --params-file config/robot.yaml --params-file config/scenario.yaml \
+#            [--params-file OWN_FILE ...] ARGS...
+# (an OWN_FILE without a leading / is in config/). The shared files come first, so the node's own
+# section overrides a shared value: rcl applies sections in the order in which they first appear
+# (docs/nodes.md, "Overriding"). A plain `-p name:=value` joins the shared `/**` section: to
+# override a value of the node's own file use `-p <node>:name:=value` or a further
+# `--params-file` (later files win).
+#
+# node_help ARGS...: with -h or --help among ARGS, prints the usage of the calling script (its
+#   header comment, the lines after `#!` up to the first line that is not a comment) and exits 0.
+# node_env: sources scripts/env.sh unless this workspace's environment is active already.
+WMR_SCRIPTS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+WMR_CONFIG="$(cd "$WMR_SCRIPTS/../config" && pwd)"
+WMR_SHARED_FILES=(robot.yaml scenario.yaml)  # = wmr_supervisor.schemes.SHARED_FILES
+
+node_help() {
+  local arg
+  for arg in "$@"; do
+    case "$arg" in
+      -h|--help)
+        sed -n '2,${/^#/!q;s/^# \{0,1\}//;p}' "$0"
+        exit 0 ;;
+    esac
+  done
+}
+
+node_env() {
+  if [ "${WMR_ROOT:-}" != "$(dirname "$WMR_SCRIPTS")" ] || ! command -v ros2 >/dev/null 2>&1; then
+    local nounset=0
+    [[ $- == *u* ]] && nounset=1 && set +u
+    # shellcheck disable=SC1091
+    source "$WMR_SCRIPTS/env.sh"
+    [ "$nounset" = 1 ] && set -u
+  fi
+  return 0
+}
+
+run_node() {  # run_node PKG EXECUTABLE [OWN_FILE...] -- ARGS...
+  local package="$1" executable="$2" file files=()
+  shift 2
+  for file in "${WMR_SHARED_FILES[@]}"; do files+=(--params-file "$WMR_CONFIG/$file"); done
+  while [ $# -gt 0 ] && [ "$1" != -- ]; do
+    case "$1" in /*) file="$1" ;; *) file="$WMR_CONFIG/$1" ;; esac
+    files+=(--params-file "$file")
+    shift
+  done
+  [ $# -gt 0 ] && shift  # the --
+  node_help "$@"
+  node_env
+  exec ros2 run "$package" "$executable" --ros-args "${files[@]}" "$@"
+}

@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = 'wmr_bag'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='WMR hybrid-control maintainers',
+    maintainer_email='maintainers@wmr-hybrid-control.org',
+    description='rosbag2-compatible MCAP bags: the recorder node, writing, reading and salvaging bags.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'recorder = wmr_bag.recorder_node:main',
+        ],
+    },
+)

@@ -1,0 +1,137 @@
+"""The message codec (wmr_common.codec) against the interface contract of docs/architecture.md."""
+import math
+
+import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from sensor_msgs.msg import JointState
+
+from wmr_common.codec import (CodecError, SupervisorState, clock_nanoseconds, decode_events, decode_odom,
+                              decode_path, decode_reference, decode_supervisor_state,
+                              decode_torque_command, decode_wheel_states, encode_events,
+                              encode_odom, encode_reference, encode_supervisor_state,
+                              encode_torque_command, encode_wheel_states, event_status,
+                              next_controller, reference_progress_ns, set_stamp, stamp_ns,
+                              stamp_seconds)
+from wmr_common.conventions import Reference, yaw_to_quaternion
+
+
+def test_stamps_are_integer_nanoseconds_and_seconds_are_ns_times_1e_9():
+    stamp = set_stamp(Time(), 2_000_000_123)
+    assert (stamp.sec, stamp.nanosec) == (2, 123)
+    assert stamp_ns(stamp) == 2_000_000_123
+    k, period_ns = 7, 1_000_000  # the offline runner's time of step k is k * period_ns * 1e-9
+    assert stamp_seconds(set_stamp(Time(), k * period_ns)) == k * period_ns * 1e-9
+
+
+def test_a_serialised_clock_is_read_without_deserialising():
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    for ns in (0, 1_000_000, 1_999_999_999, 123 * 1_000_000_000 + 456):
+        msg = Clock()
+        set_stamp(msg.clock, ns)
+        assert clock_nanoseconds(serialize_message(msg)) == ns
+    with pytest.raises(CodecError):
+        clock_nanoseconds(b'\x00\x01\x00\x00')
+
+
+def test_odom_carries_the_pose_of_p_o_and_the_body_twist():
+    yaw = 2.5
+    fields = (1.0, -2.0, *yaw_to_quaternion(yaw), 0.7, -0.3)
+    msg = encode_odom(5_000_000, fields)
+    assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'base_link')
+    assert (msg.pose.pose.position.x, msg.pose.pose.position.y) == (1.0, -2.0)
+    assert (msg.twist.twist.linear.x, msg.twist.twist.angular.z) == (0.7, -0.3)
+    m = decode_odom(msg)
+    assert (m.stamp, m.x, m.y, m.v, m.omega) == (0.005, 1.0, -2.0, 0.7, -0.3)
+    assert m.yaw == pytest.approx(yaw, abs=1e-15)
+    assert encode_odom(6_000_000, fields, msg) is msg  # a node's message is reused
+
+
+def test_reference_round_trip_keeps_every_field_and_the_progress():
+    ref = Reference(0.0, 1.0, 2.0, -1.0, 0.5, 0.25, 0.1, -0.2, 0.3, 0.4, 0.0)
+    msg = encode_reference(3_000_000, 2_000_000, ref)
+    assert msg.header.frame_id == 'odom' and msg.joint_names == ['reference']
+    assert reference_progress_ns(msg) == 2_000_000
+    back = decode_reference(msg)
+    assert back.stamp == 0.003 and back.progress == 0.002
+    assert (back.x, back.y, back.vx, back.vy, back.yaw_rate, back.ax, back.ay, back.yaw_accel) == (
+        1.0, 2.0, 0.5, 0.25, 0.1, -0.2, 0.3, 0.4)
+    assert back.yaw == pytest.approx(-1.0, abs=1e-15)
+
+
+def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
+    msg = encode_wheel_states(0, (1.0, 2.0), (3.0, 4.0), (5.0, 6.0))
+    assert list(msg.name) == ['right_wheel_joint', 'left_wheel_joint']
+    rates, efforts = decode_wheel_states(msg)
+    assert (rates.right, rates.left, efforts.right, efforts.left) == (3.0, 4.0, 5.0, 6.0)
+    swapped = JointState(name=['left_wheel_joint', 'right_wheel_joint'], effort=[-1.0, 1.0])
+    set_stamp(swapped.header.stamp, 42)
+    assert decode_torque_command(swapped) == (42, 1.0, -1.0)
+    cmd = encode_torque_command(7, 0.5, -0.5)
+    assert decode_torque_command(cmd) == (7, 0.5, -0.5)
+
+
+@pytest.mark.parametrize('names, effort, reason', [
+    (['right_wheel_joint'], [1.0], 'joints'),
+    (['right_wheel_joint', 'right_wheel_joint'], [1.0, 1.0], 'joints'),
+    (['right_wheel_joint', 'caster'], [1.0, 1.0], 'joints'),
+    (['right_wheel_joint', 'left_wheel_joint'], [1.0], 'effort'),
+    (['right_wheel_joint', 'left_wheel_joint'], [math.nan, 1.0], 'not_finite'),
+    (['right_wheel_joint', 'left_wheel_joint'], [1.0, math.inf], 'not_finite'),
+])
+def test_a_command_that_must_not_be_integrated_is_refused_with_its_reason(names, effort, reason):
+    with pytest.raises(CodecError) as caught:
+        decode_torque_command(JointState(name=names, effort=effort))
+    assert caught.value.reason == reason
+
+
+def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
+    v = 0.1 + 0.2  # a float whose text must read back to the same bits
+    transition = {'stamp': 0.004, 'source': 'track', 'target': 'turn', 'edge': 'corner',
+                  'guard': ['reference_heading_rate > 10.0', 'mlf'], 'v_end': v,
+                  'v_prev_end': None, 'mlf_held': True}
+    state = SupervisorState(4_000_000, 'track', 'position_controller', 'turn',
+                            'heading_controller', True, {'track': v, 'turn': 2.0},
+                            {'speed': 0.5, 'V': v}, transition)
+    msg = encode_supervisor_state(state)
+    status = msg.status[0]
+    assert (status.name, status.hardware_id, status.message) == ('supervisor', 'wmr', 'track')
+    assert status.level == DiagnosticStatus.OK
+    assert [kv.key for kv in status.values][:5] == ['mode', 'controller', 'next_mode',
+                                                    'next_controller', 'reference_held']
+    keys = {kv.key: kv.value for kv in status.values}
+    assert keys['V.track'] == repr(v) and keys['signal.speed'] == '0.5'
+    assert keys['mlf.v_prev_end'] == 'none' and keys['mlf.held'] == 'true'
+    assert keys['transition.guard'] == 'reference_heading_rate > 10.0; mlf'
+    assert decode_supervisor_state(msg) == state
+    assert next_controller(msg) == 'heading_controller'
+
+
+def test_a_fault_state_is_level_error_with_its_reason():
+    state = SupervisorState(0, 'turn', 'heading_controller', 'turn', 'none', False,
+                            fault='enable(true) on heading_controller: refused')
+    msg = encode_supervisor_state(state)
+    assert msg.status[0].level == DiagnosticStatus.ERROR
+    assert msg.status[0].message == 'fault: enable(true) on heading_controller: refused'
+    assert decode_supervisor_state(msg) == state
+    assert decode_supervisor_state(DiagnosticArray()) is None
+    assert next_controller(DiagnosticArray()) == ''
+
+
+def test_path_and_events():
+    path = Path()
+    for x, t in ((0.0, 0.0), (1.0, 1.0), (1.0, 2.5)):
+        pose = PoseStamped()
+        pose.pose.position.x = x
+        set_stamp(pose.header.stamp, round(t * 1e9))
+        path.poses.append(pose)
+    info = decode_path(path)
+    assert info.goal == (1.0, 0.0) and info.duration == 2.5 and info.progress == (0.0, 1.0, 2.5)
+    with pytest.raises(CodecError):
+        decode_path(Path())
+    msg = encode_events(5, [event_status('corner', 'c', {'index': '0', 'x': 3.0,
+                                                          'next_corner_progress': 'none'})])
+    assert decode_events(msg) == [('corner', {'index': 0.0, 'x': 3.0, 'next_corner_progress': None})]

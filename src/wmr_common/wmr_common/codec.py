@@ -1,0 +1,408 @@
+"""One encoder and one decoder for every message the graph carries (message types, no rclpy).
+
+The nodes publish through the ``encode_*`` functions and read through the ``decode_*`` functions;
+the bag analysis reads the recorded messages through the same decoders and the tests build their
+hand-made messages with the same encoders. The offline runner passes its numbers through the
+conversions these functions use (``Measurement.as_received``, ``conventions.as_received``), so a
+lockstep graph and an offline run see bit-identical numbers (docs/architecture.md).
+
+An encoder fills ``msg`` when one is given (a node reuses its message objects from step to step)
+and returns it; otherwise it makes a new message.
+
+Stamps are matched as integer nanoseconds (:func:`stamp_ns`) and seen by the cores as float
+seconds ``ns * 1e-9`` (:func:`stamp_seconds`), the number the offline runner computes for step k
+(``k * period_ns * 1e-9``; ``sec + nanosec * 1e-9`` differs from it in the last bit for about
+40 % of the stamps).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Transform, Twist
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from .conventions import (BASE_FRAME, ODOM_FRAME, RIGHT_WHEEL_JOINT,
+                          WHEEL_JOINTS, Measurement, Reference, reference_fields,
+                          reference_from_fields)
+
+NS = 1_000_000_000
+REFERENCE_JOINT = 'reference'
+HARDWARE_ID = 'wmr'
+SUPERVISOR_STATUS = 'supervisor'
+
+
+class CodecError(ValueError):
+    """A message does not carry what its topic's contract says (``reason`` names the defect)."""
+
+    def __init__(self, reason: str, detail: str):
+        self.reason = reason
+        self.detail = detail
+        super().__init__(f'{reason}: {detail}')
+
+
+# --- stamps ----------------------------------------------------------------------------------------
+def stamp_ns(stamp) -> int:
+    """A builtin_interfaces/Time (or Duration) as integer nanoseconds: the key messages match by."""
+    return stamp.sec * NS + stamp.nanosec
+
+
+def stamp_seconds(stamp) -> float:
+    """A builtin_interfaces/Time (or Duration) as the float seconds the cores see (``ns * 1e-9``)."""
+    return (stamp.sec * NS + stamp.nanosec) * 1e-9
+
+
+def set_stamp(stamp, ns: int):
+    """Set a builtin_interfaces/Time (or Duration) to ``ns`` nanoseconds (>= 0); returns it."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), NS)
+    return stamp
+
+
+def clock_nanoseconds(data: bytes) -> int:
+    """The time [ns] of a rosgraph_msgs/Clock serialised as CDR (the bytes a raw subscription
+    receives): after the 4-byte encapsulation header, ``int32 sec`` and ``uint32 nanosec`` in the
+    byte order the header names."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        raise CodecError('cdr', f'not a CDR rosgraph_msgs/Clock ({len(data)} bytes)')
+    order = 'little' if data[1] == 1 else 'big'
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    return sec * NS + int.from_bytes(data[8:12], order)
+
+
+def time_of(ns: int) -> Time:
+    """A new builtin_interfaces/Time of ``ns`` nanoseconds."""
+    return set_stamp(Time(), ns)
+
+
+# --- /odom -----------------------------------------------------------------------------------------
+def encode_odom(ns: int, fields, msg: Odometry | None = None) -> Odometry:
+    """/odom at ``ns`` for the plant's ``fields`` (x, y, qx, qy, qz, qw, v, omega:
+    ``wmr_dynamics_sim.model.odom_fields``): pose of P_o in ``odom``, twist in ``base_link``."""
+    if msg is None:
+        msg = Odometry()
+        msg.header.frame_id = ODOM_FRAME
+        msg.child_frame_id = BASE_FRAME
+    x, y, qx, qy, qz, qw, v, omega = fields
+    set_stamp(msg.header.stamp, ns)
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y = x, y
+    q = pose.orientation
+    q.x, q.y, q.z, q.w = qx, qy, qz, qw
+    msg.twist.twist.linear.x = v
+    msg.twist.twist.angular.z = omega
+    return msg
+
+
+def decode_odom(msg: Odometry) -> Measurement:
+    """The :class:`Measurement` one /odom carries (pose of P_o, twist in base_link)."""
+    p = msg.pose.pose.position
+    q = msg.pose.pose.orientation
+    twist = msg.twist.twist
+    return Measurement.from_odom_fields(stamp_seconds(msg.header.stamp), p.x, p.y, q.x, q.y, q.z,
+                                        q.w, twist.linear.x, twist.angular.z)
+
+
+# --- /reference ------------------------------------------------------------------------------------
+def new_reference_message() -> MultiDOFJointTrajectory:
+    """An empty /reference: frame ``odom``, joint ``reference``, one point with one transform,
+    velocity and acceleration."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.frame_id = ODOM_FRAME
+    msg.joint_names = [REFERENCE_JOINT]
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [Transform()]
+    point.velocities = [Twist()]
+    point.accelerations = [Twist()]
+    point.time_from_start = Duration()
+    msg.points = [point]
+    return msg
+
+
+def encode_reference(ns: int, progress_ns: int, ref: Reference,
+                     msg: MultiDOFJointTrajectory | None = None) -> MultiDOFJointTrajectory:
+    """/reference at ``ns``: the point's transform is the reference pose of P_c (yaw = path
+    heading), its velocity (linear x, y; angular z = heading rate) and acceleration, and
+    ``time_from_start`` the progress ``progress_ns``."""
+    if msg is None:
+        msg = new_reference_message()
+    x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel = reference_fields(ref)
+    set_stamp(msg.header.stamp, ns)
+    point = msg.points[0]
+    tr = point.transforms[0]
+    tr.translation.x, tr.translation.y = x, y
+    r = tr.rotation
+    r.x, r.y, r.z, r.w = qx, qy, qz, qw
+    vel, acc = point.velocities[0], point.accelerations[0]
+    vel.linear.x, vel.linear.y, vel.angular.z = vx, vy, yaw_rate
+    acc.linear.x, acc.linear.y, acc.angular.z = ax, ay, yaw_accel
+    set_stamp(point.time_from_start, progress_ns)
+    return msg
+
+
+def decode_reference(msg: MultiDOFJointTrajectory, finished: bool = False) -> Reference:
+    """The :class:`Reference` of one /reference (its single point); ``progress`` is the point's
+    ``time_from_start``. ``finished`` is not in the message (it needs the trajectory's duration
+    from /reference_path); no controller or guard reads it."""
+    point = msg.points[0]
+    pose, vel, acc = point.transforms[0], point.velocities[0], point.accelerations[0]
+    t, r = pose.translation, pose.rotation
+    return reference_from_fields(stamp_seconds(msg.header.stamp),
+                                 stamp_seconds(point.time_from_start), finished,
+                                 t.x, t.y, r.x, r.y, r.z, r.w, vel.linear.x, vel.linear.y,
+                                 vel.angular.z, acc.linear.x, acc.linear.y, acc.angular.z)
+
+
+def reference_progress_ns(msg: MultiDOFJointTrajectory) -> int:
+    """The progress [ns] a /reference carries (its point's ``time_from_start``); CodecError if it
+    has no point."""
+    if not msg.points:
+        raise CodecError('points', '/reference without a point')
+    return stamp_ns(msg.points[0].time_from_start)
+
+
+# --- /wheel_states and /wheel_torque_cmd -----------------------------------------------------------
+@dataclass(frozen=True)
+class WheelPair:
+    """A value per wheel, right first, whatever the order of the message's joints."""
+
+    right: float
+    left: float
+
+
+def _wheel_order(names) -> tuple[int, int]:
+    """Indices of the right and left wheel in a message naming exactly the two joints."""
+    if len(names) != 2 or set(names) != set(WHEEL_JOINTS):
+        raise CodecError('joints', f'joints {list(names)}')
+    return (0, 1) if names[0] == RIGHT_WHEEL_JOINT else (1, 0)
+
+
+def encode_wheel_states(ns: int, angles, rates, efforts, msg: JointState | None = None) -> JointState:
+    """/wheel_states at ``ns``: per joint (right, left) the angle [rad], the rate [rad/s] and the
+    torque applied over the period that ended at ``ns`` [N m]."""
+    if msg is None:
+        msg = JointState()
+        msg.name = list(WHEEL_JOINTS)
+    set_stamp(msg.header.stamp, ns)
+    msg.position = [float(angles[0]), float(angles[1])]
+    msg.velocity = [float(rates[0]), float(rates[1])]
+    msg.effort = [float(efforts[0]), float(efforts[1])]
+    return msg
+
+
+def decode_wheel_states(msg: JointState) -> tuple[WheelPair, WheelPair]:
+    """(rates [rad/s], applied torques [N m]) of one /wheel_states; CodecError unless it names the
+    two joints with two rates and two efforts."""
+    r, l = _wheel_order(msg.name)
+    rate, effort = msg.velocity, msg.effort
+    if len(rate) != 2 or len(effort) != 2:
+        raise CodecError('effort', f'{len(rate)} rates and {len(effort)} efforts')
+    return WheelPair(rate[r], rate[l]), WheelPair(effort[r], effort[l])
+
+
+def encode_torque_command(ns: int, tau_r: float, tau_l: float,
+                          msg: JointState | None = None) -> JointState:
+    """/wheel_torque_cmd answering the step stamped ``ns``: effort = [tau_r, tau_l] N m."""
+    if msg is None:
+        msg = JointState()
+        msg.name = list(WHEEL_JOINTS)
+    set_stamp(msg.header.stamp, ns)
+    msg.effort = [float(tau_r), float(tau_l)]
+    return msg
+
+
+def decode_torque_command(msg: JointState) -> tuple[int, float, float]:
+    """(stamp [ns], tau_r, tau_l) of a /wheel_torque_cmd. CodecError, with ``reason`` one of
+    ``joints`` (not exactly the two wheel joints), ``effort`` (not two efforts) or
+    ``not_finite``, for a command that must not be integrated."""
+    r, l = _wheel_order(msg.name)
+    effort = msg.effort
+    if len(effort) != 2:
+        raise CodecError('effort', f'{len(effort)} efforts')
+    tau_r, tau_l = effort[r], effort[l]
+    if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
+        raise CodecError('not_finite', f'effort {list(effort)}')
+    return stamp_ns(msg.header.stamp), float(tau_r), float(tau_l)
+
+
+# --- /supervisor/state -----------------------------------------------------------------------------
+def _text(value: float) -> str:
+    return repr(float(value))  # repr reads back exactly
+
+
+def _flag(value: bool) -> str:
+    return 'true' if value else 'false'
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+@dataclass
+class SupervisorState:
+    """The content of one /supervisor/state (docs/architecture.md).
+
+    ``mode`` was active at the stamp (its controller commanded this step), ``next_mode`` is active
+    from the next step; ``next_controller`` is the controller enabled for the next step, the one
+    this state hands it to (``'none'`` if none). ``lyapunov`` holds V per mode, ``signals`` every
+    other guard signal. ``transition`` is the record of the transition decided at this step
+    (``TransitionRecord.as_dict`` keys), ``fault`` the fault reason in the fault mode.
+    """
+
+    stamp_ns: int
+    mode: str
+    controller: str
+    next_mode: str
+    next_controller: str
+    reference_held: bool
+    lyapunov: dict[str, float] = field(default_factory=dict)
+    signals: dict[str, float] = field(default_factory=dict)
+    transition: dict[str, Any] | None = None
+    fault: str | None = None
+
+
+def encode_supervisor_state(state: SupervisorState) -> DiagnosticArray:
+    """One DiagnosticStatus named ``supervisor``, hardware_id ``wmr``; level OK, or ERROR in the
+    fault mode; message the mode (or ``fault: <reason>``); the key/values of the contract in order,
+    floats written with ``repr``."""
+    pairs = [('mode', state.mode), ('controller', state.controller),
+             ('next_mode', state.next_mode), ('next_controller', state.next_controller),
+             ('reference_held', _flag(state.reference_held))]
+    pairs += [(f'V.{mode}', _text(v)) for mode, v in state.lyapunov.items()]
+    pairs += [(f'signal.{name}', _text(v)) for name, v in state.signals.items()]
+    record = state.transition
+    if record is not None:
+        prev = record['v_prev_end']
+        pairs += [('transition.edge', record['edge']), ('transition.source', record['source']),
+                  ('transition.target', record['target']),
+                  ('transition.guard', '; '.join(record['guard'])),
+                  ('mlf.v_end', _text(record['v_end'])),
+                  ('mlf.v_prev_end', 'none' if prev is None else _text(prev)),
+                  ('mlf.held', _flag(record['mlf_held']))]
+    status = DiagnosticStatus()
+    status.level = DiagnosticStatus.ERROR if state.fault is not None else DiagnosticStatus.OK
+    status.name = SUPERVISOR_STATUS
+    status.hardware_id = HARDWARE_ID
+    status.message = f'fault: {state.fault}' if state.fault is not None else state.mode
+    status.values = [KeyValue(key=key, value=value) for key, value in pairs]
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, state.stamp_ns)
+    msg.status = [status]
+    return msg
+
+
+def _level(level) -> int:
+    """A DiagnosticStatus level (a byte, or an int from some deserialisers) as an int."""
+    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+
+
+def supervisor_status(msg: DiagnosticArray):
+    """The ``supervisor`` status of a /supervisor/state, or None."""
+    for status in msg.status:
+        if status.name == SUPERVISOR_STATUS:
+            return status
+    return None
+
+
+def decode_supervisor_state(msg: DiagnosticArray) -> SupervisorState | None:
+    """The :class:`SupervisorState` of one /supervisor/state, or None if it has no ``supervisor``
+    status. A missing key reads as empty (``''``), an unreadable number as NaN."""
+    status = supervisor_status(msg)
+    if status is None:
+        return None
+    values = {kv.key: kv.value for kv in status.values}
+    lyapunov = {key[2:]: _number(v) for key, v in values.items() if key.startswith('V.')}
+    signals = {key[7:]: _number(v) for key, v in values.items() if key.startswith('signal.')}
+    transition = None
+    if values.get('transition.edge'):
+        prev = values.get('mlf.v_prev_end', 'none')
+        transition = {
+            'stamp': stamp_seconds(msg.header.stamp), 'source': values.get('transition.source', ''),
+            'target': values.get('transition.target', ''), 'edge': values['transition.edge'],
+            'guard': [g for g in values.get('transition.guard', '').split('; ') if g],
+            'v_end': _number(values.get('mlf.v_end', 'nan')),
+            'v_prev_end': None if prev == 'none' else _number(prev),
+            'mlf_held': values.get('mlf.held') == 'true'}
+    fault = None
+    if _level(status.level) >= _level(DiagnosticStatus.ERROR):
+        message = status.message
+        fault = message[len('fault: '):] if message.startswith('fault: ') else message
+    return SupervisorState(
+        stamp_ns=stamp_ns(msg.header.stamp), mode=values.get('mode', ''),
+        controller=values.get('controller', ''), next_mode=values.get('next_mode', ''),
+        next_controller=values.get('next_controller', ''),
+        reference_held=values.get('reference_held') == 'true', lyapunov=lyapunov,
+        signals=signals, transition=transition, fault=fault)
+
+
+def next_controller(msg: DiagnosticArray) -> str:
+    """The ``next_controller`` of a /supervisor/state (``''`` if it names none): what a controller
+    reads of every state, without decoding the rest."""
+    status = supervisor_status(msg)
+    if status is not None:
+        for kv in status.values:
+            if kv.key == 'next_controller':
+                return kv.value
+    return ''
+
+
+# --- /reference_path and /reference_events ---------------------------------------------------------
+@dataclass(frozen=True)
+class PathInfo:
+    """What /reference_path tells: the path's points (x, y), each one's progress [s], the goal
+    (the last pose) and the trajectory's duration (the last pose's stamp) [s]."""
+
+    points: tuple[tuple[float, float], ...]
+    progress: tuple[float, ...]
+    goal: tuple[float, float]
+    duration: float
+
+
+def decode_path(msg: Path) -> PathInfo:
+    """The :class:`PathInfo` of a /reference_path; CodecError if it has no pose."""
+    if not msg.poses:
+        raise CodecError('poses', '/reference_path without a pose')
+    points = tuple((p.pose.position.x, p.pose.position.y) for p in msg.poses)
+    progress = tuple(stamp_seconds(p.header.stamp) for p in msg.poses)
+    return PathInfo(points, progress, points[-1], progress[-1])
+
+
+def event_status(kind: str, message: str, values: Mapping[str, Any]) -> DiagnosticStatus:
+    """One event of /reference_events: ``name`` = the kind (``corner``, ``hold``, ``release``,
+    ``end``), values written with ``repr`` (strings as they are)."""
+    return DiagnosticStatus(
+        level=DiagnosticStatus.OK, name=kind, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v if isinstance(v, str) else repr(v))
+                for k, v in values.items()])
+
+
+def encode_events(ns: int, statuses) -> DiagnosticArray:
+    """/reference_events at ``ns`` carrying ``statuses`` (:func:`event_status`)."""
+    msg = DiagnosticArray()
+    msg.header.frame_id = ODOM_FRAME
+    set_stamp(msg.header.stamp, ns)
+    msg.status = list(statuses)
+    return msg
+
+
+def _event_value(text: str):
+    if text == 'none':
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def decode_events(msg: DiagnosticArray) -> list[tuple[str, dict[str, Any]]]:
+    """The events of one /reference_events: (kind, {key: value}) with numbers as floats and
+    ``none`` as None, in order."""
+    return [(status.name, {kv.key: _event_value(kv.value) for kv in status.values})
+            for status in msg.status]
