@@ -63,13 +63,16 @@ sys.exit(status)
 '
 
 USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
-                              [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
+                              [--realtime-factor F] [--params-file EXTRA.yaml ...] [--namespace NS]
+                              [--fault-grace S]
   --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
   --scheme NAME          the automaton config/supervisor_NAME.yaml: 1 the paper's hybrid automaton,
                          2 Controller 1 only, or another (python -m wmr_supervisor.schemes names)
   --out DIR              run directory: a new or empty directory
   --realtime-factor F    0 (default): lockstep; F > 0: the plant paces itself at F x wall time
   --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)
+  --namespace NS         run the whole graph in namespace /NS (-r __ns:=/NS for every node), so
+                         several robots can share one ROS domain
   --fault-grace S        after a node other than the plant stops mid-run, wait up to S s (default
                          $FAULT_GRACE) for the monitor's verdict before stopping the graph; 0: at once"
 
@@ -77,7 +80,7 @@ say() { echo "[run_scenario] $*"; }
 usage_error() { echo "[run_scenario] error: $*" >&2; echo "$USAGE" >&2; exit 2; }
 
 # --- arguments -------------------------------------------------------------------------------------
-trajectory='' scheme='' out='' rtf='' extras=()
+trajectory='' scheme='' out='' rtf='' namespace='' extras=()
 need_value() { [ "$2" -ge 2 ] || usage_error "$1 needs a value"; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -91,6 +94,8 @@ while [ $# -gt 0 ]; do
     --realtime-factor=*) rtf="${1#*=}"; shift ;;
     --params-file) need_value "$1" $#; extras+=("$2"); shift 2 ;;
     --params-file=*) extras+=("${1#*=}"); shift ;;
+    --namespace) need_value "$1" $#; namespace="$2"; shift 2 ;;
+    --namespace=*) namespace="${1#*=}"; shift ;;
     --fault-grace) need_value "$1" $#; FAULT_GRACE="$2"; shift 2 ;;
     --fault-grace=*) FAULT_GRACE="${1#*=}"; shift ;;
     -h|--help) echo "$USAGE"; exit 0 ;;
@@ -104,6 +109,10 @@ if [ -n "$rtf" ]; then
   [[ "$rtf" =~ ^[0-9]+([.][0-9]+)?$ ]] || usage_error "--realtime-factor must be a number >= 0 (got '$rtf')"
   awk -v f="$rtf" 'BEGIN { exit !(f <= 100) }' || usage_error "--realtime-factor must be <= 100 (got '$rtf')"
   [[ "$rtf" == *.* ]] || rtf="$rtf.0"  # a double for the parameter
+fi
+namespace="${namespace#/}"; namespace="${namespace%/}"
+if [ -n "$namespace" ] && ! [[ "$namespace" =~ ^[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$ ]]; then
+  usage_error "--namespace must be a ROS namespace such as robot1 or fleet/robot1 (got '$namespace')"
 fi
 [[ "$FAULT_GRACE" =~ ^[0-9]+$ ]] || usage_error "--fault-grace must be a whole number of seconds (got '$FAULT_GRACE')"
 params_abs=()
@@ -164,6 +173,11 @@ LOGS="$OUT/logs"
 PARAMS=()
 for file in "${params_abs[@]+"${params_abs[@]}"}"; do PARAMS+=(--params-file "$file"); done
 PARAMS+=(--params-file "$OUT/scenario.yaml")
+NS_PREFIX=''
+if [ -n "$namespace" ]; then
+  NS_PREFIX="/$namespace"
+  PARAMS+=(-r "__ns:=$NS_PREFIX")
+fi
 
 # --- processes -------------------------------------------------------------------------------------
 # Job control: every node gets its own process group, so a Ctrl-C reaches this script alone, which
@@ -250,7 +264,7 @@ refusal() {  # the one-line message of a node that refused its parameters, or it
   grep -m1 -E '^\[[^]]*\] error: ' "$LOGS/$1.log" 2>/dev/null || tail -n 1 "$LOGS/$1.log" 2>/dev/null
 }
 
-say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }run directory $OUT"
+say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }${namespace:+namespace /$namespace, }run directory $OUT"
 wall_start=$(date +%s%N)
 
 use_recorder=0 no_recorder=''
@@ -280,8 +294,8 @@ if [ "$use_recorder" = 0 ] || running recorder; then
   # are on the graph (or a node has stopped, or GRAPH_READY s have passed: it then reports it).
   live=()
   for name in "${STARTED[@]}"; do live+=("${PID[$name]}"); done
-  services=(/trajectory_generator/hold)
-  for name in "${CONTROLLERS[@]+"${CONTROLLERS[@]}"}"; do services+=("/$name/enable"); done
+  services=("$NS_PREFIX/trajectory_generator/hold")
+  for name in "${CONTROLLERS[@]+"${CONTROLLERS[@]}"}"; do services+=("$NS_PREFIX/$name/enable"); done
   python -c "$WAIT_FOR_SERVICES" "$GRAPH_READY" "${live[*]}" "${services[@]}"
   # 0: all there; 3: not within GRAPH_READY s (the supervisor then reports what is missing);
   # otherwise a node has stopped, which the wait below reports.

@@ -41,10 +41,10 @@ def check_mlf(transitions, abs_tol: float, rel_tol: float) -> tuple[bool, str]:
                   f'V values (V_end <= V_prev_end + {abs_tol:g} + {rel_tol:g} |V_prev_end|)')
 
 
-def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None):
+def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None, namespace=None):
     values = shared_values(config_dir)
     robot, scenario = RobotParams.from_values(values), ScenarioParams.from_values(values)
-    run = load_run(bag, robot.d, trajectory, scheme)
+    run = load_run(bag, robot.d, trajectory, scheme, namespace)
     metrics = compute_metrics(run, scenario.goal_tolerance, scenario.corner_window)
     return run, metrics
 
@@ -66,10 +66,12 @@ def main(argv=None) -> int:
     parser.add_argument('--trajectory', help='label (default: from scenario.yaml beside the bag)')
     parser.add_argument('--scheme', help='label (default: from scenario.yaml beside the bag)')
     parser.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
+    parser.add_argument('--namespace', help='the graph to read in a bag of several namespaced graphs '
+                        '(default: the one the bag holds)')
     args = parser.parse_args(argv)
     config_dir = args.config or default_config_dir()
     try:
-        run, metrics = analyze_bag(args.bag, config_dir, args.trajectory, args.scheme)
+        run, metrics = analyze_bag(args.bag, config_dir, args.trajectory, args.scheme, args.namespace)
     except (BagReadError, ConfigError) as exc:
         print(f'analyze: error: {exc}', file=sys.stderr)
         return 2

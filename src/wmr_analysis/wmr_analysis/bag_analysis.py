@@ -16,14 +16,32 @@ import numpy as np
 
 from wmr_bag.errors import BagReadError
 from wmr_bag.reader import iter_messages
+from wmr_bag.reader import topics as bag_topics
 from wmr_common.params import ConfigError, load_parameter_files
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_reference,
                               decode_supervisor_state, decode_wheel_states, stamp_ns, stamp_seconds)
 
 from .metrics import RunData
 
-TOPICS = ('/odom', '/reference', '/reference_path', '/reference_events', '/wheel_states',
-          '/supervisor/state')
+# The graph's topics the analysis reads, relative to the graph's namespace.
+TOPICS = ('odom', 'reference', 'reference_path', 'reference_events', 'wheel_states',
+          'supervisor/state')
+
+
+def graph_namespace(bag: str, namespace: str | None = None) -> str:
+    """The namespace of the graph recorded in ``bag`` ('' for the root namespace): ``namespace``
+    if given, else the one namespace whose ``reference_path`` the bag holds. BagReadError if there
+    is none, or several and ``namespace`` does not choose."""
+    if namespace is not None:
+        return '/' + namespace.strip('/') if namespace.strip('/') else ''
+    found = sorted(name[:-len('/reference_path')] for name in bag_topics(bag)
+                   if name.endswith('/reference_path'))
+    if len(found) > 1:
+        raise BagReadError(f"'{bag}' holds the graphs of several namespaces "
+                           f"({', '.join(ns or '/' for ns in found)}): choose one with --namespace")
+    if not found:
+        raise BagReadError(f"'{bag}' has no reference_path: not a run of this graph")
+    return found[0]
 
 
 def scenario_labels(bag_dir: str) -> dict[str, Any]:
@@ -50,30 +68,34 @@ def scenario_labels(bag_dir: str) -> dict[str, Any]:
     return labels
 
 
-def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = None) -> RunData:
-    """The :class:`RunData` of a bag. ``d`` is the robot's P_o-P_c offset (robot.d)."""
+def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = None,
+             namespace: str | None = None) -> RunData:
+    """The :class:`RunData` of a bag. ``d`` is the robot's P_o-P_c offset (robot.d); ``namespace``
+    chooses the graph of a bag that holds several (:func:`graph_namespace`)."""
+    prefix = graph_namespace(bag, namespace)
     odom, ref, states, torque = {}, {}, {}, {}
     path, corners = None, {}
-    for msg in iter_messages(bag, TOPICS, log_time_order=False):
+    for msg in iter_messages(bag, [f'{prefix}/{t}' for t in TOPICS], log_time_order=False):
         m = msg.message
-        if msg.topic == '/odom':
+        topic = msg.topic[len(prefix):]
+        if topic == '/odom':
             odom[stamp_ns(m.header.stamp)] = decode_odom(m)
-        elif msg.topic == '/reference':
+        elif topic == '/reference':
             r = decode_reference(m)
             ref[stamp_ns(m.header.stamp)] = (r.x, r.y, r.progress)
-        elif msg.topic == '/reference_path':
+        elif topic == '/reference_path':
             path = m
-        elif msg.topic == '/reference_events':
+        elif topic == '/reference_events':
             for kind, values in decode_events(m):
                 if kind == 'corner':
                     corners[int(values['index'])] = (values['x'], values['y'])
-        elif msg.topic == '/wheel_states':
+        elif topic == '/wheel_states':
             try:
                 _, applied = decode_wheel_states(m)
                 torque[stamp_ns(m.header.stamp)] = (applied.right, applied.left)
             except CodecError:
                 torque[stamp_ns(m.header.stamp)] = (math.nan, math.nan)
-        elif msg.topic == '/supervisor/state':
+        elif topic == '/supervisor/state':
             state = decode_supervisor_state(m)
             if state is not None:
                 states[state.stamp_ns] = state

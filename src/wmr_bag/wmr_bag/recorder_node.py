@@ -3,12 +3,15 @@ serialized bytes received, to a rosbag2-compatible MCAP bag (:mod:`wmr_bag.write
 
 Topics: with ``topics`` empty, every topic of the graph that has a publisher, except hidden ones
 (a name part starting with ``_``) -- what ``ros2 bag record --all-topics`` records, ``/rosout``
-and ``/parameter_events`` included; otherwise the topics listed. The graph is polled every 0.1 s
+and ``/parameter_events`` included; a recorder in a namespace (``-r __ns:=/robot1``) records every
+topic of its namespace only (one robot of several on a domain); otherwise the topics listed
+(relative names are resolved in the recorder's namespace). The graph is polled every 0.1 s
 (wall clock) and a topic is subscribed as soon as its type is known. The subscription QoS adapts
 to what the publishers offer (:func:`wmr_bag.qos.adapt_request_to_offers`).
 
-Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's
-``/clock``); recording then starts once ``/clock`` has started, as rosbag2 does. A message's log
+Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's ``clock``
+topic, ``/clock`` or ``/<namespace>/clock``); recording then starts once it has started, as
+rosbag2 does. A message's log
 time is the node's ROS clock when it is received (simulation time), its publish time the
 publisher's source timestamp from the middleware (wall clock), as rosbag2 Jazzy records them.
 
@@ -127,6 +130,9 @@ class RecorderNode(Node):
         # Simulation time is the newest message on this namespace's clock topic (the plant's),
         # read raw here: rclpy's own time source listens to /clock alone, whatever the namespace.
         self._clock_topic = expand_topic_name('clock', self.get_name(), self.get_namespace())
+        # In a namespace, "every topic" is every topic of that namespace (one robot's graph).
+        namespace = self.get_namespace()
+        self._scope = '/' if namespace == '/' else namespace + '/'
         self._sim_ns = 0
         if self._use_sim_time:
             self.create_subscription(ClockMsg, 'clock', self._on_clock, _CLOCK_QOS, raw=True)
@@ -187,7 +193,7 @@ class RecorderNode(Node):
             if name in self._recorded or name in self._not_recorded:
                 continue
             if self._wanted is None:
-                if topic_or_service_is_hidden(name):
+                if topic_or_service_is_hidden(name) or not name.startswith(self._scope):
                     continue
             elif name not in self._wanted:
                 continue

@@ -51,7 +51,7 @@ def test_odom_carries_the_pose_of_p_o_and_the_body_twist():
 
 
 def test_reference_round_trip_keeps_every_field_and_the_progress():
-    ref = Reference(0.0, 1.0, 2.0, -1.0, 0.5, 0.25, 0.1, -0.2, 0.3, 0.4, 0.0)
+    ref = Reference(1.0, 2.0, -1.0, 0.5, 0.25, 0.1, -0.2, 0.3, 0.4, stamp=0.0, progress=0.0)
     msg = encode_reference(3_000_000, 2_000_000, ref)
     assert msg.header.frame_id == 'odom' and msg.joint_names == ['reference']
     assert reference_progress_ns(msg) == 2_000_000

@@ -83,14 +83,15 @@ class Measurement:
 
 
 @dataclass(frozen=True)
-class Reference:
-    """One reference sample, the content of ``/reference``: position, velocity and acceleration
-    of the reference point for P_c in ``odom``, the reference heading and its rates, and the
-    reference progress ``progress`` (trajectory time in s, which stops while the reference is held).
-    ``finished`` is true once the progress has reached the end of the trajectory.
+class Sample:
+    """A trajectory at one progress value, in ``odom``: what the reference is, apart from when.
+
+    x, y [m]: position of the reference point for P_c; vx, vy [m/s]: velocity; ax, ay [m/s^2]:
+    acceleration (time derivatives along the progress); yaw [rad, in (-pi, pi]]: heading of the
+    path tangent; yaw_rate [rad/s], yaw_accel [rad/s^2]: its first and second time derivatives
+    (zero on straight segments; the jump at a corner is not represented in them).
     """
 
-    stamp: float
     x: float
     y: float
     yaw: float
@@ -100,17 +101,32 @@ class Reference:
     ax: float
     ay: float
     yaw_accel: float
+
+    @classmethod
+    def at_rest(cls, x: float, y: float, yaw: float) -> 'Sample':
+        """The pose (x, y, yaw) with velocity, acceleration and heading rates zero."""
+        return cls(x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference(Sample):
+    """One reference sample, the content of ``/reference``: the :class:`Sample` fields, the step's
+    ``stamp`` [s] and the reference progress ``progress`` (trajectory time in s, which stops while
+    the reference is held). ``finished`` is true once the progress has reached the end of the
+    trajectory. The sample's fields are positional, the other three keywords.
+    """
+
+    stamp: float
     progress: float
     finished: bool = False
 
     @classmethod
-    def from_sample(cls, stamp: float, sample, progress: float,
+    def from_sample(cls, sample: Sample, *, stamp: float, progress: float,
                     finished: bool = False) -> 'Reference':
-        """The reference at ``stamp`` whose pose, velocity, acceleration and heading rates are the
-        fields of ``sample`` (a ``wmr_trajectory.trajectories.Sample``: x, y, yaw, vx, vy,
-        yaw_rate, ax, ay, yaw_accel)."""
-        return cls(stamp, sample.x, sample.y, sample.yaw, sample.vx, sample.vy, sample.yaw_rate,
-                   sample.ax, sample.ay, sample.yaw_accel, progress, finished)
+        """The reference at ``stamp`` and ``progress`` whose kinematics are ``sample``'s."""
+        return cls(sample.x, sample.y, sample.yaw, sample.vx, sample.vy, sample.yaw_rate,
+                   sample.ax, sample.ay, sample.yaw_accel, stamp=stamp, progress=progress,
+                   finished=finished)
 
 
 def reference_fields(ref: Reference) -> tuple:
@@ -124,8 +140,8 @@ def reference_from_fields(stamp: float, progress: float, finished: bool, x: floa
                           qx: float, qy: float, qz: float, qw: float, vx: float, vy: float,
                           yaw_rate: float, ax: float, ay: float, yaw_accel: float) -> Reference:
     """The :class:`Reference` a node reads from ``/reference`` (inverse of :func:`reference_fields`)."""
-    return Reference(stamp, x, y, quaternion_to_yaw(qx, qy, qz, qw), vx, vy, yaw_rate, ax, ay,
-                     yaw_accel, progress, finished)
+    return Reference(x, y, quaternion_to_yaw(qx, qy, qz, qw), vx, vy, yaw_rate, ax, ay, yaw_accel,
+                     stamp=stamp, progress=progress, finished=finished)
 
 
 def as_received(ref: Reference) -> Reference:

@@ -181,9 +181,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         args if args is not None else sys.argv)
     node = None
     status = 0
+    executor = SingleThreadedExecutor()
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except ConfigError as exc:
@@ -200,6 +200,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         if not _shut_down_within(SHUTDOWN_GRACE):
             raise
     finally:
+        # The executor's guard conditions go before the context does (left to the garbage
+        # collector, their destruction can fail after the shutdown and print a traceback).
+        executor.shutdown(timeout_sec=0.0)
         if node is not None:
             if after_spin is not None and status == 0:
                 status = after_spin(node)

@@ -130,8 +130,8 @@ def line_reference(start, heading, speed):
     ux, uy = math.cos(heading), math.sin(heading)
 
     def at(t):
-        return Reference(t, start[0] + speed * t * ux, start[1] + speed * t * uy, heading,
-                         speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0, t)
+        return Reference(start[0] + speed * t * ux, start[1] + speed * t * uy, heading,
+                         speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0, stamp=t, progress=t)
     return at
 
 
@@ -139,10 +139,10 @@ def circle_reference(radius, speed):
     """Counter-clockwise circle through the origin heading +x: p_r = R (sin a, 1 - cos a)."""
     def at(t):
         a = speed * t / radius
-        return Reference(t, radius * math.sin(a), radius * (1.0 - math.cos(a)), wrap_angle(a),
+        return Reference(radius * math.sin(a), radius * (1.0 - math.cos(a)), wrap_angle(a),
                          speed * math.cos(a), speed * math.sin(a), speed / radius,
                          -speed ** 2 / radius * math.sin(a), speed ** 2 / radius * math.cos(a),
-                         0.0, t)
+                         0.0, stamp=t, progress=t)
     return at
 
 
@@ -227,9 +227,9 @@ def test_error_rates_are_the_time_derivatives_of_the_errors(data, robot, ref):
         # function of (pose, rates) with the rates held: second-order terms cancel
         s2 = s.copy()
         s2[:3] = s[:3] + sign * dt * der[:3]
-        r2 = Reference(0.0, ref.x + sign * dt * ref.vx, ref.y + sign * dt * ref.vy,
+        r2 = Reference(ref.x + sign * dt * ref.vx, ref.y + sign * dt * ref.vy,
                        ref.yaw + sign * dt * ref.yaw_rate, ref.vx, ref.vy, ref.yaw_rate, ref.ax,
-                       ref.ay, ref.yaw_accel, 0.0)
+                       ref.ay, ref.yaw_accel, stamp=0.0, progress=0.0)
         return s2, r2
 
     (s_m, r_m), (s_p, r_p) = shifted(-1), shifted(+1)
@@ -287,7 +287,7 @@ def test_controller_2_heading_error_follows_the_linear_closed_loop():
     for period in (0.001, 0.002):
         ctrl = HeadingController(robot, NO_LIMITS, (16.0, 25.0), (8.0, 10.0), period)
         s0 = state(robot, 0.0, 0.0, 0.0, 0.0, 0.0)
-        held = Reference(0.0, robot.d, 0.0, 1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        held = Reference(robot.d, 0.0, 1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, stamp=0.0, progress=0.0)
         times, sts, refs = run(ctrl, robot, lambda t: held, s0, period, round(3.0 / period))
         e_phi = np.array([wrap_angle(s_[2] - 1.2) for s_ in sts])
         dev = np.abs(e_phi - critically_damped(-1.2, 0.0, 5.0, times)).max() / 1.2
@@ -371,7 +371,7 @@ def test_controller_1_quadratic_lyapunov_is_non_increasing(case):
 
 def test_controller_2_quadratic_lyapunov_is_non_increasing_turning_on_the_spot():
     robot, period = PAPER, 0.005
-    held = Reference(0.0, 0.03, 0.02, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    held = Reference(0.03, 0.02, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, stamp=0.0, progress=0.0)
     s0 = state(robot, 0.0, 0.0, 0.0, 0.0, 0.0)
     ctrl = HeadingController(robot, NO_LIMITS, (16, 25), (8, 10), period)
     times, sts, refs = run(ctrl, robot, lambda t: held, s0, period, 600, substeps=5)
@@ -446,7 +446,7 @@ def test_phi_1_is_singular_without_offset(phi):
 def test_torques_grow_as_one_over_d_for_a_lateral_demand():
     """A lateral acceleration a of P_c at rest needs w' = a / d, hence torques ~ 1/d: finite for
     d > 0 and unbounded as d -> 0 (Phi_1 singular)."""
-    ref = Reference(0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ref = Reference(0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, stamp=0.0, progress=0.0)
     norms = []
     for d in (0.04, 0.02, 0.01, 0.005):
         robot = RobotParams(d=d)

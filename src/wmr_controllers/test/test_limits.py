@@ -103,12 +103,13 @@ def corner_reference(t_corner, speed=1.0, hold=False):
 
     def at(t):
         if t < t_corner:
-            return Reference(t, d + speed * t, 0.0, 0.0, speed, 0.0, 0.0, 0.0, 0.0, 0.0, t)
+            return Reference(d + speed * t, 0.0, 0.0, speed, 0.0, 0.0, 0.0, 0.0, 0.0, stamp=t,
+                             progress=t)
         if hold:
-            return Reference(t, d + speed * t_corner, 0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0,
-                             0.0, t_corner)
-        return Reference(t, d + speed * t_corner, speed * (t - t_corner), math.pi / 2, 0.0, speed,
-                         0.0, 0.0, 0.0, 0.0, t)
+            return Reference(d + speed * t_corner, 0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                             stamp=t, progress=t_corner)
+        return Reference(d + speed * t_corner, speed * (t - t_corner), math.pi / 2, 0.0, speed,
+                         0.0, 0.0, 0.0, 0.0, stamp=t, progress=t)
     return at
 
 

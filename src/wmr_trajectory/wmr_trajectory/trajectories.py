@@ -28,7 +28,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from wmr_common.conventions import Reference, wrap_angle
+from wmr_common.conventions import Reference, Sample, wrap_angle
 from wmr_common.params import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ConfigError, Param, validate
 from wmr_common.protocol import reference_finished
 
@@ -94,32 +94,6 @@ class Corner:
     def turn(self) -> float:
         """Signed heading change ``heading_after - heading_before`` wrapped into [-pi, pi) [rad]."""
         return wrap_angle(self.heading_after - self.heading_before)
-
-
-@dataclass(frozen=True)
-class Sample:
-    """The reference at one progress value, in ``odom``.
-
-    x, y [m]: position; vx, vy [m/s]: velocity; ax, ay [m/s^2]: acceleration (all time derivatives
-    with respect to progress); yaw [rad, in (-pi, pi]]: heading of the path tangent;
-    yaw_rate [rad/s], yaw_accel [rad/s^2]: its first and second time derivatives (zero on straight
-    segments; the jump at a corner is not represented in them).
-    """
-
-    x: float
-    y: float
-    yaw: float
-    vx: float
-    vy: float
-    yaw_rate: float
-    ax: float
-    ay: float
-    yaw_accel: float
-
-    @classmethod
-    def at_rest(cls, x: float, y: float, yaw: float) -> 'Sample':
-        """The pose (x, y, yaw) with velocity, acceleration and heading rates zero."""
-        return cls(x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class Trajectory(ABC):
@@ -515,4 +489,4 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
     finished = reference_finished(progress, traj.duration)
     if held:
         s = Sample.at_rest(s.x, s.y, s.yaw)
-    return Reference.from_sample(stamp, s, progress, finished)
+    return Reference.from_sample(s, stamp=stamp, progress=progress, finished=finished)

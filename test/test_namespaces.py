@@ -1,0 +1,76 @@
+"""Two robots on one ROS domain: every topic and service of the graph is relative, so a namespace
+(``-r __ns:=/robot1``, here the nodes' ``namespace``) moves a whole graph, and two namespaced
+graphs side by side do not see each other.
+
+Both graphs run in one process on one context (one domain): /robot1 tracks the dense staircase,
+/robot2 the sparse one, each with its own plant, clock, reference, controllers and supervisor. If
+a message or a service call crossed from one graph to the other, a plant would count stale or
+duplicate commands and its /odom would leave its own offline run; each must instead equal the
+offline runner step for step. /robot1 is also recorded, by a recorder in its namespace, and the
+namespaced bag is analysed like any other.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+from rclpy.parameter import Parameter
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph import Graph, OdomLog, config_files  # noqa: E402
+
+from wmr_analysis.bag_analysis import load_run  # noqa: E402
+from wmr_analysis.offline_runner import simulate  # noqa: E402
+from wmr_analysis.scenario import load_scenario  # noqa: E402
+from wmr_bag.reader import topics as bag_topics  # noqa: E402
+from wmr_bag.recorder_node import RecorderNode  # noqa: E402
+from wmr_controllers.controller_node import ControllerNode  # noqa: E402
+from wmr_dynamics_sim.plant_node import PlantNode  # noqa: E402
+from wmr_supervisor.supervisor_node import SupervisorNode  # noqa: E402
+from wmr_trajectory.generator_node import TrajectoryGeneratorNode  # noqa: E402
+
+STEPS = 1200
+ROBOTS = {'robot1': 'dense', 'robot2': 'sparse'}
+
+
+def test_two_namespaced_graphs_on_one_domain_do_not_see_each_other(tmp_path):
+    overrides = {f'/{ns}/trajectory_generator': {'trajectory': trajectory}
+                 for ns, trajectory in ROBOTS.items()}
+    bag = tmp_path / 'robot1_bag'
+    with Graph(tmp_path, overrides=overrides, files=config_files('1')) as graph:
+        logs, plants = {}, {}
+        for ns in ROBOTS:
+            logs[ns] = graph.add(OdomLog, namespace=ns)
+            plants[ns] = graph.add(PlantNode, namespace=ns)
+            graph.add(TrajectoryGeneratorNode, namespace=ns)
+            for controller in ('position_controller', 'heading_controller'):
+                graph.add(ControllerNode, node_name=controller, namespace=ns)
+            graph.add(SupervisorNode, namespace=ns)
+        recorder = graph.add(RecorderNode, namespace='robot1',
+                             parameter_overrides=[Parameter('output', value=str(bag))])
+        graph.spin_until(lambda: all(p.step >= STEPS for p in plants.values()), 600.0,
+                         f'{STEPS} steps of both graphs')
+        names = {name for name, _ in graph.nodes[0].get_topic_names_and_types()}
+        root_publishers = {topic: graph.nodes[0].count_publishers(topic)
+                           for topic in ('/clock', '/odom', '/reference', '/wheel_torque_cmd')}
+        recorder.finish()
+
+    for ns in ROBOTS:
+        assert {f'/{ns}/clock', f'/{ns}/odom', f'/{ns}/reference', f'/{ns}/wheel_torque_cmd',
+                f'/{ns}/supervisor/state'} <= names
+    assert root_publishers == dict.fromkeys(root_publishers, 0)  # nothing outside the namespaces
+    for ns, trajectory in ROBOTS.items():
+        plant = plants[ns]
+        assert plant.duplicate_commands == 0 and sum(plant.invalid_commands.values()) == 0
+        assert plant.command_timeouts == 0 and plant.supervisor_missing == 0
+        data = simulate(load_scenario(trajectory, '1'), max_steps=STEPS).data
+        stamps = np.round(data.t * 1e9).astype(np.int64)
+        got = np.array([logs[ns].samples[s][:2] for s in stamps])
+        np.testing.assert_array_equal(got, np.column_stack([data.x, data.y]), err_msg=ns)
+
+    recorded = set(bag_topics(str(bag)))
+    assert '/robot1/odom' in recorded and not any(t.startswith('/robot2/') for t in recorded)
+    run = load_run(str(bag), d=0.01)
+    offline = simulate(load_scenario('dense', '1'), max_steps=STEPS).data
+    n = min(len(run.t), len(offline.t))
+    assert n >= STEPS - 5
+    np.testing.assert_array_equal(run.x[:n], offline.x[:n])
