@@ -19,8 +19,8 @@ setup(
     entry_points={
         'console_scripts': [
             'controller = wmr_controllers.controller_node:main',
-            'position_controller = wmr_controllers.position_controller_node:main',
-            'heading_controller = wmr_controllers.heading_controller_node:main',
+            'position_controller = wmr_controllers.controller_node:position_main',
+            'heading_controller = wmr_controllers.controller_node:heading_main',
         ],
     },
 )

@@ -1,17 +1,20 @@
-"""The floor of a lockstep step: bare rclpy publish/subscribe in the graph's topology, with no
-computation. Used by ``scripts/benchmark.sh`` as the baseline the graph's step time is compared to.
+"""The floor of a lockstep step in the graph's topology: bare rclpy publish/subscribe, with no
+computation. Used by ``scripts/benchmark.sh`` beside the graph (and beside the two-process
+round trip of ``bench_pingpong``, the floor that cannot be avoided).
 
-Each role publishes and subscribes the same topics, message types and QoS as the node it stands
-for, and waits for the same inputs before it answers, so a step has the same hops:
+Each role publishes and subscribes the same topics, message types, QoS and executor (the
+EventsExecutor) as the node it stands for, takes as raw bytes what that node takes raw, and waits
+for the same inputs before it answers, so a step has the same hops:
 
-- plant: publishes /clock, /odom, /wheel_states for step k; waits for /wheel_torque_cmd and
-  /supervisor/state of step k; then step k+1;
-- generator: on /clock publishes /reference;
-- controller (enabled / disabled): on /odom + /wheel_states + /reference of a stamp, once the
-  /supervisor/state of the step before has come (the hand-over; step 0 without), publishes
-  /wheel_torque_cmd if enabled;
-- supervisor: on /odom + /reference publishes /supervisor/state;
-- sink (recorder, monitor): subscribes to every topic.
+- plant: publishes clock, odom, wheel_states for step k; waits for wheel_torque_cmd and
+  supervisor/state of step k; then step k+1;
+- generator: publishes the reference of step k+1 on supervisor/state of step k, or of step k on
+  clock k if that comes first;
+- controller (enabled / disabled): on odom + wheel_states + reference of a stamp, once the
+  supervisor/state of the step before has come (the hand-over; step 0 without), publishes
+  wheel_torque_cmd if enabled;
+- supervisor: on odom + reference publishes supervisor/state;
+- sink (recorder, monitor): the recorder takes every topic raw, the monitor supervisor/state.
 
 ``python -m wmr_analysis.bench_floor --roles plant,generator,... --steps N`` runs the given roles in
 one process; the benchmark starts one process per role for the multi-process floor.
@@ -25,33 +28,37 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
-from geometry_msgs.msg import Transform, Twist
 
-from wmr_common.conventions import WHEEL_JOINTS, step_stamp
+from wmr_common.codec import leading_stamp_ns, set_stamp, stamp_ns
+from wmr_common.conventions import WHEEL_JOINTS
 from wmr_common.node_support import STEP_QOS
 
 PERIOD_NS = 1_000_000
 
 
-def _key(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+def _key(msg) -> int:
+    """The stamp [ns] of a message taken typed or raw."""
+    return leading_stamp_ns(msg) if isinstance(msg, bytes) else stamp_ns(msg.header.stamp)
 
 
 class Plant(Node):
     def __init__(self, steps: int, settle: float):
         super().__init__('floor_plant')
         self.steps, self.settle = steps, settle
-        self.clock = self.create_publisher(Clock, '/clock', STEP_QOS)
-        self.odom = self.create_publisher(Odometry, '/odom', STEP_QOS)
-        self.wheels = self.create_publisher(JointState, '/wheel_states', STEP_QOS)
-        self.create_subscription(JointState, '/wheel_torque_cmd', self.on_cmd, STEP_QOS)
-        self.create_subscription(DiagnosticArray, '/supervisor/state', self.on_state, STEP_QOS)
+        self.clock = self.create_publisher(Clock, 'clock', STEP_QOS)
+        self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
+        self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self.on_cmd, STEP_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
+                                 raw=True)
         self.k, self.cmd, self.state = 0, set(), set()
         self.started = self.finished = None
         self.timer = self.create_timer(settle, self.start)
@@ -62,10 +69,12 @@ class Plant(Node):
         self.publish()
 
     def publish(self):
-        sec, nsec = step_stamp(self.k, PERIOD_NS)
-        self.clock.publish(Clock(clock=rclpy.time.Time(seconds=sec, nanoseconds=nsec).to_msg()))
+        ns = self.k * PERIOD_NS
+        clock = Clock()
+        set_stamp(clock.clock, ns)
+        self.clock.publish(clock)
         odom = Odometry()
-        odom.header.stamp.sec, odom.header.stamp.nanosec = sec, nsec
+        set_stamp(odom.header.stamp, ns)
         self.odom.publish(odom)
         js = JointState(name=list(WHEEL_JOINTS), position=[0.0, 0.0], velocity=[0.0, 0.0],
                         effort=[0.0, 0.0])
@@ -73,11 +82,11 @@ class Plant(Node):
         self.wheels.publish(js)
 
     def on_cmd(self, msg):
-        self.cmd.add(_key(msg.header.stamp))
+        self.cmd.add(_key(msg))
         self.advance()
 
-    def on_state(self, msg):
-        self.state.add(_key(msg.header.stamp))
+    def on_state(self, data):
+        self.state.add(_key(data))
         self.advance()
 
     def advance(self):
@@ -89,19 +98,31 @@ class Plant(Node):
         self.k += 1
         if self.k >= self.steps:
             self.finished = time.perf_counter()
-            raise SystemExit
+            return
         self.publish()
 
 
 class Generator(Node):
     def __init__(self):
         super().__init__('floor_generator')
-        self.pub = self.create_publisher(MultiDOFJointTrajectory, '/reference', STEP_QOS)
-        self.create_subscription(Clock, '/clock', self.on_clock, STEP_QOS)
+        self.pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
+        self.create_subscription(Clock, 'clock', self.on_clock, STEP_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
+                                 raw=True)
+        self.newest = -1
 
     def on_clock(self, msg):
+        self.publish(stamp_ns(msg.clock))
+
+    def on_state(self, data):
+        self.publish(leading_stamp_ns(data) + PERIOD_NS)
+
+    def publish(self, ns):
+        if ns <= self.newest:
+            return
+        self.newest = ns
         ref = MultiDOFJointTrajectory(joint_names=['reference'])
-        ref.header.stamp = msg.clock
+        set_stamp(ref.header.stamp, ns)
         ref.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
                                                    accelerations=[Twist()])]
         self.pub.publish(ref)
@@ -114,66 +135,75 @@ class Joiner(Node):
         super().__init__(name)
         self.pending = {}
         self.needed = len(topics)
-        for topic, kind in topics:
-            self.create_subscription(kind, topic, self.on_msg, STEP_QOS)
+        for topic, kind, raw in topics:
+            self.create_subscription(kind, topic, self.on_msg, STEP_QOS, raw=raw)
 
     def on_msg(self, msg):
-        key = _key(msg.header.stamp)
+        key = _key(msg)
         count = self.pending.get(key, 0) + 1
         if count == self.needed:
             self.pending.pop(key, None)
-            self.answer(msg.header.stamp)
+            self.answer(key)
         else:
             self.pending[key] = count
 
 
 class Controller(Joiner):
     def __init__(self, name, enabled):
-        super().__init__(name, [('/odom', Odometry), ('/wheel_states', JointState),
-                                ('/reference', MultiDOFJointTrajectory)])
+        super().__init__(name, [('odom', Odometry, True), ('wheel_states', JointState, False),
+                                ('reference', MultiDOFJointTrajectory, True)])
         self.enabled = enabled
-        self.pub = self.create_publisher(JointState, '/wheel_torque_cmd', STEP_QOS)
-        self.newest_state, self.ready = -1, {}  # newest state stamp; stamps with all inputs
-        self.create_subscription(DiagnosticArray, '/supervisor/state', self.on_state, STEP_QOS)
+        self.pub = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
+        self.newest_state, self.ready = -1, set()  # newest state stamp; stamps with all inputs
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, 'wheel_torque_cmd', lambda data: None, STEP_QOS,
+                                 raw=True)
 
-    def on_state(self, msg):
-        self.newest_state = max(self.newest_state, _key(msg.header.stamp))
-        for key in [k for k in self.ready if k <= self.newest_state + PERIOD_NS]:
-            self.command(self.ready.pop(key))
+    def on_state(self, data):
+        self.newest_state = max(self.newest_state, _key(data))
+        for key in sorted(k for k in self.ready if k <= self.newest_state + PERIOD_NS):
+            self.ready.discard(key)
+            self.command(key)
 
-    def answer(self, stamp):
-        key = _key(stamp)
+    def answer(self, key):
         if key == 0 or key <= self.newest_state + PERIOD_NS:
-            self.command(stamp)
+            self.command(key)
         else:
-            self.ready[key] = stamp
+            self.ready.add(key)
 
-    def command(self, stamp):
+    def command(self, key):
         if self.enabled:
             cmd = JointState(name=list(WHEEL_JOINTS), effort=[0.0, 0.0])
-            cmd.header.stamp = stamp
+            set_stamp(cmd.header.stamp, key)
             self.pub.publish(cmd)
 
 
 class Supervisor(Joiner):
     def __init__(self):
-        super().__init__('floor_supervisor', [('/odom', Odometry), ('/reference', MultiDOFJointTrajectory)])
-        self.pub = self.create_publisher(DiagnosticArray, '/supervisor/state', STEP_QOS)
+        super().__init__('floor_supervisor', [('odom', Odometry, False),
+                                              ('reference', MultiDOFJointTrajectory, False)])
+        self.pub = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', lambda data: None, STEP_QOS,
+                                 raw=True)
 
-    def answer(self, stamp):
+    def answer(self, key):
         state = DiagnosticArray(status=[DiagnosticStatus(name='supervisor', values=[
             KeyValue(key='mode', value='track')])])
-        state.header.stamp = stamp
+        set_stamp(state.header.stamp, key)
         self.pub.publish(state)
 
 
 class Sink(Node):
-    def __init__(self, name):
+    def __init__(self, name, topics):
         super().__init__(name)
-        for topic, kind in (('/clock', Clock), ('/odom', Odometry), ('/wheel_states', JointState),
-                            ('/reference', MultiDOFJointTrajectory), ('/wheel_torque_cmd', JointState),
-                            ('/supervisor/state', DiagnosticArray)):
-            self.create_subscription(kind, topic, lambda msg: None, STEP_QOS)
+        for topic, kind in topics:
+            self.create_subscription(kind, topic, lambda data: None, STEP_QOS, raw=True)
+
+
+RECORDED = (('clock', Clock), ('odom', Odometry), ('wheel_states', JointState),
+            ('reference', MultiDOFJointTrajectory), ('wheel_torque_cmd', JointState),
+            ('supervisor/state', DiagnosticArray))
 
 
 def build(role: str, steps: int, settle: float) -> Node:
@@ -187,8 +217,10 @@ def build(role: str, steps: int, settle: float) -> Node:
         return Controller('floor_heading_controller', False)
     if role == 'supervisor':
         return Supervisor()
-    if role.startswith('sink'):
-        return Sink(f'floor_{role}')
+    if role == 'sink_recorder':
+        return Sink('floor_sink_recorder', RECORDED)
+    if role == 'sink_monitor':
+        return Sink('floor_sink_monitor', (('supervisor/state', DiagnosticArray),))
     raise ValueError(f'unknown role {role!r}')
 
 
@@ -203,14 +235,15 @@ def main(argv=None) -> int:
     parser.add_argument('--settle', type=float, default=2.0, help='wall s before the first step')
     args = parser.parse_args(argv)
     rclpy.init()
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     nodes = [build(role, args.steps, args.settle) for role in args.roles.split(',')]
     for node in nodes:
         executor.add_node(node)
     plant = next((n for n in nodes if isinstance(n, Plant)), None)
     try:
-        executor.spin()
-    except (SystemExit, KeyboardInterrupt, ExternalShutdownException):
+        while rclpy.ok() and (plant is None or plant.finished is None):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if plant is not None and plant.finished is not None:

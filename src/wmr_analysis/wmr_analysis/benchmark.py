@@ -1,17 +1,23 @@
-"""Lockstep performance, measured in one run (``scripts/benchmark.sh``).
+"""The graph's speed, measured in one run (``scripts/benchmark.sh``): dense, Scheme 1, 1 kHz.
 
-Prints, for the dense trajectory under Scheme 1:
+Prints, side by side:
 
 - the graph's step time and real-time factor (simulated seconds per wall second), multi-process
   (``scripts/run_scenario.sh``: every node its own process, recorder and monitor included) and
   single-process (every node in one process, one executor; no recorder);
-- the floor: bare rclpy publish/subscribe in the same topology (``bench_floor``: the same
-  processes, topics, message types, QoS and hops per step, no computation);
-- the ratio of each graph figure to its floor.
+- the ping-pong floor (``bench_pingpong``): one round trip between two processes, the least a
+  lockstep step of a multi-process loop can cost; measured before and after the graph runs;
+- the same-topology floor (``bench_floor``): bare publish/subscribe with the graph's processes,
+  topics, hops and executor, no computation;
+- the ratios of the graph to both floors;
+- the middleware deliveries per step (one subscription callback each): for every topic published
+  once per step, the number of subscriptions on it while the multi-process graph runs;
+- real time (``--realtime-factor 1``, multi-process, recorded): steps, deadline misses and command
+  timeouts from the plant's summary, and the largest difference of the bag's figures from the
+  lockstep bag's.
 
-Step times come from the plant's own wall clock between its first and last advance (the plant's
-``stepping wall`` in its shutdown summary for the multi-process run), so start-up and discovery do
-not count.
+Step times come from the plant's own wall clock between its first and last advance (its
+``stepping wall``), so start-up and discovery do not count.
 """
 from __future__ import annotations
 
@@ -27,15 +33,34 @@ import time
 
 from .bench_floor import ROLES
 
-PLANT_SUMMARY = re.compile(r'summary: (\d+) steps, sim time ([\d.]+) s;.*stepping wall ([\d.]+) s')
+PLANT_SUMMARY = re.compile(r'summary: (\d+) steps, sim time ([\d.]+) s;.*command timeouts (\d+);.*'
+                           r'deadline misses (\d+);.*stepping wall ([\d.]+) s')
+PER_STEP_TOPICS = ('clock', 'odom', 'wheel_states', 'reference', 'wheel_torque_cmd',
+                   'supervisor/state')
+FIGURES = ('completion_time_s', 'max_corner_overshoot_m', 'rms_path_error_m', 'max_speed_mps',
+           'max_lateral_accel_mps2', 'max_angular_accel_radps2')
 
 
 def _python(*args):
     return [sys.executable, '-m', *args]
 
 
+def pingpong(steps: int) -> float:
+    """Mean round trip [ms] between two processes (bench_pingpong)."""
+    pong = subprocess.Popen(_python('wmr_analysis.bench_pingpong', '--role', 'pong'),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = subprocess.run(_python('wmr_analysis.bench_pingpong', '--role', 'ping', '--steps',
+                                     str(steps)), capture_output=True, text=True, timeout=600,
+                             check=True).stdout
+    finally:
+        pong.terminate()
+        pong.wait(timeout=10)
+    return json.loads(out.strip().splitlines()[-1])['round_trip_ms']
+
+
 def floor_multi(steps: int) -> float:
-    """ms per step of the floor with one process per role."""
+    """ms per step of the same-topology floor with one process per role."""
     others = [subprocess.Popen(_python('wmr_analysis.bench_floor', '--roles', role),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
               for role in ROLES if role != 'plant']
@@ -52,8 +77,8 @@ def floor_multi(steps: int) -> float:
 
 
 def floor_single(steps: int) -> float:
-    """ms per step of the floor with every role in one process; no recorder, like the graph's
-    single-process run."""
+    """ms per step of the same-topology floor with every role in one process; no recorder, like
+    the graph's single-process run."""
     roles = [role for role in ROLES if role != 'sink_recorder']
     out = subprocess.run(_python('wmr_analysis.bench_floor', '--roles', ','.join(roles), '--steps',
                                  str(steps), '--settle', '0.5'),
@@ -61,15 +86,55 @@ def floor_single(steps: int) -> float:
     return json.loads(out.strip().splitlines()[-1])['step_ms']
 
 
-def graph_multi(root: str, work: str) -> tuple[float, int]:
-    out = os.path.join(work, 'multi')
-    subprocess.run(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory',
-                    'dense', '--scheme', '1', '--out', out], check=True, timeout=3600,
-                   stdout=subprocess.DEVNULL)
+COUNT_DELIVERIES = '''
+import json, sys, time
+import rclpy
+from rclpy.node import Node
+topics = sys.argv[1:]
+rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
+node = Node('benchmark_graph_count', enable_rosout=False, start_parameter_services=False)
+counts = {}
+deadline = time.monotonic() + 120
+while time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.2)
+    counts = {t: node.count_subscribers('/' + t) for t in topics}
+    if node.count_publishers('/supervisor/state') and node.count_subscribers('/clock') >= 2:
+        time.sleep(2.0)
+        rclpy.spin_once(node, timeout_sec=0.2)
+        counts = {t: node.count_subscribers('/' + t) for t in topics}
+        break
+print(json.dumps(counts))
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False):
+    """One recorded multi-process run; (plant summary figures, deliveries per topic or None)."""
+    command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', 'dense',
+               '--scheme', '1', '--out', out]
+    if realtime_factor:
+        command += ['--realtime-factor', f'{realtime_factor:g}']
+    run = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    deliveries = None
+    if count:
+        deliveries = json.loads(subprocess.run(
+            [sys.executable, '-c', COUNT_DELIVERIES, *PER_STEP_TOPICS], capture_output=True,
+            text=True, timeout=300, check=True).stdout.strip().splitlines()[-1])
+    if run.wait(timeout=3600) != 0:
+        raise RuntimeError(f'run_scenario.sh exited {run.returncode} (logs in {out}/logs)')
     with open(os.path.join(out, 'logs', 'plant.log'), encoding='utf-8') as f:
         match = PLANT_SUMMARY.search(f.read())
-    steps, wall = int(match.group(1)), float(match.group(3))
-    return 1e3 * wall / (steps - 1), steps
+    steps, timeouts, misses, wall = (int(match.group(1)), int(match.group(3)),
+                                     int(match.group(4)), float(match.group(5)))
+    return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1), 'command_timeouts': timeouts,
+            'deadline_misses': misses}, deliveries
+
+
+def bag_figures(bag: str, config_dir: str) -> dict:
+    from .analyze import analyze_bag
+    _, metrics = analyze_bag(bag, config_dir)
+    return metrics
 
 
 def graph_single(work: str) -> tuple[float, int]:
@@ -99,31 +164,62 @@ with Graph(Path({work!r}), overrides={{'trajectory_generator': {{'trajectory': '
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0])
     parser.add_argument('--floor-steps', type=int, default=5000)
+    parser.add_argument('--no-realtime', action='store_true', help='skip the real-time run')
     parser.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
     args = parser.parse_args(argv)
     root = os.environ.get('WMR_ROOT') or os.getcwd()
+    config_dir = os.path.join(root, 'config')
     period_ms = 1.0  # config/robot.yaml control_period
-    figures = {'machine': f'{platform.node()} {platform.machine()} {os.cpu_count()} cores, '
-                          f'Python {platform.python_version()}',
-               'date': time.strftime('%Y-%m-%d %H:%M')}
+    f = {'machine': f'{platform.node()} {platform.machine()} {os.cpu_count()} cores, '
+                    f'Python {platform.python_version()}',
+         'date': time.strftime('%Y-%m-%d %H:%M')}
     with tempfile.TemporaryDirectory() as work:
-        figures['floor_multi_ms'] = floor_multi(args.floor_steps)
-        figures['floor_single_ms'] = floor_single(args.floor_steps)
-        figures['graph_multi_ms'], figures['graph_steps'] = graph_multi(root, work)
-        figures['graph_single_ms'], _ = graph_single(work)
+        f['pingpong_before_ms'] = pingpong(args.floor_steps)
+        f['floor_multi_ms'] = floor_multi(args.floor_steps)
+        f['floor_single_ms'] = floor_single(args.floor_steps)
+        lockstep, deliveries = graph_run(root, os.path.join(work, 'multi'), count=True)
+        f['graph_multi_ms'], f['graph_steps'] = lockstep['step_ms'], lockstep['steps']
+        f['deliveries_per_step'] = sum(deliveries.values())
+        f['deliveries_by_topic'] = deliveries
+        f['graph_single_ms'], _ = graph_single(work)
+        f['pingpong_after_ms'] = pingpong(args.floor_steps)
+        if not args.no_realtime:
+            realtime, _ = graph_run(root, os.path.join(work, 'realtime'), realtime_factor=1.0)
+            f['realtime'] = realtime
+            base = bag_figures(os.path.join(work, 'multi', 'bag'), config_dir)
+            rt = bag_figures(os.path.join(work, 'realtime', 'bag'), config_dir)
+            f['realtime']['figure_differences'] = {
+                k: (None if base[k] is None or rt[k] is None else abs(rt[k] - base[k]))
+                for k in FIGURES}
+            f['realtime']['completed'] = rt['completed']
+    f['pingpong_ms'] = 0.5 * (f['pingpong_before_ms'] + f['pingpong_after_ms'])
     for kind in ('multi', 'single'):
-        figures[f'ratio_{kind}'] = figures[f'graph_{kind}_ms'] / figures[f'floor_{kind}_ms']
-        figures[f'rtf_graph_{kind}'] = period_ms / figures[f'graph_{kind}_ms']
-        figures[f'rtf_floor_{kind}'] = period_ms / figures[f'floor_{kind}_ms']
-    print(f"machine: {figures['machine']}  ({figures['date']})")
-    print(f"control period {period_ms:g} ms; dense, Scheme 1: {figures['graph_steps']} steps")
-    print(f"{'':16s}{'graph ms/step':>14s}{'floor ms/step':>14s}{'ratio':>8s}{'RTF graph':>11s}{'RTF floor':>11s}")
+        f[f'ratio_{kind}'] = f[f'graph_{kind}_ms'] / f[f'floor_{kind}_ms']
+        f[f'rtf_graph_{kind}'] = period_ms / f[f'graph_{kind}_ms']
+        f[f'rtf_floor_{kind}'] = period_ms / f[f'floor_{kind}_ms']
+    f['ratio_multi_pingpong'] = f['graph_multi_ms'] / f['pingpong_ms']
+    print(f"machine: {f['machine']}  ({f['date']})")
+    print(f"control period {period_ms:g} ms; dense, Scheme 1: {f['graph_steps']} steps")
+    print(f"ping-pong floor (two processes, one round trip): {f['pingpong_before_ms']:.3f} ms before, "
+          f"{f['pingpong_after_ms']:.3f} ms after the graph runs")
+    print(f"{'':16s}{'graph ms/step':>14s}{'floor ms/step':>14s}{'ratio':>8s}{'RTF graph':>11s}"
+          f"{'RTF floor':>11s}")
     for kind in ('multi', 'single'):
-        print(f"{kind + '-process':16s}{figures[f'graph_{kind}_ms']:14.3f}{figures[f'floor_{kind}_ms']:14.3f}"
-              f"{figures[f'ratio_{kind}']:8.2f}{figures[f'rtf_graph_{kind}']:11.3f}{figures[f'rtf_floor_{kind}']:11.3f}")
+        print(f"{kind + '-process':16s}{f[f'graph_{kind}_ms']:14.3f}{f[f'floor_{kind}_ms']:14.3f}"
+              f"{f[f'ratio_{kind}']:8.2f}{f[f'rtf_graph_{kind}']:11.3f}{f[f'rtf_floor_{kind}']:11.3f}")
+    print(f"multi-process graph / ping-pong round trip: {f['ratio_multi_pingpong']:.2f}")
+    print(f"deliveries per step (multi-process): {f['deliveries_per_step']} "
+          f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
+    if 'realtime' in f:
+        rt = f['realtime']
+        worst = max((v for v in rt['figure_differences'].values() if v is not None), default=None)
+        print(f"real time x1: {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
+              f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
+              f"command timeouts, completed {rt['completed']}, largest figure difference from "
+              f"lockstep {worst:.3g}" if worst is not None else 'n/a')
     if args.json:
-        with open(args.json, 'w', encoding='utf-8') as f:
-            json.dump(figures, f, indent=2)
+        with open(args.json, 'w', encoding='utf-8') as out:
+            json.dump(f, out, indent=2)
     return 0
 
 

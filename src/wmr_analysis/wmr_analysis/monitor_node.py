@@ -33,7 +33,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
-                              reference_progress_ns, stamp_ns, stamp_seconds, supervisor_status)
+                              reference_progress_ns, stamp_ns, supervisor_status)
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
 from wmr_common.protocol import reference_finished, run_complete, run_failed
 from wmr_common.params import DOUBLE, Param
@@ -46,6 +46,7 @@ EXIT_WALL_TIMEOUT = 4
 EXIT_INTERRUPTED = 5
 
 NS = 1_000_000_000
+ERROR_LEVEL = DiagnosticStatus.ERROR[0]
 # Unmatched /odom and /reference messages kept before the older ones are dropped.
 MAX_PENDING = 4000
 
@@ -98,7 +99,8 @@ class ScenarioMonitorNode(Node):
 
         self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_subscription(DiagnosticArray, 'reference_events', self._on_events, LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor, STEP_QOS)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor, STEP_QOS,
+                                 raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(values['progress_period'], self._on_progress_timer, clock=steady)
         self._last_step_wall = time.monotonic()  # wall time at which t last advanced
@@ -150,18 +152,20 @@ class ScenarioMonitorNode(Node):
                 self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
 
     def _on_supervisor(self, msg: DiagnosticArray):
-        t = stamp_seconds(msg.header.stamp)
+        found = supervisor_status(msg)
+        if found is None:
+            return
+        ns, level, message, pairs = found
+        t = ns * 1e-9
         self._advance_time(t)
         self._announce()
-        status = supervisor_status(msg)
-        if status is not None:
-            for kv in status.values:
-                if kv.key == 'mode':
-                    self.mode = kv.value
-                elif kv.key == 'transition.edge':
-                    self.switches += 1
-            if status.level == DiagnosticStatus.ERROR:
-                self._decide(EXIT_FAULT, f'supervisor fault at t={t:.9g} s: {status.message}')
+        for key, value in pairs:
+            if key == 'mode':
+                self.mode = value
+            elif key == 'transition.edge':
+                self.switches += 1
+        if level >= ERROR_LEVEL:
+            self._decide(EXIT_FAULT, f'supervisor fault at t={t:.9g} s: {message}')
         self._check_hold(t)
 
     def _check_hold(self, t: float):

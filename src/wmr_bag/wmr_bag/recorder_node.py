@@ -11,9 +11,9 @@ to what the publishers offer (:func:`wmr_bag.qos.adapt_request_to_offers`).
 
 Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's ``clock``
 topic, ``/clock`` or ``/<namespace>/clock``); recording then starts once it has started, as
-rosbag2 does. A message's log
-time is the node's ROS clock when it is received (simulation time), its publish time the
-publisher's source timestamp from the middleware (wall clock), as rosbag2 Jazzy records them.
+rosbag2 does. A message's log time is the newest simulation time when it is received, its publish
+time the wall clock when it is received (rosbag2 Jazzy takes the publisher's source timestamp; the
+EventsExecutor of the pinned rclpy cannot pass the middleware's message info to a callback).
 
 SIGINT or SIGTERM: the spin ends, messages already delivered to the subscriptions are taken and
 written, the MCAP summary and ``metadata.yaml`` are written, the per-topic counts logged, exit 0.
@@ -36,7 +36,7 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from wmr_common.codec import clock_nanoseconds
+from wmr_common.codec import leading_stamp_ns
 from wmr_common.node_support import EXIT_CONFIG, declare_schema, given_parameters, run_node
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
@@ -66,7 +66,6 @@ DRAIN_LIMIT = 2.0           # s, longest drain
 _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-BATCH = 100                 # messages of one topic written per callback at most
 
 
 def _share_directory(package: str) -> Optional[str]:
@@ -174,7 +173,7 @@ class RecorderNode(Node):
         return not self._use_sim_time or self._sim_ns > 0
 
     def _on_clock(self, data: bytes) -> None:
-        self._sim_ns = max(self._sim_ns, clock_nanoseconds(data))
+        self._sim_ns = max(self._sim_ns, leading_stamp_ns(data))
 
     def _now(self) -> int:
         """Log time [ns]: simulation time with use_sim_time, else the wall clock."""
@@ -281,10 +280,8 @@ class RecorderNode(Node):
                     break
 
     # messages
-    def _write(self, topic: str, data: bytes, info) -> None:
-        log_time = self._now()
-        publish_time = info.get('source_timestamp') or log_time
-        self._bag.write(topic, data, log_time, publish_time)
+    def _write(self, topic: str, data: bytes) -> None:
+        self._bag.write(topic, data, self._now(), time.time_ns())
 
     def _take_pending(self, topic: str, limit: Optional[int]) -> int:
         """Take and write up to ``limit`` (None: all) messages already waiting on ``topic``."""
@@ -298,17 +295,16 @@ class RecorderNode(Node):
                 break
             if result is None:
                 break
-            self._write(topic, result[0], result[1])
+            self._write(topic, result[0])
             taken += 1
         return taken
 
-    def _on_message(self, topic: str, data: bytes, info) -> None:
+    def _on_message(self, topic: str, data: bytes) -> None:
         if self._bag.closed:
             return
-        self._write(topic, data, info)
-        # A burst is written in this one callback rather than one executor wake-up per message:
-        # the executor's cost per wake-up is several times that of writing a message.
-        self._take_pending(topic, BATCH)
+        # One message per callback: the EventsExecutor takes each message the middleware announced,
+        # so a callback must not take more from the subscription itself.
+        self._write(topic, data)
 
     def _on_lost(self, topic: str, event) -> None:
         self._lost[topic] = self._lost.get(topic, 0) + int(event.total_count_change)

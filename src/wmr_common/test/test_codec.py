@@ -3,18 +3,21 @@ import math
 
 import pytest
 from builtin_interfaces.msg import Time
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 
-from wmr_common.codec import (CodecError, SupervisorState, clock_nanoseconds, decode_events, decode_odom,
+from wmr_common.codec import (CodecError, SupervisorState, leading_stamp_ns, decode_events, decode_odom,
                               decode_path, decode_reference, decode_supervisor_state,
                               decode_torque_command, decode_wheel_states, encode_events,
                               encode_odom, encode_reference, encode_supervisor_state,
                               encode_torque_command, encode_wheel_states, event_status,
                               next_controller, reference_progress_ns, set_stamp, stamp_ns,
-                              stamp_seconds)
+                              stamp_seconds, supervisor_state_message)
 from wmr_common.conventions import Reference, yaw_to_quaternion
 
 
@@ -26,15 +29,16 @@ def test_stamps_are_integer_nanoseconds_and_seconds_are_ns_times_1e_9():
     assert stamp_seconds(set_stamp(Time(), k * period_ns)) == k * period_ns * 1e-9
 
 
-def test_a_serialised_clock_is_read_without_deserialising():
-    from rclpy.serialization import serialize_message
+def test_the_stamp_of_a_serialised_clock_or_header_is_read_without_deserialising():
     from rosgraph_msgs.msg import Clock
     for ns in (0, 1_000_000, 1_999_999_999, 123 * 1_000_000_000 + 456):
         msg = Clock()
         set_stamp(msg.clock, ns)
-        assert clock_nanoseconds(serialize_message(msg)) == ns
+        assert leading_stamp_ns(serialize_message(msg)) == ns
+    state = encode_supervisor_state(SupervisorState(3_000_000, 'track', 'c', 'track', 'c', False))
+    assert leading_stamp_ns(state) == 3_000_000
     with pytest.raises(CodecError):
-        clock_nanoseconds(b'\x00\x01\x00\x00')
+        leading_stamp_ns(b'\x00\x01\x00\x00')
 
 
 def test_odom_carries_the_pose_of_p_o_and_the_body_twist():
@@ -60,6 +64,35 @@ def test_reference_round_trip_keeps_every_field_and_the_progress():
     assert (back.x, back.y, back.vx, back.vy, back.yaw_rate, back.ax, back.ay, back.yaw_accel) == (
         1.0, 2.0, 0.5, 0.25, 0.1, -0.2, 0.3, 0.4)
     assert back.yaw == pytest.approx(-1.0, abs=1e-15)
+
+
+@settings(max_examples=60)
+@given(frame=st.text(max_size=7), child=st.text(max_size=9),
+       values=st.lists(st.floats(allow_nan=False, width=64), min_size=8, max_size=8),
+       ns=st.integers(min_value=0, max_value=10**12))
+def test_odom_bytes_decode_to_the_numbers_of_the_typed_message(frame, child, values, ns):
+    """The raw decoder against rclpy's own serialiser: any frame names (they shift the alignment
+    of everything after them), any numbers, bit for bit."""
+    msg = encode_odom(ns, values)
+    msg.header.frame_id, msg.child_frame_id = frame, child
+    msg.pose.covariance = [float(i) for i in range(36)]
+    msg.twist.twist.linear.y = 7.0  # fields the decoder skips
+    assert decode_odom(serialize_message(msg)) == decode_odom(msg)
+
+
+@settings(max_examples=60)
+@given(frame=st.text(max_size=7), joints=st.lists(st.text(max_size=5), max_size=3),
+       values=st.lists(st.floats(allow_nan=False, width=64), min_size=10, max_size=10),
+       ns=st.integers(min_value=0, max_value=10**12), progress=st.integers(min_value=0, max_value=10**12))
+def test_reference_bytes_decode_to_the_numbers_of_the_typed_message(frame, joints, values, ns, progress):
+    ref = Reference(*values[:9], stamp=0.0, progress=0.0)
+    msg = encode_reference(ns, progress, ref)
+    msg.header.frame_id, msg.joint_names = frame, joints
+    msg.points[0].transforms.append(msg.points[0].transforms[0])  # a second one, skipped
+    assert decode_reference(serialize_message(msg)) == decode_reference(msg)
+    msg.points = []
+    with pytest.raises(CodecError):
+        decode_reference(serialize_message(msg))
 
 
 def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
@@ -96,7 +129,9 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     state = SupervisorState(4_000_000, 'track', 'position_controller', 'turn',
                             'heading_controller', True, {'track': v, 'turn': 2.0},
                             {'speed': 0.5, 'V': v}, transition)
-    msg = encode_supervisor_state(state)
+    msg = supervisor_state_message(state)
+    # the bytes the supervisor sends are this message (CDR padding bytes are unspecified)
+    assert deserialize_message(encode_supervisor_state(state), DiagnosticArray) == msg
     status = msg.status[0]
     assert (status.name, status.hardware_id, status.message) == ('supervisor', 'wmr', 'track')
     assert status.level == DiagnosticStatus.OK
@@ -107,17 +142,20 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     assert keys['mlf.v_prev_end'] == 'none' and keys['mlf.held'] == 'true'
     assert keys['transition.guard'] == 'reference_heading_rate > 10.0; mlf'
     assert decode_supervisor_state(msg) == state
-    assert next_controller(msg) == 'heading_controller'
+    assert decode_supervisor_state(encode_supervisor_state(state)) == state  # as a raw subscriber
+    assert next_controller(msg) == next_controller(serialize_message(msg)) == 'heading_controller'
 
 
 def test_a_fault_state_is_level_error_with_its_reason():
     state = SupervisorState(0, 'turn', 'heading_controller', 'turn', 'none', False,
                             fault='enable(true) on heading_controller: refused')
-    msg = encode_supervisor_state(state)
+    msg = supervisor_state_message(state)
+    assert deserialize_message(encode_supervisor_state(state), DiagnosticArray) == msg
     assert msg.status[0].level == DiagnosticStatus.ERROR
     assert msg.status[0].message == 'fault: enable(true) on heading_controller: refused'
     assert decode_supervisor_state(msg) == state
     assert decode_supervisor_state(DiagnosticArray()) is None
+    assert decode_supervisor_state(serialize_message(DiagnosticArray())) is None
     assert next_controller(DiagnosticArray()) == ''
 
 

@@ -9,8 +9,9 @@ import pytest
 
 # A node whose timer callback ends the process the way the case names; run through run_node.
 PROGRAM = '''
+import os
+import signal
 import sys
-import threading
 import rclpy
 from rclpy.node import Node
 from wmr_common.node_support import run_node
@@ -27,9 +28,12 @@ class Ends(Node):
         if CASE == 'error_after_shutdown':
             context.shutdown()  # what SIGINT does, then the take fails
             raise RuntimeError("Unable to convert call argument '0' to Python object")
-        if CASE == 'error_before_shutdown':  # the take fails, the shutdown comes a moment later
-            threading.Timer(0.3, context.shutdown).start()
+        if CASE == 'error_after_stop_request':  # SIGINT has come, then the take fails
+            os.kill(os.getpid(), signal.SIGINT)
             raise RuntimeError("Unable to convert call argument '0' to Python object")
+        if CASE == 'signal':
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
         raise RuntimeError('a bug in a callback')
 
 sys.exit(run_node(Ends, [], after_spin=lambda node: print('after_spin', flush=True) or 0))
@@ -41,7 +45,7 @@ def run(case: str) -> subprocess.CompletedProcess:
                           timeout=60)
 
 
-@pytest.mark.parametrize('case', ['error_after_shutdown', 'error_before_shutdown'])
+@pytest.mark.parametrize('case', ['error_after_shutdown', 'error_after_stop_request', 'signal'])
 def test_an_error_from_rclpy_at_the_shutdown_is_a_clean_exit(case):
     done = run(case)
     assert done.returncode == 0, done.stderr

@@ -17,6 +17,7 @@ seconds ``ns * 1e-9`` (:func:`stamp_seconds`), the number the offline runner com
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -46,6 +47,99 @@ class CodecError(ValueError):
         super().__init__(f'{reason}: {detail}')
 
 
+# --- CDR, for the messages a node reads or writes as bytes ------------------------------------------
+# XCDR1 as rmw_fastrtps writes it: a 4-byte encapsulation header (0x00 0x01: little endian; 0x00 0x00:
+# big), then the fields, each aligned to its size counted from the end of that header; a string is
+# a uint32 length that counts a final NUL, the bytes, the NUL; a sequence a uint32 count, the items.
+_CDR_LE = b'\x00\x01\x00\x00'
+
+
+class _CdrReader:
+    def __init__(self, data: bytes, what: str):
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise CodecError('cdr', f'not a CDR {what} ({len(data)} bytes)')
+        self.data, self.pos, self.what = data, 4, what
+        little = data[1] == 1
+        self.u32 = (_U32 if little else _U32_BE).unpack_from
+        self.i32 = (_I32 if little else _I32_BE).unpack_from
+        self.little = little
+
+    def _at(self, size: int) -> int:
+        pos = self.pos + (-(self.pos - 4)) % size
+        if pos + size > len(self.data):
+            raise CodecError('cdr', f'truncated CDR {self.what}')
+        self.pos = pos + size
+        return pos
+
+    def uint32(self) -> int:
+        return self.u32(self.data, self._at(4))[0]
+
+    def int32(self) -> int:
+        return self.i32(self.data, self._at(4))[0]
+
+    def byte(self) -> int:
+        return self.data[self._at(1)]
+
+    def doubles(self, n: int) -> tuple[float, ...]:
+        """``n`` consecutive float64 (an array, or fields that follow each other)."""
+        if n == 0:
+            return ()
+        pos = self._at(8)
+        self.pos = pos + 8 * n
+        if self.pos > len(self.data):
+            raise CodecError('cdr', f'truncated CDR {self.what}')
+        return struct.unpack_from(('<' if self.little else '>') + 'd' * n, self.data, pos)
+
+    def skip_string(self) -> None:
+        n = self.uint32()
+        self.pos += n
+
+    def string(self) -> str:
+        n = self.uint32()
+        if n < 1 or self.pos + n > len(self.data):
+            raise CodecError('cdr', f'bad string in CDR {self.what}')
+        start, self.pos = self.pos, self.pos + n
+        return self.data[start:start + n - 1].decode('utf-8', errors='replace')
+
+
+class _CdrWriter:
+    def __init__(self):
+        self.parts, self.size = [_CDR_LE], 0
+
+    def _pad(self, size: int) -> None:
+        pad = (-self.size) % size
+        if pad:
+            self.parts.append(b'\x00' * pad)
+            self.size += pad
+
+    def _put(self, data: bytes) -> None:
+        self.parts.append(data)
+        self.size += len(data)
+
+    def uint32(self, value: int) -> None:
+        self._pad(4)
+        self._put(_U32.pack(value))
+
+    def int32(self, value: int) -> None:
+        self._pad(4)
+        self._put(_I32.pack(value))
+
+    def byte(self, value: int) -> None:
+        self._put(bytes((value,)))
+
+    def string(self, text: str) -> None:
+        data = text.encode('utf-8')
+        self.uint32(len(data) + 1)
+        self._put(data + b'\x00')
+
+    def bytes(self) -> bytes:
+        return b''.join(self.parts)
+
+
+_U32, _I32 = struct.Struct('<I'), struct.Struct('<i')
+_U32_BE, _I32_BE = struct.Struct('>I'), struct.Struct('>i')
+
+
 # --- stamps ----------------------------------------------------------------------------------------
 def stamp_ns(stamp) -> int:
     """A builtin_interfaces/Time (or Duration) as integer nanoseconds: the key messages match by."""
@@ -63,15 +157,13 @@ def set_stamp(stamp, ns: int):
     return stamp
 
 
-def clock_nanoseconds(data: bytes) -> int:
-    """The time [ns] of a rosgraph_msgs/Clock serialised as CDR (the bytes a raw subscription
-    receives): after the 4-byte encapsulation header, ``int32 sec`` and ``uint32 nanosec`` in the
-    byte order the header names."""
-    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
-        raise CodecError('cdr', f'not a CDR rosgraph_msgs/Clock ({len(data)} bytes)')
-    order = 'little' if data[1] == 1 else 'big'
-    sec = int.from_bytes(data[4:8], order, signed=True)
-    return sec * NS + int.from_bytes(data[8:12], order)
+def leading_stamp_ns(data: bytes) -> int:
+    """The time [ns] at the start of a message serialised as CDR (the bytes a raw subscription
+    receives): a rosgraph_msgs/Clock's ``clock``, or the ``header.stamp`` of any message that begins
+    with a std_msgs/Header (every per-step message of the graph)."""
+    reader = _CdrReader(data, 'message starting with a time')
+    sec = reader.int32()
+    return sec * NS + reader.uint32()
 
 
 def time_of(ns: int) -> Time:
@@ -98,8 +190,20 @@ def encode_odom(ns: int, fields, msg: Odometry | None = None) -> Odometry:
     return msg
 
 
-def decode_odom(msg: Odometry) -> Measurement:
-    """The :class:`Measurement` one /odom carries (pose of P_o, twist in base_link)."""
+def decode_odom(msg) -> Measurement:
+    """The :class:`Measurement` one /odom carries (pose of P_o, twist in base_link), given typed or
+    as CDR bytes (read here without building the message: its two covariance arrays and nested
+    messages are most of the cost of taking an Odometry)."""
+    if isinstance(msg, bytes):
+        r = _CdrReader(msg, 'nav_msgs/Odometry')
+        sec = r.int32()
+        ns = sec * NS + r.uint32()
+        r.skip_string()  # header.frame_id
+        r.skip_string()  # child_frame_id
+        x, y, _, qx, qy, qz, qw = r.doubles(7)
+        r.doubles(36)  # pose covariance
+        v, _, _, _, _, omega = r.doubles(6)
+        return Measurement.from_odom_fields(ns * 1e-9, x, y, qx, qy, qz, qw, v, omega)
     p = msg.pose.pose.position
     q = msg.pose.pose.orientation
     twist = msg.twist.twist
@@ -144,10 +248,12 @@ def encode_reference(ns: int, progress_ns: int, ref: Reference,
     return msg
 
 
-def decode_reference(msg: MultiDOFJointTrajectory, finished: bool = False) -> Reference:
-    """The :class:`Reference` of one /reference (its single point); ``progress`` is the point's
-    ``time_from_start``. ``finished`` is not in the message (it needs the trajectory's duration
-    from /reference_path); no controller or guard reads it."""
+def decode_reference(msg, finished: bool = False) -> Reference:
+    """The :class:`Reference` of one /reference (its first point), given typed or as CDR bytes;
+    ``progress`` is the point's ``time_from_start``. ``finished`` is not in the message (it needs
+    the trajectory's duration from /reference_path); no controller or guard reads it."""
+    if isinstance(msg, bytes):
+        return _reference_from_cdr(msg, finished)
     point = msg.points[0]
     pose, vel, acc = point.transforms[0], point.velocities[0], point.accelerations[0]
     t, r = pose.translation, pose.rotation
@@ -155,6 +261,34 @@ def decode_reference(msg: MultiDOFJointTrajectory, finished: bool = False) -> Re
                                  stamp_seconds(point.time_from_start), finished,
                                  t.x, t.y, r.x, r.y, r.z, r.w, vel.linear.x, vel.linear.y,
                                  vel.angular.z, acc.linear.x, acc.linear.y, acc.angular.z)
+
+
+def _reference_from_cdr(data: bytes, finished: bool) -> Reference:
+    r = _CdrReader(data, 'trajectory_msgs/MultiDOFJointTrajectory')
+    sec = r.int32()
+    ns = sec * NS + r.uint32()
+    r.skip_string()  # header.frame_id
+    for _ in range(r.uint32()):  # joint_names
+        r.skip_string()
+    if r.uint32() < 1:  # points
+        raise CodecError('points', '/reference without a point')
+    transforms = r.uint32()
+    if transforms < 1:
+        raise CodecError('points', '/reference without a transform')
+    x, y, _, qx, qy, qz, qw = r.doubles(7)
+    r.doubles(7 * (transforms - 1))
+    twists = []
+    for _ in range(2):  # velocities, accelerations
+        count = r.uint32()
+        if count < 1:
+            raise CodecError('points', '/reference without a velocity and an acceleration')
+        twists.append(r.doubles(6))
+        r.doubles(6 * (count - 1))
+    (vx, vy, _, _, _, yaw_rate), (ax, ay, _, _, _, yaw_accel) = twists
+    tsec = r.int32()
+    progress_ns = tsec * NS + r.uint32()
+    return reference_from_fields(ns * 1e-9, progress_ns * 1e-9, finished, x, y, qx, qy, qz, qw,
+                                 vx, vy, yaw_rate, ax, ay, yaw_accel)
 
 
 def reference_progress_ns(msg: MultiDOFJointTrajectory) -> int:
@@ -268,10 +402,7 @@ class SupervisorState:
     fault: str | None = None
 
 
-def encode_supervisor_state(state: SupervisorState) -> DiagnosticArray:
-    """One DiagnosticStatus named ``supervisor``, hardware_id ``wmr``; level OK, or ERROR in the
-    fault mode; message the mode (or ``fault: <reason>``); the key/values of the contract in order,
-    floats written with ``repr``."""
+def _state_pairs(state: SupervisorState) -> list[tuple[str, str]]:
     pairs = [('mode', state.mode), ('controller', state.controller),
              ('next_mode', state.next_mode), ('next_controller', state.next_controller),
              ('reference_held', _flag(state.reference_held))]
@@ -286,12 +417,45 @@ def encode_supervisor_state(state: SupervisorState) -> DiagnosticArray:
                   ('mlf.v_end', _text(record['v_end'])),
                   ('mlf.v_prev_end', 'none' if prev is None else _text(prev)),
                   ('mlf.held', _flag(record['mlf_held']))]
+    return pairs
+
+
+def _state_message(state: SupervisorState) -> str:
+    return f'fault: {state.fault}' if state.fault is not None else state.mode
+
+
+def encode_supervisor_state(state: SupervisorState) -> bytes:
+    """/supervisor/state serialised (CDR, what ``publish`` sends for a DiagnosticArray): one
+    DiagnosticStatus named ``supervisor``, hardware_id ``wmr``; level OK, or ERROR in the fault
+    mode; message the mode (or ``fault: <reason>``); the key/values of the contract in order,
+    floats written with ``repr``. Built as bytes: the supervisor publishes it every step, and the
+    twenty-odd KeyValue messages are the cost of the typed path (:func:`supervisor_state_message`
+    builds the same message typed; a test checks the two serialise alike)."""
+    out = _CdrWriter()
+    out.int32(state.stamp_ns // NS)
+    out.uint32(state.stamp_ns % NS)
+    out.string('')  # frame_id
+    out.uint32(1)
+    out.byte(_level(DiagnosticStatus.ERROR if state.fault is not None else DiagnosticStatus.OK))
+    out.string(SUPERVISOR_STATUS)
+    out.string(_state_message(state))
+    out.string(HARDWARE_ID)
+    pairs = _state_pairs(state)
+    out.uint32(len(pairs))
+    for key, value in pairs:
+        out.string(key)
+        out.string(value)
+    return out.bytes()
+
+
+def supervisor_state_message(state: SupervisorState) -> DiagnosticArray:
+    """The same /supervisor/state as a typed DiagnosticArray (for hand-made messages)."""
     status = DiagnosticStatus()
     status.level = DiagnosticStatus.ERROR if state.fault is not None else DiagnosticStatus.OK
     status.name = SUPERVISOR_STATUS
     status.hardware_id = HARDWARE_ID
-    status.message = f'fault: {state.fault}' if state.fault is not None else state.mode
-    status.values = [KeyValue(key=key, value=value) for key, value in pairs]
+    status.message = _state_message(state)
+    status.values = [KeyValue(key=key, value=value) for key, value in _state_pairs(state)]
     msg = DiagnosticArray()
     set_stamp(msg.header.stamp, state.stamp_ns)
     msg.status = [status]
@@ -303,53 +467,77 @@ def _level(level) -> int:
     return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
 
 
-def supervisor_status(msg: DiagnosticArray):
-    """The ``supervisor`` status of a /supervisor/state, or None."""
-    for status in msg.status:
-        if status.name == SUPERVISOR_STATUS:
-            return status
+def _statuses(msg) -> tuple[int, list[tuple[int, str, str, list[tuple[str, str]]]]]:
+    """(stamp [ns], [(level, name, message, [(key, value)])]) of a DiagnosticArray, given typed or
+    as CDR bytes (a raw subscription's)."""
+    if isinstance(msg, (bytes, bytearray, memoryview)):
+        reader = _CdrReader(bytes(msg), 'diagnostic_msgs/DiagnosticArray')
+        sec = reader.int32()
+        ns = sec * NS + reader.uint32()
+        reader.string()  # frame_id
+        statuses = []
+        for _ in range(reader.uint32()):
+            level = reader.byte()
+            name, message = reader.string(), reader.string()
+            reader.string()  # hardware_id
+            statuses.append((level, name, message,
+                             [(reader.string(), reader.string()) for _ in range(reader.uint32())]))
+        return ns, statuses
+    return stamp_ns(msg.header.stamp), [
+        (_level(st.level), st.name, st.message, [(kv.key, kv.value) for kv in st.values])
+        for st in msg.status]
+
+
+def supervisor_status(msg):
+    """(stamp [ns], level, message, [(key, value)]) of the ``supervisor`` status of a
+    /supervisor/state (typed or CDR bytes), or None if it has none."""
+    ns, statuses = _statuses(msg)
+    for level, name, message, pairs in statuses:
+        if name == SUPERVISOR_STATUS:
+            return ns, level, message, pairs
     return None
 
 
-def decode_supervisor_state(msg: DiagnosticArray) -> SupervisorState | None:
-    """The :class:`SupervisorState` of one /supervisor/state, or None if it has no ``supervisor``
-    status. A missing key reads as empty (``''``), an unreadable number as NaN."""
-    status = supervisor_status(msg)
-    if status is None:
+def decode_supervisor_state(msg) -> SupervisorState | None:
+    """The :class:`SupervisorState` of one /supervisor/state (typed or CDR bytes), or None if it
+    has no ``supervisor`` status. A missing key reads as empty (``''``), an unreadable number as
+    NaN."""
+    found = supervisor_status(msg)
+    if found is None:
         return None
-    values = {kv.key: kv.value for kv in status.values}
+    ns, level, message, pairs = found
+    values = dict(pairs)
     lyapunov = {key[2:]: _number(v) for key, v in values.items() if key.startswith('V.')}
     signals = {key[7:]: _number(v) for key, v in values.items() if key.startswith('signal.')}
     transition = None
     if values.get('transition.edge'):
         prev = values.get('mlf.v_prev_end', 'none')
         transition = {
-            'stamp': stamp_seconds(msg.header.stamp), 'source': values.get('transition.source', ''),
+            'stamp': ns * 1e-9, 'source': values.get('transition.source', ''),
             'target': values.get('transition.target', ''), 'edge': values['transition.edge'],
             'guard': [g for g in values.get('transition.guard', '').split('; ') if g],
             'v_end': _number(values.get('mlf.v_end', 'nan')),
             'v_prev_end': None if prev == 'none' else _number(prev),
             'mlf_held': values.get('mlf.held') == 'true'}
     fault = None
-    if _level(status.level) >= _level(DiagnosticStatus.ERROR):
-        message = status.message
+    if level >= _level(DiagnosticStatus.ERROR):
         fault = message[len('fault: '):] if message.startswith('fault: ') else message
     return SupervisorState(
-        stamp_ns=stamp_ns(msg.header.stamp), mode=values.get('mode', ''),
+        stamp_ns=ns, mode=values.get('mode', ''),
         controller=values.get('controller', ''), next_mode=values.get('next_mode', ''),
         next_controller=values.get('next_controller', ''),
         reference_held=values.get('reference_held') == 'true', lyapunov=lyapunov,
         signals=signals, transition=transition, fault=fault)
 
 
-def next_controller(msg: DiagnosticArray) -> str:
-    """The ``next_controller`` of a /supervisor/state (``''`` if it names none): what a controller
-    reads of every state, without decoding the rest."""
-    status = supervisor_status(msg)
-    if status is not None:
-        for kv in status.values:
-            if kv.key == 'next_controller':
-                return kv.value
+def next_controller(msg) -> str:
+    """The ``next_controller`` of a /supervisor/state (typed or CDR bytes; ``''`` if it names
+    none): what a controller reads of every state."""
+    found = supervisor_status(msg)
+    if found is not None:
+        for key, value in found[3]:
+            if key == 'next_controller':
+                return value
     return ''
 
 

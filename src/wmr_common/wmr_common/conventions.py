@@ -41,10 +41,6 @@ def seconds_to_stamp(t: float) -> tuple[int, int]:
     return total // 1_000_000_000, total % 1_000_000_000
 
 
-def stamp_to_nanoseconds(sec: int, nanosec: int) -> int:
-    return sec * 1_000_000_000 + nanosec
-
-
 def step_stamp(step: int, period_ns: int) -> tuple[int, int]:
     """(sec, nanosec) of step ``step`` for a control period of ``period_ns`` nanoseconds."""
     total = step * period_ns

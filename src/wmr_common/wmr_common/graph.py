@@ -10,7 +10,7 @@ The context is initialised with ``--ros-args --params-file`` for the configurati
 files the scripts pass: ``config/robot.yaml``, ``config/scenario.yaml`` and every node's own file,
 from ``$WMR_ROOT/config``, set by scripts/env.sh, else ``config`` in the working directory)
 followed by a temporary file holding ``overrides``; each node picks its own section, exactly as
-when it runs alone. One :class:`~rclpy.executors.SingleThreadedExecutor` spins every node added.
+when it runs alone. One rclpy EventsExecutor spins every node added (as each node's process does).
 Leaving the ``with`` block (or :meth:`Graph.close`) destroys the nodes and shuts the context down.
 """
 from __future__ import annotations
@@ -22,11 +22,11 @@ from typing import Any, Callable, Iterable, Mapping
 import rclpy
 import yaml
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from .params import default_config_dir
+from .params import default_config_dir, nested
 
 def config_files(scheme: str = '1', config_dir: str | Path | None = None) -> list[Path]:
     """The parameter files of the whole graph for supervisor scheme ``scheme``
@@ -38,21 +38,9 @@ def config_files(scheme: str = '1', config_dir: str | Path | None = None) -> lis
         f'supervisor_{scheme}.yaml', 'recorder.yaml')]
 
 
-def _nested(flat: Mapping[str, Any]) -> dict:
-    """{'friction.enabled': True} -> {'friction': {'enabled': True}} (a parameter file's shape)."""
-    tree: dict = {}
-    for name, value in flat.items():
-        *parents, leaf = name.split('.')
-        branch = tree
-        for part in parents:
-            branch = branch.setdefault(part, {})
-        branch[leaf] = value
-    return tree
-
-
 def write_parameter_file(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
     """Write ``{node name or '/**': {dotted parameter name: value}}`` as a ROS 2 parameter file."""
-    document = {section: {'ros__parameters': _nested(values)} for section, values in sections.items()}
+    document = {section: {'ros__parameters': nested(values)} for section, values in sections.items()}
     path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
     return path
 
@@ -75,7 +63,7 @@ class Graph:
         self.context = Context()
         rclpy.init(args=args, context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.nodes: list[Node] = []
 
     def add(self, factory: Callable[..., Node], **kwargs) -> Node:

@@ -4,18 +4,20 @@ one message and a non-zero status.
 """
 from __future__ import annotations
 
+import signal
 import sys
-import time
 import weakref
 from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, ConfigError, Param,
                      load_parameter_files, validate)
@@ -156,17 +158,45 @@ def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, n
                           'type)', node_name)
 
 
-SHUTDOWN_GRACE = 2.0  # s (wall): see run_node
+SPIN_SLICE = 0.1      # s (wall): longest wait of one spin_once in spin(), so at most this late a
+                      # stop request is seen
 
 
-def _shut_down_within(seconds: float) -> bool:
-    """Whether the default context is shut down now or within ``seconds``."""
-    deadline = time.monotonic() + seconds
-    while rclpy.ok():
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(0.01)
-    return True
+class StopRequest:
+    """SIGINT and SIGTERM as a request to stop, set by Python signal handlers in the main thread and
+    read by :func:`spin` between two ``spin_once`` calls.
+
+    rclpy's own handlers shut the context down from a thread of their own, under a callback that may
+    be running, which with the EventsExecutor of the pinned rclpy now and then left a process hung
+    at SIGINT; here the spin loop ends first and the context is shut down after it, in the main
+    thread, so a signal never lands in the middle of a step.
+    """
+
+    def __init__(self):
+        self.signal: int | None = None
+
+    def install(self) -> 'StopRequest':
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signal = signum
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+def spin(executor, context, stop: StopRequest | None = None) -> None:
+    """Spin ``executor`` until ``context`` is shut down or ``stop`` is requested.
+
+    The executor is rclpy's EventsExecutor: it dispatches each ready entity from the middleware's
+    events, at a cost per callback that does not grow with the number of entities, where the
+    SingleThreadedExecutor rebuilds its wait set in Python before every callback (docs/results.md,
+    "Performance").
+    """
+    while context.ok() and not stop:
+        executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -174,30 +204,29 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up.
 
     A :class:`ConfigError` raised by ``factory`` is printed as one line and gives status 2. SIGINT
-    and SIGTERM end the spin and give status 0 (or what ``after_spin`` returns).
+    and SIGTERM end the spin (:class:`StopRequest`) and give status 0 (or what ``after_spin``
+    returns); ``after_spin`` runs with the context still up.
     """
-    rclpy.init(args=args)
-    _COMMAND_LINES[rclpy.get_default_context()] = parameter_arguments(
-        args if args is not None else sys.argv)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest().install()
+    context = rclpy.get_default_context()
+    _COMMAND_LINES[context] = parameter_arguments(args if args is not None else sys.argv)
     node = None
     status = 0
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     try:
         node = factory()
         executor.add_node(node)
-        executor.spin()
+        spin(executor, context, stop)
     except ConfigError as exc:
         print(f'[{exc.node or _program()}] error: {exc}', file=sys.stderr)
         status = EXIT_CONFIG
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except ExternalShutdownException:
+        pass  # the node shut its context down itself (the monitor's verdict, a failed start-up)
     except (RCLError, RuntimeError):
-        # A signal that lands while the executor is between two waits invalidates the context
-        # under it (RCLError), or the handle of a message being taken (rclpy's take_message then
-        # raises a RuntimeError, seen under load: also ros/joint_state_publisher#117). rclpy shuts
-        # the context down on the signal, possibly a moment after the error: if it does so within
-        # SHUTDOWN_GRACE, that is the same shutdown, not a failure.
-        if not _shut_down_within(SHUTDOWN_GRACE):
+        # rclpy fails a take or a wait on a context that is being shut down: once a stop was
+        # requested or the context is down, that is the end, not a failure.
+        if not (stop or not context.ok()):
             raise
     finally:
         # The executor's guard conditions go before the context does (left to the garbage

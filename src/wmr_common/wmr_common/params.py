@@ -181,6 +181,19 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+def nested(flat: Mapping[str, Any]) -> dict:
+    """{'friction.enabled': True} -> {'friction': {'enabled': True}} (a parameter file's shape; the inverse of how :func:`read_parameter_file` flattens a section)."""
+    tree: dict = {}
+    for name, value in flat.items():
+        *parents, leaf = name.split('.')
+        branch = tree
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = value
+    return tree
+
+
+
 WILDCARDS = ('/**', '**')
 
 

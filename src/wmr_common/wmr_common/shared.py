@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from .params import DOUBLE, Param
 
@@ -55,15 +55,23 @@ SHARED = ROBOT + LIMITS + TIMING + SCENARIO
 SHARED_NAMES = frozenset(p.name for p in SHARED)
 
 
-def _section(schema: Sequence[Param], values: Mapping[str, Any]) -> dict[str, Any]:
-    """The values of ``schema``'s parameters, keyed by their names without the section prefix
-    (``robot.d`` -> ``d``): the keyword arguments of the dataclass that holds the section."""
-    return {p.name.split('.', 1)[1]: values[p.name] for p in schema}
+class _Section:
+    """A dataclass holding one section of the shared parameters, ``_SCHEMA``: its fields are the
+    parameters' names without the section prefix (``robot.d`` -> ``d``)."""
+
+    _SCHEMA = ()
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]):
+        """The section's dataclass from validated values by dotted name."""
+        return cls(**{p.name.split('.', 1)[1]: values[p.name] for p in cls._SCHEMA})
 
 
 @dataclass(frozen=True)
-class RobotParams:
+class RobotParams(_Section):
     """Geometry and inertia of the WMR (Table 1 of the paper), SI units."""
+
+    _SCHEMA = ROBOT
 
     d: float = 0.01
     b: float = 0.10
@@ -79,33 +87,27 @@ class RobotParams:
         """c = r / (2 b) (Table 1)."""
         return self.r / (2.0 * self.b)
 
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> 'RobotParams':
-        return cls(**_section(ROBOT, values))
-
 
 @dataclass(frozen=True)
-class Limits:
+class Limits(_Section):
     """The paper's motion limits, applied alike to every controller (Section 4.2)."""
+
+    _SCHEMA = LIMITS
 
     max_speed: float = 1.0
     max_lateral_accel: float = 3.0
     max_angular_accel: float = 3.0
 
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> 'Limits':
-        return cls(**_section(LIMITS, values))
-
 
 @dataclass(frozen=True)
-class ScenarioParams:
+class ScenarioParams(_Section):
+    """What "done" means for a run, and how corners are measured (config/scenario.yaml)."""
+
+    _SCHEMA = SCENARIO
+
     goal_tolerance: float = 0.02
     settle_time: float = 20.0
     corner_window: float = 1.5
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> 'ScenarioParams':
-        return cls(**_section(SCENARIO, values))
 
 
 def steps_of(duration: float, period: float, what: str) -> int:

@@ -74,7 +74,7 @@ class FakeSupervisorPlant(Node):
         self.enable = self.create_client(SetBool, f'/{controller}/enable')
 
     def stamps(self):
-        return [c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec for c in self.commands]
+        return [ns_of(c.header.stamp) for c in self.commands]
 
     def hand(self, ns, to=None):
         """The supervisor state of the step before ``ns``, naming ``to`` (default: the controller

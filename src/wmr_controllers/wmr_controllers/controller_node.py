@@ -10,10 +10,11 @@ default kind of Controller 1 and 2. The node:
   refuses an unknown kind (or, in the named executables, a kind that is not theirs);
 * feeds every ``wheel_states`` (wheel rates, torque applied over the last period) to the core's
   disturbance observer -- enabled or not, as the offline runner does for every controller;
-* keeps the newest ``odom`` and ``reference`` (by stamp); when both carry the same stamp t_k,
-  the observer has seen that stamp's ``wheel_states`` (only needed with disturbance compensation
-  on), the node is enabled and the step is handed to it, publishes ``wheel_torque_cmd`` for that
-  stamp, once;
+* keeps the newest ``odom`` and the recent ``reference`` messages by stamp (the reference of
+  step k+1 can come before the odom of step k); once it has the reference of the newest odom's
+  stamp t_k, the observer has seen that stamp's ``wheel_states`` (only needed with disturbance
+  compensation on), the node is enabled and the step is handed to it, publishes
+  ``wheel_torque_cmd`` for that stamp, once;
 * offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
 
 A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (no state precedes
@@ -42,7 +43,7 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_odom, decode_reference, decode_wheel_states,
-                              encode_torque_command, next_controller, stamp_ns)
+                              encode_torque_command, leading_stamp_ns, next_controller, stamp_ns)
 from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
 from wmr_common.params import ConfigError
 from wmr_common.shared import SHARED
@@ -51,6 +52,7 @@ from .controllers import controller_schema, controller_values, make_controller
 
 _NO_STAMP = -1
 _STATES_KEPT = 64  # recent supervisor/state stamps (and whether they name this node)
+_REFERENCES_KEPT = 8  # recent references (the newest may be a step ahead of the newest odom)
 
 
 class ControllerNode(Node):
@@ -84,35 +86,40 @@ class ControllerNode(Node):
         self._needs_wheels = self.core.needs_wheel_states
         self.enabled = False
         self.commands_published = 0
-        self._odom: Odometry | None = None
+        # The newest odom and the recent references as received (CDR bytes), decoded only for the
+        # step this node answers: a disabled controller never pays for their conversion. The
+        # reference of step k+1 may come before the odom of step k (the generator publishes it on
+        # the supervisor's state of step k), so references are kept by stamp.
+        self._odom: bytes | None = None
         self._odom_ns = _NO_STAMP
-        self._reference: MultiDOFJointTrajectory | None = None
-        self._reference_ns = _NO_STAMP
+        self._references: dict[int, bytes] = {}
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
         self._answered_ns = _NO_STAMP  # newest stamp with a command on /wheel_torque_cmd (anyone's)
         self._states: dict[int, bool] = {}  # stamp -> whether that state names this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
+        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
+                                 raw=True)
         self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS,
+                                 raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
-                                 STEP_QOS)
+                                 STEP_QOS, raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.get_logger().info(f'{chosen} controller ready, disabled ({self.core.describe()})')
 
     # --- callbacks -------------------------------------------------------------------------------
-    def _on_odom(self, msg: Odometry) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_odom(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns >= self._odom_ns:
-            self._odom, self._odom_ns = msg, ns
+            self._odom, self._odom_ns = data, ns
             self._answer()
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns >= self._reference_ns:
-            self._reference, self._reference_ns = msg, ns
-            self._answer()
+    def _on_reference(self, data: bytes) -> None:
+        self._references[leading_stamp_ns(data)] = data
+        if len(self._references) > _REFERENCES_KEPT:
+            del self._references[min(self._references)]
+        self._answer()
 
     def _on_wheel_states(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
@@ -128,15 +135,13 @@ class ControllerNode(Node):
         self._observed_ns = ns
         self._answer()
 
-    def _on_command(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_command(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns > self._answered_ns:
             self._answered_ns = ns
 
-    def _on_supervisor_state(self, msg: DiagnosticArray) -> None:
-        if not msg.status:
-            return
-        self._states[stamp_ns(msg.header.stamp)] = next_controller(msg) == self.get_name()
+    def _on_supervisor_state(self, data: bytes) -> None:
+        self._states[leading_stamp_ns(data)] = next_controller(data) == self.get_name()
         if len(self._states) > _STATES_KEPT:
             del self._states[min(self._states)]
         self._answer()
@@ -165,10 +170,11 @@ class ControllerNode(Node):
         """Publish the command for the newest complete stamp, if it is handed to this node and has
         no command yet."""
         ns = self._odom_ns
-        if (not self.enabled or ns != self._reference_ns or ns <= self._answered_ns
+        reference = self._references.get(ns)
+        if (not self.enabled or reference is None or ns <= self._answered_ns
                 or (self._needs_wheels and ns != self._observed_ns) or not self._handed(ns)):
             return
-        tau_r, tau_l = self.core.torques(decode_odom(self._odom), decode_reference(self._reference))
+        tau_r, tau_l = self.core.torques(decode_odom(self._odom), decode_reference(reference))
         self._answered_ns = ns
         self._publisher.publish(encode_torque_command(ns, tau_r, tau_l))
         self.commands_published += 1
@@ -189,6 +195,16 @@ def main_for(kind: str | None, args=None) -> int:
 def main(args=None) -> int:
     """``controller``: any registered kind, chosen by the ``kind`` parameter."""
     return main_for(None, args)
+
+
+def position_main(args=None) -> int:
+    """``position_controller``: Controller 1 (output P_c, eq. 9), node ``position_controller``."""
+    return main_for('position', args)
+
+
+def heading_main(args=None) -> int:
+    """``heading_controller``: Controller 2 (output (eta, phi), eq. 11), node ``heading_controller``."""
+    return main_for('heading', args)
 
 
 if __name__ == '__main__':

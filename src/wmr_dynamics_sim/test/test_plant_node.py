@@ -10,9 +10,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from wmr_common.codec import stamp_ns
 from wmr_common.conventions import LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT
 from wmr_common.node_support import STEP_QOS
 from wmr_common.params import ConfigError, load_parameter_files, validate
@@ -60,7 +62,7 @@ class ScriptedGraph(Node):
 
     def _on_odom(self, msg):
         self.odom.append(msg)
-        step = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // T_NS
+        step = stamp_ns(msg.header.stamp) // T_NS
         for out in self.script(step, msg.header.stamp):
             (self.command_pub if isinstance(out, JointState) else self.state_pub).publish(out)
 
@@ -127,10 +129,10 @@ def test_lockstep_steps_exactly_and_integrates_each_command(tmp_path):
     assert n >= 201
     # stamps are exact multiples of the period, one message per step, in order
     for k, msg in enumerate(seen.odom):
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ns = stamp_ns(msg.header.stamp)
         assert ns == k * T_NS
         assert msg.header.frame_id == 'odom' and msg.child_frame_id == 'base_link'
-    assert [c.clock.sec * 10**9 + c.clock.nanosec for c in seen.clock[:n]] == [k * T_NS for k in range(n)]
+    assert [stamp_ns(c.clock) for c in seen.clock[:n]] == [k * T_NS for k in range(n)]
     # bit-identical to the core integrated with the same torques
     expected = expected_odom([torque_of(k) for k in range(n - 1)])
     assert [fields_of(m) for m in seen.odom] == expected
@@ -225,12 +227,12 @@ def test_a_step_needs_both_inputs_and_takes_the_first_valid_command(tmp_path):
         plant._on_command(joint_state(stamp, names, (0.01, 0.02)))
         plant._on_command(joint_state(stamp, names, (5.0, 5.0)))
         assert plant.step == 0 and plant.duplicate_commands == 1
-        plant._on_supervisor_state(supervisor_state(Time()))
+        plant._on_supervisor_state(serialize_message(supervisor_state(Time())))  # as received, raw
         assert plant.step == 1
         assert list(plant._wheel_msg.effort) == [0.01, 0.02]
         # the supervisor state alone does not advance either
         stamp = Time(sec=0, nanosec=T_NS)
-        plant._on_supervisor_state(supervisor_state(stamp))
+        plant._on_supervisor_state(serialize_message(supervisor_state(stamp)))
         assert plant.step == 1
         plant._on_command(joint_state(stamp, names, (0.03, 0.04)))
         assert plant.step == 2 and list(plant._wheel_msg.effort) == [0.03, 0.04]

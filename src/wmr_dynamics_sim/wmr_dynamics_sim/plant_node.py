@@ -23,7 +23,6 @@ integrated, only counted by reason and logged (at most once a second per reason)
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 
@@ -35,7 +34,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from wmr_common.codec import (CodecError, decode_torque_command, encode_odom, encode_wheel_states,
-                              set_stamp, stamp_ns)
+                              leading_stamp_ns, set_stamp)
 from wmr_common.node_support import STEP_QOS, declare_schema, run_node
 from wmr_common.shared import SHARED
 
@@ -50,10 +49,6 @@ INVALID_LOG_INTERVAL = 1.0
 INVALID_REASONS = ('joints', 'effort', 'not_finite', 'stale_stamp', 'future_stamp')
 
 TOPICS = ('/clock', '/odom', '/wheel_states')
-# Held back on the stepping thread while a step is integrated and published, so that the signal
-# handler does not interrupt it there. rclpy shuts the context down from its own signal thread, so a
-# publish can still fail at shutdown: each topic's count goes up only once its publish returned.
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class PlantNode(Node):
@@ -100,7 +95,7 @@ class PlantNode(Node):
         self._command_sub = self.create_subscription(JointState, 'wheel_torque_cmd',
                                                      self._on_command, STEP_QOS)
         self._supervisor_sub = self.create_subscription(DiagnosticArray, 'supervisor/state',
-                                                        self._on_supervisor_state, STEP_QOS)
+                                                        self._on_supervisor_state, STEP_QOS, raw=True)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog, clock=self._steady)
 
@@ -130,18 +125,14 @@ class PlantNode(Node):
         self.publish_counts[topic] += 1
 
     def _step_and_publish(self, *tau):
-        """With SIGINT and SIGTERM held back on this thread: integrate under ``tau`` (if given),
-        publish the step."""
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-        try:
-            if tau:
-                self.state = self._integrator.step(self.state, *tau).tolist()
-                self._applied = tau
-                self.step += 1
-                self._advance_walls[self.step == 1] = time.monotonic()
-            self._publish_step()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        """Integrate under ``tau`` (if given) and publish the step. A stop request (SIGINT,
+        SIGTERM) is only seen between two callbacks (``node_support.StopRequest``), never in here."""
+        if tau:
+            self.state = self._integrator.step(self.state, *tau).tolist()
+            self._applied = tau
+            self.step += 1
+            self._advance_walls[self.step == 1] = time.monotonic()
+        self._publish_step()
 
     def _try_advance(self):
         """Lockstep (and the first step in real time): advance once the step's inputs are in."""
@@ -232,8 +223,8 @@ class PlantNode(Node):
                 f'{self._pending_ns * 1e-9:.3f} s: not integrated '
                 f'({self.invalid_commands[reason]} of this kind so far)')
 
-    def _on_supervisor_state(self, msg: DiagnosticArray):
-        if stamp_ns(msg.header.stamp) == self._pending_ns:
+    def _on_supervisor_state(self, data: bytes):
+        if leading_stamp_ns(data) == self._pending_ns:
             self._supervisor_seen = True
             self._try_advance()
 

@@ -14,7 +14,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmr_common.params import ConfigError, load_parameter_files, validate
+from wmr_common.params import ConfigError, load_parameter_files, nested, validate
 from wmr_supervisor.automaton import (
     SUPERVISOR_STATIC_SCHEMA, Automaton, Decision, Predicate, SignalError, Supervisor,
     TransitionRecord, load_automaton, parse_predicate, supervisor_schema,
@@ -538,17 +538,6 @@ def test_three_mode_automaton_from_config_runs_through_every_mode():
 
 # --- bad configuration: one ConfigError naming the parameter ---------------------------------
 
-def _nest(flat):
-    tree = {}
-    for name, value in flat.items():
-        node = tree
-        *parents, leaf = name.split('.')
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return tree
-
-
 BAD = [
     # unknown keys
     (dict(automaton__edge__go__priorty=1), 'automaton.edge.go.priorty', 'unknown'),
@@ -595,7 +584,7 @@ BAD = [
 def test_bad_configuration_is_refused_naming_the_parameter(tmp_path, changes, parameter, reason):
     # Through a real parameter file, so an empty list reaches the loader as an unset value.
     path = tmp_path / 'supervisor.yaml'
-    path.write_text(yaml.safe_dump({'supervisor': {'ros__parameters': _nest(two_mode(**changes))}}))
+    path.write_text(yaml.safe_dump({'supervisor': {'ros__parameters': nested(two_mode(**changes))}}))
     with pytest.raises(ConfigError) as info:
         load_file(path, signals=TEST_SIGNALS)
     assert info.value.parameter == parameter

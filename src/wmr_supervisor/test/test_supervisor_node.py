@@ -25,6 +25,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from wmr_common.codec import decode_supervisor_state
 from wmr_common.node_support import STEP_QOS
 from wmr_common.params import load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
@@ -121,9 +122,10 @@ def record_publications(supervisor, events):
     publisher = supervisor._state_publisher
     publish = publisher.publish
 
-    def recording(msg):
-        events.append(('state', ns_of(msg.header.stamp), values_of(msg).get('next_mode')))
-        publish(msg)
+    def recording(data):  # the state as sent (CDR bytes)
+        state = decode_supervisor_state(data)
+        events.append(('state', state.stamp_ns, state.next_mode))
+        publish(data)
 
     publisher.publish = recording
 

@@ -1,11 +1,11 @@
 """The supervisor node: runs the hybrid automaton (``wmr_supervisor.automaton``) on the graph and
 enables one controller at a time by calling its ``enable`` service.
 
-Start-up (a coroutine on the executor; nothing blocks it):
+Start-up (a coroutine driven by the futures it awaits; nothing blocks the executor):
 
-1. for every controller the modes name, read ``kind``, ``kp``, ``kd`` from that node's own
-   parameters (``/<controller>/get_parameters``) and build a local controller core from them, used
-   only to evaluate the Lyapunov functions ``V.<mode>`` -- the gains have one home;
+1. for every controller the modes name, read ``kind`` and that kind's parameters from that node
+   (``<controller>/get_parameters``) and build a local controller core from the controller
+   registry, used only to evaluate the Lyapunov functions ``V.<mode>`` -- the gains have one home;
 2. wait for every ``/<controller>/enable`` service and, when an edge carries a reset, for
    ``/trajectory_generator/hold``;
 3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
@@ -20,6 +20,7 @@ the details.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Awaitable
@@ -27,10 +28,9 @@ from typing import Awaitable
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import GetParameters
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidHandle, NameValidationException
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.task import Future
@@ -39,7 +39,7 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (SupervisorState, decode_odom, decode_reference,
-                              encode_supervisor_state, stamp_ns)
+                              encode_supervisor_state, leading_stamp_ns)
 from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
 from wmr_common.params import ConfigError
 from wmr_common.protocol import RESET_HOLD, RESETS
@@ -52,8 +52,32 @@ from .signals import SignalComputer, signal_names
 # Exit status after a fault (a start-up that could not complete, or a fault during the run).
 EXIT_FAULT = 1
 HOLD_SERVICE = 'trajectory_generator/hold'
-_POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service
+_POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service, and
+                    # the period of the timer that ends waits whose time is up
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
+
+
+class _Resumed:
+    """``await _Resumed(future)`` suspends a coroutine run by :func:`_drive` until ``future`` is
+    done (an rclpy Future's own ``__await__`` only polls, which needs an executor's task loop)."""
+
+    def __init__(self, future: Future):
+        self.future = future
+
+    def __await__(self):
+        if not self.future.done():
+            yield self.future
+
+
+def _drive(coroutine, _done=None) -> None:
+    """Run ``coroutine`` until it awaits a future that is not done, and again once that future is
+    done (from the callback that completes it): an event-driven task without the executor's task
+    machinery, which the EventsExecutor of the pinned rclpy does not offer for coroutines."""
+    try:
+        future = coroutine.send(None)
+    except StopIteration:
+        return
+    future.add_done_callback(functools.partial(_drive, coroutine))
 
 
 class _Unavailable:
@@ -111,8 +135,8 @@ class SupervisorNode(Node):
         self.enabled_controller: str | None = None  # the one this node has enabled, if any
         self._cores: dict[str, object] = {}
         self._signals: SignalComputer | None = None
-        self._odom: dict[int, Odometry] = {}
-        self._reference: dict[int, MultiDOFJointTrajectory] = {}
+        self._odom: dict[int, bytes] = {}       # stamp [ns] -> the odom of that step, as received
+        self._reference: dict[int, bytes] = {}  # stamp [ns] -> its reference, as received
         self._commands: set[int] = set()
         self._command_waiters: dict[int, Future] = {}
         self._last_ns = -1
@@ -140,40 +164,44 @@ class SupervisorNode(Node):
         # /supervisor/state gets its publisher when the start-up is over: the plant starts the first
         # step's timeout only once that topic has a publisher.
         self._state_publisher = None
-        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS)
-        # The coroutine that runs start-up and then the steps; its own (reentrant) group, so that
-        # the service responses and messages it awaits are handled while it is suspended.
-        self._start_timer = self.create_timer(0.0, self._run, clock=self._wall,
-                                              callback_group=ReentrantCallbackGroup())
+        # Taken raw and decoded by the codec: only the numbers the signals need.
+        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
+        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS, raw=True)
+        # The coroutine that runs start-up and then the steps is driven by the futures it awaits
+        # (_drive): each callback that completes one resumes it, so a step is processed in the
+        # callback of the message that completes it. A wall timer ends the waits that time out.
+        self._deadlines: dict[Future, float] = {}  # wake-up futures of pending waits -> deadline
+        self.create_timer(_POLL, self._on_deadline_timer, clock=self._wall)
+        self._start_timer = self.create_timer(0.0, self._start, clock=self._wall)
 
     # --- messages --------------------------------------------------------------------------------
-    def _on_odom(self, msg: Odometry) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_odom(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns > self._last_ns:
-            self._odom[ns] = msg
+            self._odom[ns] = data
             self._latest_ns = ns
             if len(self._odom) > _MAX_PENDING:
                 del self._odom[min(self._odom)]
             self._wake_up()
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_reference(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns > self._last_ns:
-            self._reference[ns] = msg
+            self._reference[ns] = data
             if len(self._reference) > _MAX_PENDING:
                 del self._reference[min(self._reference)]
             self._wake_up()
 
-    def _on_command(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_command(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns < self._last_ns:
             return
         self._commands.add(ns)
         if len(self._commands) > _MAX_PENDING:
             self._commands = {s for s in self._commands if s >= self._last_ns}
-        for stamp, waiter in self._command_waiters.items():
+        for stamp, waiter in list(self._command_waiters.items()):  # a waiter resumes the step at once
             if stamp <= ns and not waiter.done():
                 waiter.set_result(True)
 
@@ -182,8 +210,11 @@ class SupervisorNode(Node):
             self._wake.set_result(None)
 
     # --- the coroutine ---------------------------------------------------------------------------
-    async def _run(self) -> None:
+    def _start(self) -> None:
         self._start_timer.cancel()
+        _drive(self._run())
+
+    async def _run(self) -> None:
         reason = await self._start_up()
         self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self._signals = SignalComputer(self._d, self._period, {
@@ -204,7 +235,7 @@ class SupervisorNode(Node):
             ready = self._odom.keys() & self._reference.keys()
             if not ready:
                 self._wake = Future()
-                await self._wake
+                await _Resumed(self._wake)
                 continue
             await self._step(min(ready))
 
@@ -376,16 +407,20 @@ class SupervisorNode(Node):
                 wake.set_result(None)
 
         future.add_done_callback(on_done)
-        timer = self.create_timer(timeout, on_done, clock=self._wall)
+        self._deadlines[wake] = time.monotonic() + timeout
         try:
-            await wake
+            await _Resumed(wake)
         finally:
-            try:
-                timer.cancel()
-                self.destroy_timer(timer)
-            except InvalidHandle:
-                pass  # the node is being destroyed at shutdown, its timers with it
+            self._deadlines.pop(wake, None)
         return future.done()
+
+    def _on_deadline_timer(self) -> None:
+        """End the waits whose time is up."""
+        now = time.monotonic()
+        for wake in [w for w, deadline in self._deadlines.items() if deadline <= now]:
+            self._deadlines.pop(wake, None)
+            if not wake.done():
+                wake.set_result(None)
 
     async def _wait_until(self, condition, timeout: float) -> bool:
         """Await ``condition()`` becoming true, polled every 50 ms, for at most ``timeout`` s."""

@@ -11,6 +11,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from wmr_common.codec import stamp_ns
 from wmr_common.conventions import quaternion_to_yaw, reference_fields
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import load_parameter_files
@@ -48,7 +49,7 @@ class Driver(Node):
 
 def progress_ns(msg: MultiDOFJointTrajectory) -> int:
     tfs = msg.points[0].time_from_start
-    return tfs.sec * NS + tfs.nanosec
+    return stamp_ns(tfs)
 
 
 def fields(msg: MultiDOFJointTrajectory):
@@ -91,7 +92,7 @@ def test_reference_follows_the_clock_and_matches_the_core(tmp_path):
         h.steps(50)
         traj = dense()
         for k, msg in enumerate(h.driver.references):
-            assert msg.header.stamp.sec * NS + msg.header.stamp.nanosec == k * T_NS
+            assert stamp_ns(msg.header.stamp) == k * T_NS
             assert msg.header.frame_id == 'odom' and list(msg.joint_names) == ['reference']
             assert progress_ns(msg) == k * T_NS
             assert fields(msg) == reference_fields(reference_at(traj, k * T_NS * 1e-9, k * T_NS * 1e-9))
@@ -100,6 +101,34 @@ def test_reference_follows_the_clock_and_matches_the_core(tmp_path):
         h.driver.tick()
         graph.spin_for(0.2)
         assert len(h.driver.references) == 50
+
+
+def test_the_state_of_step_k_brings_the_reference_of_step_k_plus_one_before_its_clock(tmp_path):
+    """The supervisor's state of step k has settled the hold of step k + 1, so the generator
+    answers it with the reference of k + 1 at once; the clock of k + 1, arriving later, brings
+    nothing more (one reference per step), and a hold called before the state is in it."""
+    with Graph(tmp_path) as graph:
+        h = Harness(graph)
+        h.steps(3)  # clocks 0..2, references 0..2
+        states = h.driver.create_publisher(DiagnosticArray, '/supervisor/state', STEP_QOS)
+
+        def state(k):
+            msg = DiagnosticArray()
+            msg.header.stamp = Time(sec=k * T_NS // NS, nanosec=k * T_NS % NS)
+            states.publish(msg)
+
+        state(2)
+        graph.spin_until(lambda: len(h.driver.references) == 4, 10.0, 'the reference of step 3')
+        assert stamp_ns(h.driver.references[-1].header.stamp) == 3 * T_NS
+        assert progress_ns(h.driver.references[-1]) == 3 * T_NS
+        h.driver.tick()  # the clock of step 3: already answered
+        graph.spin_for(0.3)
+        assert len(h.driver.references) == 4
+        assert h.hold(True).success  # decided at step 3, before its state
+        state(3)
+        graph.spin_until(lambda: len(h.driver.references) == 5, 10.0, 'the reference of step 4')
+        assert progress_ns(h.driver.references[-1]) == 3 * T_NS  # held from step 4 on
+        assert fields(h.driver.references[-1])[6:] == (0.0,) * 6
 
 
 def test_hold_freezes_the_progress_exactly_and_release_resumes_it(tmp_path):
@@ -165,7 +194,7 @@ def test_corner_and_end_events(tmp_path):
         n = round(traj.duration * NS / T_NS) + 5
         h.steps(n)
         graph.spin_until(lambda: sum(len(e.status) for e in h.driver.events) >= 3, 5.0, 'the events')
-        statuses = [(e.header.stamp.sec * NS + e.header.stamp.nanosec, s)
+        statuses = [(stamp_ns(e.header.stamp), s)
                     for e in h.driver.events for s in e.status]
         assert [s.name for _, s in statuses] == ['corner', 'corner', 'end']
         for (stamp, status), corner, following in zip(statuses, corners, ['%r' % corners[1].progress, 'none']):

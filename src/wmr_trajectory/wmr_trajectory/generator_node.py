@@ -6,8 +6,10 @@ of the reference (docs/architecture.md).
   up to the pose over the whole length, times the duration; a corner's own progress at a corner),
   its orientation the reference heading there; the last pose is the goal stamped with the
   trajectory's duration.
-* ``/reference`` (step QoS), on each new ``/clock``: the progress advances by the elapsed
-  simulation time unless the reference is held (kept in integer nanoseconds, so it is exact); the
+* ``/reference`` (step QoS), once per step: for step k + 1 on the ``supervisor/state`` of step k
+  (which settles the hold of step k + 1), or on the ``clock`` of step k + 1 if that comes first
+  (real time, where the supervisor may lag); the progress advances by the elapsed simulation time
+  unless the reference is held (kept in integer nanoseconds, so it is exact); the
   point is ``reference_at(trajectory, t_k, progress, held)`` (while held: the pose at the progress
   with zero velocity and acceleration) written with ``reference_fields``, and ``time_from_start``
   is the progress.
@@ -28,7 +30,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (encode_events, encode_reference, event_status,
+from wmr_common.codec import (encode_events, encode_reference, event_status, leading_stamp_ns,
                               new_reference_message, stamp_ns)
 from wmr_common.conventions import ODOM_FRAME, seconds_to_stamp, yaw_to_quaternion
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
@@ -66,13 +68,19 @@ class TrajectoryGeneratorNode(Node):
         self._next_corner = 0           # index into _corners of the next corner to announce
         self._ended = False
         self.progress = ReferenceProgress()
-        self._clock_ns = None           # stamp of the last /clock handled [ns]
+        self._step_ns = None            # stamp of the newest reference published [ns]
         self.published = 0              # /reference messages
 
         self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
         self._path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._events_pub = self.create_publisher(DiagnosticArray, 'reference_events', LATCHED_QOS)
         self.create_subscription(ClockMsg, 'clock', self._on_clock, STEP_QOS)
+        # The state of step k has settled the hold of step k + 1 (the supervisor calls ~/hold
+        # before it publishes that state), so the reference of k + 1 goes out on it, while the
+        # plant integrates step k: off the critical path of the step (docs/architecture.md).
+        self._period_ns = round(values['control_period'] * 1e9)
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
+                                 STEP_QOS, raw=True)
         self.create_service(SetBool, '~/hold', self._on_hold)
 
         self._msg = new_reference_message()
@@ -109,11 +117,18 @@ class TrajectoryGeneratorNode(Node):
 
     # --- /reference -----------------------------------------------------------------------------
     def _on_clock(self, msg: ClockMsg):
-        t_ns = stamp_ns(msg.clock)
-        if self._clock_ns is not None and t_ns <= self._clock_ns:
+        self._publish_reference(stamp_ns(msg.clock))
+
+    def _on_supervisor_state(self, data: bytes):
+        self._publish_reference(leading_stamp_ns(data) + self._period_ns)
+
+    def _publish_reference(self, t_ns: int):
+        """The reference of step ``t_ns``, once: on the state of the step before or on the clock
+        of this step, whichever comes first (in real time the supervisor may lag)."""
+        if self._step_ns is not None and t_ns <= self._step_ns:
             return  # not a new step
-        self.progress.advance(t_ns - (self._clock_ns if self._clock_ns is not None else 0))
-        self._clock_ns = t_ns
+        self.progress.advance(t_ns - (self._step_ns if self._step_ns is not None else 0))
+        self._step_ns = t_ns
         progress = self.progress.progress
         ref = reference_at(self.trajectory, t_ns * 1e-9, progress, self.progress.held)
         self._reference_pub.publish(encode_reference(t_ns, self.progress.progress_ns, ref, self._msg))
@@ -146,7 +161,7 @@ class TrajectoryGeneratorNode(Node):
         return events
 
     def _publish_events(self, statuses: list[DiagnosticStatus]):
-        self._events_pub.publish(encode_events(self._clock_ns or 0, statuses))
+        self._events_pub.publish(encode_events(self._step_ns or 0, statuses))
 
     # --- ~/hold ---------------------------------------------------------------------------------
     def _on_hold(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
@@ -157,7 +172,7 @@ class TrajectoryGeneratorNode(Node):
             kind = 'hold' if request.data else 'release'
             self._publish_events([event_status(
                 kind, f'reference {state} at progress {progress:.3f} s',
-                {'progress': progress, 'stamp': (self._clock_ns or 0) * 1e-9})])
+                {'progress': progress, 'stamp': (self._step_ns or 0) * 1e-9})])
         response.success = True
         response.message = (f'reference {state} at progress {progress:.9f} s'
                             + ('' if changed else ' (unchanged)'))
