@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Lockstep performance: the graph's step time against bare rclpy publish/subscribe in the same
-# topology, multi-process and single-process, measured in one run (docs/results.md).
-#   scripts/benchmark.sh [--floor-steps N] [--json FILE]
+# The graph's speed: lockstep step time against one middleware round trip (ping-pong) and bare rclpy
+# publish/subscribe in the same topology, deliveries per step, and real time; in one run
+# (multi-process and single-process; docs/results.md, "Performance").
+#   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--json FILE]
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"

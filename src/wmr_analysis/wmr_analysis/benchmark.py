@@ -12,8 +12,8 @@ Prints, side by side:
 - the ratios of the graph to both floors;
 - the middleware deliveries per step (one subscription callback each): for every topic published
   once per step, the number of subscriptions on it while the multi-process graph runs;
-- real time (``--realtime-factor 1``, multi-process, recorded): steps, deadline misses and command
-  timeouts from the plant's summary, and the largest difference of the bag's figures from the
+- real time (``--realtime-factor`` 1 and 0.5, multi-process, recorded): steps, deadline misses and
+  command timeouts from the plant's summary, and the differences of the bag's figures from the
   lockstep bag's.
 
 Step times come from the plant's own wall clock between its first and last advance (its
@@ -164,7 +164,8 @@ with Graph(Path({work!r}), overrides={{'trajectory_generator': {{'trajectory': '
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0])
     parser.add_argument('--floor-steps', type=int, default=5000)
-    parser.add_argument('--no-realtime', action='store_true', help='skip the real-time run')
+    parser.add_argument('--realtime-factors', default='1,0.5', metavar='F,F',
+                        help='the real-time runs, as realtime_factor values (empty: none)')
     parser.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
     args = parser.parse_args(argv)
     root = os.environ.get('WMR_ROOT') or os.getcwd()
@@ -183,15 +184,21 @@ def main(argv=None) -> int:
         f['deliveries_by_topic'] = deliveries
         f['graph_single_ms'], _ = graph_single(work)
         f['pingpong_after_ms'] = pingpong(args.floor_steps)
-        if not args.no_realtime:
-            realtime, _ = graph_run(root, os.path.join(work, 'realtime'), realtime_factor=1.0)
-            f['realtime'] = realtime
+        factors = [float(x) for x in args.realtime_factors.split(',') if x.strip()]
+        if factors:
             base = bag_figures(os.path.join(work, 'multi', 'bag'), config_dir)
-            rt = bag_figures(os.path.join(work, 'realtime', 'bag'), config_dir)
-            f['realtime']['figure_differences'] = {
-                k: (None if base[k] is None or rt[k] is None else abs(rt[k] - base[k]))
+        f['realtime'] = []
+        for factor in factors:
+            out = os.path.join(work, f'realtime-{factor:g}')
+            run, _ = graph_run(root, out, realtime_factor=factor)
+            figures = bag_figures(os.path.join(out, 'bag'), config_dir)
+            run['realtime_factor'] = factor
+            run['steps_per_wall_s'] = factor * 1e3 / period_ms
+            run['completed'] = figures['completed']
+            run['figure_differences'] = {
+                k: (None if base[k] is None or figures[k] is None else abs(figures[k] - base[k]))
                 for k in FIGURES}
-            f['realtime']['completed'] = rt['completed']
+            f['realtime'].append(run)
     f['pingpong_ms'] = 0.5 * (f['pingpong_before_ms'] + f['pingpong_after_ms'])
     for kind in ('multi', 'single'):
         f[f'ratio_{kind}'] = f[f'graph_{kind}_ms'] / f[f'floor_{kind}_ms']
@@ -210,13 +217,13 @@ def main(argv=None) -> int:
     print(f"multi-process graph / ping-pong round trip: {f['ratio_multi_pingpong']:.2f}")
     print(f"deliveries per step (multi-process): {f['deliveries_per_step']} "
           f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
-    if 'realtime' in f:
-        rt = f['realtime']
-        worst = max((v for v in rt['figure_differences'].values() if v is not None), default=None)
-        print(f"real time x1: {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
+    for rt in f['realtime']:
+        diffs = rt['figure_differences']
+        print(f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
+              f"second): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
               f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
-              f"command timeouts, completed {rt['completed']}, largest figure difference from "
-              f"lockstep {worst:.3g}" if worst is not None else 'n/a')
+              f"command timeouts, completed {rt['completed']}; differences from lockstep: "
+              + ', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None))
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:
             json.dump(f, out, indent=2)

@@ -30,7 +30,6 @@ import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
@@ -97,10 +96,11 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        if 'use_sim_time' not in given_parameters(self):
-            # The graph's time is the plant's /clock: log times are simulation times unless the
-            # recorder is explicitly given use_sim_time:=false.
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        # The graph's time is the plant's clock topic: log times are simulation times unless the
+        # recorder is given use_sim_time:=false. The recorder reads that clock itself (below), so
+        # unless use_sim_time is given rclpy's time source, a second subscriber to the clock that
+        # builds a message every step, is not started.
+        self._use_sim_time = bool(given_parameters(self).get('use_sim_time', True))
         values = declare_schema(self, RECORDER_SCHEMA)
         self._wanted = self._requested_topics(values['topics'])
         output = values['output']
@@ -125,7 +125,6 @@ class RecorderNode(Node):
         self._warned: set[str] = set()
         self._waiting_logged = False
         self._finished = False
-        self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         # Simulation time is the newest message on this namespace's clock topic (the plant's),
         # read raw here: rclpy's own time source listens to /clock alone, whatever the namespace.
         self._clock_topic = expand_topic_name('clock', self.get_name(), self.get_namespace())

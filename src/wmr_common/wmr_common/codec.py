@@ -532,7 +532,22 @@ def decode_supervisor_state(msg) -> SupervisorState | None:
 
 def next_controller(msg) -> str:
     """The ``next_controller`` of a /supervisor/state (typed or CDR bytes; ``''`` if it names
-    none): what a controller reads of every state."""
+    none): what a controller reads of every state. From bytes it reads the keys of the
+    ``supervisor`` status only up to that one (the fourth)."""
+    if isinstance(msg, bytes):
+        r = _CdrReader(msg, 'diagnostic_msgs/DiagnosticArray')
+        r.int32(), r.uint32(), r.skip_string()  # header
+        for _ in range(r.uint32()):
+            r.byte()
+            name = r.string()
+            r.skip_string(), r.skip_string()  # message, hardware_id
+            count = r.uint32()
+            for _ in range(count):
+                key = r.string()
+                if name == SUPERVISOR_STATUS and key == 'next_controller':
+                    return r.string()
+                r.skip_string()
+        return ''
     found = supervisor_status(msg)
     if found is not None:
         for key, value in found[3]:

@@ -22,10 +22,10 @@ from typing import Any, Callable, Iterable, Mapping
 import rclpy
 import yaml
 from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from .node_support import events_executor
 from .params import default_config_dir, nested
 
 def config_files(scheme: str = '1', config_dir: str | Path | None = None) -> list[Path]:
@@ -63,7 +63,7 @@ class Graph:
         self.context = Context()
         rclpy.init(args=args, context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = events_executor(self.context)
         self.nodes: list[Node] = []
 
     def add(self, factory: Callable[..., Node], **kwargs) -> Node:

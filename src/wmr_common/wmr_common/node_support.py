@@ -187,6 +187,21 @@ class StopRequest:
         return self.signal is not None
 
 
+def events_executor(context=None):
+    """rclpy's EventsExecutor on ``context`` (default: the default context). Its constructor
+    enables faulthandler on ``sys.stderr``, which fails where that is not a file (pytest's output
+    capture): there it gets the process's own stderr."""
+    saved = sys.stderr
+    try:
+        try:
+            saved.fileno()
+        except (AttributeError, OSError, ValueError):
+            sys.stderr = sys.__stderr__
+        return EventsExecutor(context=context)
+    finally:
+        sys.stderr = saved
+
+
 def spin(executor, context, stop: StopRequest | None = None) -> None:
     """Spin ``executor`` until ``context`` is shut down or ``stop`` is requested.
 
@@ -213,7 +228,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     _COMMAND_LINES[context] = parameter_arguments(args if args is not None else sys.argv)
     node = None
     status = 0
-    executor = EventsExecutor()
+    executor = events_executor()
     try:
         node = factory()
         executor.add_node(node)
