@@ -93,15 +93,16 @@ from rclpy.node import Node
 topics = sys.argv[1:]
 rclpy.init(args=['--ros-args', '--disable-rosout-logs'])
 node = Node('benchmark_graph_count', enable_rosout=False, start_parameter_services=False)
-counts = {}
+counts = dict.fromkeys(topics, 0)
 deadline = time.monotonic() + 120
+started = None
 while time.monotonic() < deadline:
     rclpy.spin_once(node, timeout_sec=0.2)
-    counts = {t: node.count_subscribers('/' + t) for t in topics}
-    if node.count_publishers('/supervisor/state') and node.count_subscribers('/clock') >= 2:
-        time.sleep(2.0)
-        rclpy.spin_once(node, timeout_sec=0.2)
-        counts = {t: node.count_subscribers('/' + t) for t in topics}
+    now = {t: node.count_subscribers('/' + t) for t in topics}
+    counts = {t: max(counts[t], now[t]) for t in topics}
+    if started is None and node.count_publishers('/supervisor/state'):
+        started = time.monotonic()  # the graph steps; the recorder subscribes as it discovers
+    if started is not None and time.monotonic() - started > 8.0:
         break
 print(json.dumps(counts))
 node.destroy_node()
@@ -121,14 +122,18 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
         deliveries = json.loads(subprocess.run(
             [sys.executable, '-c', COUNT_DELIVERIES, *PER_STEP_TOPICS], capture_output=True,
             text=True, timeout=300, check=True).stdout.strip().splitlines()[-1])
-    if run.wait(timeout=3600) != 0:
-        raise RuntimeError(f'run_scenario.sh exited {run.returncode} (logs in {out}/logs)')
+    status = run.wait(timeout=3600)
+    if status != 0 and not realtime_factor:
+        raise RuntimeError(f'run_scenario.sh exited {status} (logs in {out}/logs)')
     with open(os.path.join(out, 'logs', 'plant.log'), encoding='utf-8') as f:
         match = PLANT_SUMMARY.search(f.read())
     steps, timeouts, misses, wall = (int(match.group(1)), int(match.group(3)),
                                      int(match.group(4)), float(match.group(5)))
+    with open(os.path.join(out, 'logs', 'scenario_monitor.log'), encoding='utf-8') as f:
+        verdicts = [line.strip() for line in f if line.startswith('[monitor]')]
     return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1), 'command_timeouts': timeouts,
-            'deadline_misses': misses}, deliveries
+            'deadline_misses': misses, 'exit_status': status,
+            'verdict': verdicts[-1] if verdicts else ''}, deliveries
 
 
 def bag_figures(bag: str, config_dir: str) -> dict:
@@ -175,15 +180,21 @@ def main(argv=None) -> int:
                     f'Python {platform.python_version()}',
          'date': time.strftime('%Y-%m-%d %H:%M')}
     with tempfile.TemporaryDirectory() as work:
-        f['pingpong_before_ms'] = pingpong(args.floor_steps)
-        f['floor_multi_ms'] = floor_multi(args.floor_steps)
-        f['floor_single_ms'] = floor_single(args.floor_steps)
+        def measured(key, value):
+            f[key] = value
+            print(f'[benchmark] {key}: {value}', flush=True)
+            return value
+
+        measured('pingpong_before_ms', pingpong(args.floor_steps))
+        measured('floor_multi_ms', floor_multi(args.floor_steps))
+        measured('floor_single_ms', floor_single(args.floor_steps))
         lockstep, deliveries = graph_run(root, os.path.join(work, 'multi'), count=True)
-        f['graph_multi_ms'], f['graph_steps'] = lockstep['step_ms'], lockstep['steps']
+        measured('graph_multi_ms', lockstep['step_ms'])
+        f['graph_steps'] = lockstep['steps']
         f['deliveries_per_step'] = sum(deliveries.values())
-        f['deliveries_by_topic'] = deliveries
-        f['graph_single_ms'], _ = graph_single(work)
-        f['pingpong_after_ms'] = pingpong(args.floor_steps)
+        measured('deliveries_by_topic', deliveries)
+        measured('graph_single_ms', graph_single(work)[0])
+        measured('pingpong_after_ms', pingpong(args.floor_steps))
         factors = [float(x) for x in args.realtime_factors.split(',') if x.strip()]
         if factors:
             base = bag_figures(os.path.join(work, 'multi', 'bag'), config_dir)
@@ -191,13 +202,18 @@ def main(argv=None) -> int:
         for factor in factors:
             out = os.path.join(work, f'realtime-{factor:g}')
             run, _ = graph_run(root, out, realtime_factor=factor)
-            figures = bag_figures(os.path.join(out, 'bag'), config_dir)
             run['realtime_factor'] = factor
             run['steps_per_wall_s'] = factor * 1e3 / period_ms
-            run['completed'] = figures['completed']
-            run['figure_differences'] = {
+            try:
+                figures = bag_figures(os.path.join(out, 'bag'), config_dir)
+            except Exception as exc:  # noqa: BLE001 - a run that failed may leave no usable bag
+                figures = None
+                print(f'[benchmark] real time x{factor:g}: no figures ({exc})', flush=True)
+            run['completed'] = bool(figures and figures['completed'])
+            run['figure_differences'] = {} if figures is None else {
                 k: (None if base[k] is None or figures[k] is None else abs(figures[k] - base[k]))
                 for k in FIGURES}
+            print(f'[benchmark] real time x{factor:g}: {json.dumps(run)}', flush=True)
             f['realtime'].append(run)
     f['pingpong_ms'] = 0.5 * (f['pingpong_before_ms'] + f['pingpong_after_ms'])
     for kind in ('multi', 'single'):
@@ -222,8 +238,9 @@ def main(argv=None) -> int:
         print(f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
               f"second): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
               f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
-              f"command timeouts, completed {rt['completed']}; differences from lockstep: "
-              + ', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None))
+              f"command timeouts, completed {rt['completed']} ({rt['verdict']}); differences from "
+              "lockstep: " + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None)
+                             or 'n/a'))
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:
             json.dump(f, out, indent=2)
