@@ -19,6 +19,7 @@ import sys
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -368,6 +369,26 @@ def test_edge_to_unknown_mode_exits_non_zero_naming_the_parameter():
     assert len(lines) == 1, done.stderr
     assert "'automaton.edge.corner.to'" in lines[0] and "'nowhere'" in lines[0]
     assert 'Traceback' not in done.stderr
+
+
+def test_an_error_in_a_step_ends_the_supervisor_with_status_1(scheme1):
+    """A bug in the step (here the automaton core raising) must not leave a silent, stalled
+    supervisor: it is logged and the node ends, its exit status 1."""
+    graph, _, fake, supervisor = scheme1
+    assert graph.spin_until(lambda: supervisor.started)
+
+    def broken(stamp, signals):
+        raise ZeroDivisionError('a bug in the automaton')
+
+    supervisor.supervisor.step = broken
+    fake.step(0, odom_msg(0, 0.0, 0.0, 0.0), reference_msg(0, D, 0.0, 0.0, 0.0))
+    try:
+        graph.spin_until(lambda: supervisor.crashed is not None, 10.0, 'the error')
+    except ExternalShutdownException:
+        pass  # the supervisor has shut its context down, as it does in a process of its own
+    assert isinstance(supervisor.crashed, ZeroDivisionError)
+    assert supervisor.exit_status() == 1
+    assert not supervisor.context.ok()
 
 
 def test_supervisor_without_controllers_exits_1_after_a_fault_state():

@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+import traceback
 from typing import Awaitable
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -69,15 +70,19 @@ class _Resumed:
             yield self.future
 
 
-def _drive(coroutine, _done=None) -> None:
+def _drive(coroutine, on_error, _done=None) -> None:
     """Run ``coroutine`` until it awaits a future that is not done, and again once that future is
     done (from the callback that completes it): an event-driven task without the executor's task
-    machinery, which the EventsExecutor of the pinned rclpy does not offer for coroutines."""
+    machinery, which the EventsExecutor of the pinned rclpy does not offer for coroutines. An
+    exception of the coroutine goes to ``on_error`` (a future's callbacks would only log it)."""
     try:
         future = coroutine.send(None)
     except StopIteration:
         return
-    future.add_done_callback(functools.partial(_drive, coroutine))
+    except Exception as exc:  # noqa: BLE001 - handed on, not swallowed
+        on_error(exc)
+        return
+    future.add_done_callback(functools.partial(_drive, coroutine, on_error))
 
 
 class _Unavailable:
@@ -131,6 +136,7 @@ class SupervisorNode(Node):
         self._exit_on_startup_failure = exit_on_startup_failure
         self.transitions: list[TransitionRecord] = []
         self.started = False
+        self.crashed: Exception | None = None
         self._held = False
         self.enabled_controller: str | None = None  # the one this node has enabled, if any
         self._cores: dict[str, object] = {}
@@ -212,7 +218,14 @@ class SupervisorNode(Node):
     # --- the coroutine ---------------------------------------------------------------------------
     def _start(self) -> None:
         self._start_timer.cancel()
-        _drive(self._run())
+        _drive(self._run(), self._on_crash)
+
+    def _on_crash(self, exc: Exception) -> None:
+        """A bug in the step coroutine: log it with its traceback and end the node (status 1)."""
+        self.crashed = exc
+        self.get_logger().error('the supervisor stopped on an error: ' + ''.join(
+            traceback.format_exception(exc)).rstrip())
+        self.context.try_shutdown()
 
     async def _run(self) -> None:
         reason = await self._start_up()
@@ -382,8 +395,9 @@ class SupervisorNode(Node):
             f'(V_end {record.v_end:.6g} vs V_prev_end {previous}, mlf {_flag(record.mlf_held)})')
 
     def exit_status(self) -> int:
-        """0, or EXIT_FAULT if the supervisor entered the fault mode (at start-up or later)."""
-        return EXIT_FAULT if self.supervisor.faulted else 0
+        """0, or EXIT_FAULT if the supervisor entered the fault mode (at start-up or later) or
+        stopped on an error."""
+        return EXIT_FAULT if self.supervisor.faulted or self.crashed is not None else 0
 
     def destroy_node(self) -> None:
         """Destroy the node, then log the count of transitions (after the destruction, so that the
