@@ -157,8 +157,6 @@ class Controller(Joiner):
         self.newest_state, self.ready = -1, set()  # newest state stamp; stamps with all inputs
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
                                  raw=True)
-        self.create_subscription(JointState, 'wheel_torque_cmd', lambda data: None, STEP_QOS,
-                                 raw=True)
 
     def on_state(self, data):
         self.newest_state = max(self.newest_state, _key(data))

@@ -96,7 +96,7 @@ def setup_controller(graph, kind='position', **kwargs):
                             and fake.reference.get_subscription_count() >= 1
                             and fake.wheels.get_subscription_count() >= 1
                             and fake.state.get_subscription_count() >= 1
-                            and controller.count_subscribers('wheel_torque_cmd') >= 2)
+                            and controller.count_subscribers('wheel_torque_cmd') >= 1)
     return controller, fake
 
 

@@ -27,9 +27,11 @@ real time the supervisor may skip steps under load, which is why the newest earl
 exactly that of step k - 1, hands a step over.
 
 While disabled it keeps receiving, so on ``enable(true)`` it can answer at once: if the newest step
-is complete, handed to it and unanswered on ``wheel_torque_cmd``, the node answers it in the
-service callback. That is what gives step 0 its command when the supervisor enables the initial
-controller after the plant has published the first step.
+is complete, handed to it and not yet answered by it, the node answers it in the service callback.
+That is what gives step 0 its command when the supervisor enables the initial controller after the
+plant has published the first step. No other controller can have answered a step handed to this
+one: each state hands the next step to one controller, so the node does not listen to
+``wheel_torque_cmd`` (two deliveries a step fewer).
 """
 from __future__ import annotations
 
@@ -94,15 +96,13 @@ class ControllerNode(Node):
         self._odom_ns = _NO_STAMP
         self._references: dict[int, bytes] = {}
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
-        self._answered_ns = _NO_STAMP  # newest stamp with a command on /wheel_torque_cmd (anyone's)
+        self._answered_ns = _NO_STAMP  # newest stamp this node has answered
         self._states: dict[int, bool] = {}  # stamp -> whether that state names this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
                                  raw=True)
         self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS,
-                                 raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
                                  STEP_QOS, raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -134,11 +134,6 @@ class ControllerNode(Node):
         self.core.observe(ns * 1e-9, rate.right, rate.left, (effort.right, effort.left))
         self._observed_ns = ns
         self._answer()
-
-    def _on_command(self, data: bytes) -> None:
-        ns = leading_stamp_ns(data)
-        if ns > self._answered_ns:
-            self._answered_ns = ns
 
     def _on_supervisor_state(self, data: bytes) -> None:
         self._states[leading_stamp_ns(data)] = next_controller(data) == self.get_name()
