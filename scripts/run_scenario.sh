@@ -164,6 +164,9 @@ LOGS="$OUT/logs"
   echo "/**/trajectory_generator:"
   echo "  ros__parameters:"
   echo "    trajectory: $trajectory"
+  echo "/**/recorder:"   # a section, not -p recorder:output:=, which rcl applies in no namespace
+  echo "  ros__parameters:"
+  echo "    output: '${OUT//\'/\'\'}/bag'"
   if [ -n "$rtf" ]; then
     echo "/**/plant:"
     echo "  ros__parameters:"
@@ -276,7 +279,7 @@ elif ! module_check="$(python -c 'import importlib.util, sys; sys.exit(importlib
 fi
 if [ -z "$no_recorder" ]; then
   use_recorder=1
-  start recorder run_recorder.sh -p "recorder:output:=$OUT/bag"  # a node section: wins over recorder.yaml
+  start recorder run_recorder.sh  # its output: DIR/scenario.yaml, after config/recorder.yaml
   deadline=$(( $(date +%s%N) + RECORDER_READY * 1000000000 ))
   until grep -q 'recording ' "$LOGS/recorder.log" 2>/dev/null; do
     if ! running recorder || [ "$(date +%s%N)" -ge "$deadline" ]; then break; fi

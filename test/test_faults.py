@@ -101,17 +101,19 @@ def odom_until(odom: list, stamp: int) -> list:
     return rows
 
 
-def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, baseline):
+def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
     """Two run_scenario.sh at once with different ROS_DOMAIN_ID (as two test sessions): each domain
     holds one graph (one plant, one supervisor, ...), both complete, and each one's /odom is the
-    unloaded run's, bit for bit: no message crossed over."""
+    offline runner's, bit for bit: no message crossed over. (A 6 m polyline, about 8 s simulated:
+    long enough that both graphs still run while their domains are counted.)"""
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.scenario import load_scenario
+    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0]}}
     domains = domain_id(), domain_id()
     while domains[1] == domains[0]:
         domains = domains[0], domain_id()
-    runs = [ScenarioRun(tmp_path / f'run{i}', d) for i, d in enumerate(domains)]
+    runs = [ScenarioRun(tmp_path / f'run{i}', d, params=params) for i, d in enumerate(domains)]
     try:
-        for run in runs:
-            run.wait_for_sim_time(0.2)
         for domain in domains:
             names = graph_node_names(domain, [n for n in NODES if n != 'recorder'])
             for node in NODES:
@@ -121,6 +123,9 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, basel
     finally:
         for run in runs:
             run.stop()
+    offline = simulate(load_scenario('polyline', '1', extra_files=[str(runs[0].params_file)])).data
+    end = round(offline.t[-1] * 1e9)  # the offline run stops at completion
+    expected = [(round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
     for run in runs:
         assert run.returncode == 0, run.report()
         summary = run.plant_summary()
@@ -128,9 +133,8 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path, basel
         # controller, also at a switch whose incoming controller lags behind (docs/faults.md, fix 9)
         assert summary['invalid'] == 0 and summary['duplicates'] == 0, summary
         assert_recorded_every_step(run, but_last=1)  # 14 processes on 2 cores: seen once
-        assert completion_stamp(run) == completion_stamp(baseline)
-        end = completion_stamp(run)
-        assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
+        assert completion_stamp(run) == end
+        assert [row[:3] for row in odom_until(odom_sequence(run.bag), end)] == expected
     print('two graphs at once: ' + ', '.join(f'{run.wall:.1f} s' for run in runs))
 
 

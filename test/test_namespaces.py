@@ -74,3 +74,31 @@ def test_two_namespaced_graphs_on_one_domain_do_not_see_each_other(tmp_path):
     n = min(len(run.t), len(offline.t))
     assert n >= STEPS - 5
     np.testing.assert_array_equal(run.x[:n], offline.x[:n])
+
+
+def test_run_scenario_runs_a_whole_graph_in_a_namespace(tmp_path):
+    """`run_scenario.sh --namespace robot1`: every node process under /robot1 (the short
+    polyline), the recorder recording that namespace's topics, the bag analysed as any other."""
+    import json
+    import subprocess
+
+    from graph import ROOT, write_parameter_file
+    from scenario_process import SHORT_PATH, domain_id, ros_env
+
+    params = write_parameter_file(tmp_path / 'short.yaml', {
+        '/**/trajectory_generator': {'polyline.waypoints': SHORT_PATH}})
+    out = tmp_path / 'run'
+    done = subprocess.run(['bash', str(ROOT / 'scripts' / 'run_scenario.sh'), '--trajectory',
+                           'polyline', '--scheme', '1', '--namespace', 'robot1', '--out', str(out),
+                           '--params-file', str(params)], capture_output=True, text=True,
+                          timeout=600, cwd=ROOT, env=ros_env(domain_id()))
+    assert done.returncode == 0, done.stdout + done.stderr
+    recorded = set(bag_topics(str(out / 'bag')))
+    assert {'/robot1/clock', '/robot1/odom', '/robot1/reference', '/robot1/wheel_torque_cmd',
+            '/robot1/supervisor/state'} <= recorded
+    assert not any(t in recorded for t in ('/clock', '/odom', '/rosout'))
+    analysis = subprocess.run(['bash', '-c', f'source scripts/env.sh && exec ros2 run wmr_analysis '
+                               f'analyze {out / "bag"} --json'], capture_output=True, text=True,
+                              timeout=120, cwd=ROOT, env=ros_env(domain_id()))
+    figures = json.loads(analysis.stdout.strip().splitlines()[-1])
+    assert figures['completed'] and figures['switch_count'] == 2  # one corner: turn and back
