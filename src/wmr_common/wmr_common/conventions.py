@@ -35,18 +35,6 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def seconds_to_stamp(t: float) -> tuple[int, int]:
-    """(sec, nanosec) of a time in seconds, rounded to the nanosecond."""
-    total = round(t * 1e9)
-    return total // 1_000_000_000, total % 1_000_000_000
-
-
-def step_stamp(step: int, period_ns: int) -> tuple[int, int]:
-    """(sec, nanosec) of step ``step`` for a control period of ``period_ns`` nanoseconds."""
-    total = step * period_ns
-    return total // 1_000_000_000, total % 1_000_000_000
-
-
 @dataclass(frozen=True)
 class Measurement:
     """What a controller or the supervisor knows of the robot at one step: the content of

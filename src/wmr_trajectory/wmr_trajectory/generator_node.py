@@ -31,8 +31,8 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (encode_events, encode_reference, event_status, leading_stamp_ns,
-                              new_reference_message, stamp_ns)
-from wmr_common.conventions import ODOM_FRAME, seconds_to_stamp, yaw_to_quaternion
+                              new_reference_message, set_stamp, stamp_ns)
+from wmr_common.conventions import ODOM_FRAME, yaw_to_quaternion
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
 from wmr_common.protocol import ReferenceProgress
 from wmr_common.shared import SHARED
@@ -105,7 +105,7 @@ class TrajectoryGeneratorNode(Node):
             progress = traj.duration if i == last else at_corner.get((x, y), fraction * traj.duration)
             pose = PoseStamped()
             pose.header.frame_id = ODOM_FRAME
-            pose.header.stamp.sec, pose.header.stamp.nanosec = seconds_to_stamp(progress)
+            set_stamp(pose.header.stamp, round(progress * 1e9))
             if i == last:
                 x, y = traj.goal
             pose.pose.position.x, pose.pose.position.y = float(x), float(y)
