@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A trajectory-tracking controller node NAME, with its ~/enable service: the generic controller
-# executable under the node name NAME, whose section `NAME:` in config/controllers.yaml gives its
+# executable under the node name NAME, whose section `/**/NAME:` in config/controllers.yaml gives its
 # `kind` and that kind's parameters.
 #   scripts/run_controller.sh NAME [ROS arguments...]
 # (scripts/run_position_controller.sh and scripts/run_heading_controller.sh are this script with
