@@ -168,7 +168,8 @@ def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_p
     assert statuses.pop('scenario_monitor') == '5'
     assert set(statuses.values()) == {'0'}, run.report()
     summary = run.plant_summary()
-    assert summary['steps'] >= 1500
+    # the monitor prints t to 0.1 s: when it printed first + 0.5 the plant was at least 0.05 s short
+    assert summary['steps'] >= round((first + 0.45) * 1000)
     assert summary['deadline_misses'] > 0
     wall = float(re.search(r'stepping wall ([\d.]+) s', run.log('plant')).group(1))
     print(f'real time 1x under load: {summary["steps"]} steps in {wall:.1f} s, deadline misses '
