@@ -4,6 +4,9 @@
 # (multi-process and single-process; docs/results.md, "Performance").
 #   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--json FILE]
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
+script_help "$@"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"
 set +u; source "$ROOT/scripts/env.sh"; set -u

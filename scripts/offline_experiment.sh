@@ -5,6 +5,9 @@
 # --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml on both staircases instead
 # of the default 1 and 2.
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
+script_help "$@"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ -z "${WMR_ROOT:-}" ]; then
   [ -d "$ROOT/install" ] || bash "$ROOT/scripts/setup.sh"

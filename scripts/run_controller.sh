@@ -10,7 +10,7 @@
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
-node_help "$@"
+script_help "$@"
 name="${1:-}"
 if [[ ! "$name" =~ ^[A-Za-z_][A-Za-z0-9_]*$ ]]; then
   echo "run_controller.sh: error: the first argument must be the controller's node name (got '$name')" >&2

@@ -8,7 +8,7 @@
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
-node_help "$@"
+script_help "$@"
 scheme=1
 case "${1:-}" in
   --scheme) scheme="${2:-}"; shift 2 || shift ;;

@@ -6,7 +6,11 @@
 #   2. `colcon build --symlink-install` of the packages under src/.
 # Each step is skipped when its inputs have not changed since it last succeeded.
 # Afterwards: `source scripts/env.sh`.
+#   scripts/setup.sh   (WMR_VENV: another venv directory; WMR_PYTHON: another Python 3.11)
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
+script_help "$@"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${WMR_VENV:-$ROOT/.venv}"
 PY="${WMR_PYTHON:-python3}"

@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
 # The whole test suite: unit tests of the cores, in-process and multi-process graph tests.
-# Sets the workspace up first (scripts/setup.sh). Extra arguments go to pytest.
+# Sets the workspace up first (scripts/setup.sh).
+#   scripts/test.sh [PYTEST_ARGS...]   e.g. scripts/test.sh src/wmr_common -k codec
+# Extra arguments go to pytest (its own options: .venv/bin/python -m pytest --help).
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
+script_help "$@"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 bash scripts/setup.sh

@@ -11,23 +11,15 @@
 # override a value of the node's own file use `-p <node>:name:=value` or a further
 # `--params-file` (later files win).
 #
-# node_help ARGS...: with -h or --help among ARGS, prints the usage of the calling script (its
-#   header comment, the lines after `#!` up to the first line that is not a comment) and exits 0.
+# script_help ARGS... (scripts/lib/usage.sh): with -h or --help among ARGS, prints the calling
+#   script's usage and exits 0.
 # node_env: sources scripts/env.sh unless this workspace's environment is active already.
 WMR_SCRIPTS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 WMR_CONFIG="$(cd "$WMR_SCRIPTS/../config" && pwd)"
 WMR_SHARED_FILES=(robot.yaml scenario.yaml)  # = wmr_supervisor.schemes.SHARED_FILES
 
-node_help() {
-  local arg
-  for arg in "$@"; do
-    case "$arg" in
-      -h|--help)
-        sed -n '2,${/^#/!q;s/^# \{0,1\}//;p}' "$0"
-        exit 0 ;;
-    esac
-  done
-}
+# shellcheck disable=SC1091
+source "$WMR_SCRIPTS/lib/usage.sh"
 
 node_env() {
   if [ "${WMR_ROOT:-}" != "$(dirname "$WMR_SCRIPTS")" ] || ! command -v ros2 >/dev/null 2>&1; then
@@ -50,7 +42,7 @@ run_node() {  # run_node PKG EXECUTABLE [OWN_FILE...] -- ARGS...
     shift
   done
   [ $# -gt 0 ] && shift  # the --
-  node_help "$@"
+  script_help "$@"
   node_env
   exec ros2 run "$package" "$executable" --ros-args "${files[@]}" "$@"
 }

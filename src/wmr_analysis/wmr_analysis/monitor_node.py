@@ -34,7 +34,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
                               reference_progress_ns, stamp_ns, supervisor_status)
-from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import reference_finished, run_complete, run_failed
 from wmr_common.params import DOUBLE, Param
 from wmr_common.shared import SHARED, RobotParams, ScenarioParams
@@ -269,7 +269,12 @@ def _exit_status(node: ScenarioMonitorNode) -> int:
 
 
 def main(args=None):
-    return run_node(ScenarioMonitorNode, args, after_spin=_exit_status)
+    return run_node(ScenarioMonitorNode, args, after_spin=_exit_status,
+                    usage=lambda: node_usage(
+                        'wmr_analysis', 'scenario_monitor', __doc__, MONITOR_SCHEMA,
+                        'Exit status: 0 complete, 1 the supervisor reported a fault, 3 P_c did not '
+                        'settle at the goal in time, 4 no new step within wall_timeout, 5 stopped '
+                        'before a verdict.'))
 
 
 if __name__ == '__main__':

@@ -36,7 +36,8 @@ from rclpy.validate_full_topic_name import validate_full_topic_name
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from wmr_common.codec import leading_stamp_ns
-from wmr_common.node_support import EXIT_CONFIG, declare_schema, given_parameters, run_node
+from wmr_common.node_support import (EXIT_CONFIG, declare_schema, given_parameters, node_usage,
+                                     run_node)
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
 from .definitions import MessageDefinition, message_definition, share_lookup
@@ -363,7 +364,8 @@ def main(args=None) -> int:
         return outcome['status']
 
     try:
-        return run_node(RecorderNode, args=args, after_spin=after_spin)
+        return run_node(RecorderNode, args=args, after_spin=after_spin,
+                        usage=lambda: node_usage('wmr_bag', 'recorder', __doc__, RECORDER_SCHEMA))
     except RCLError as exc:
         # A signal that shuts the context down while the executor is between two waits makes
         # rclpy raise RCLError ("context is not valid") instead of ExternalShutdownException.

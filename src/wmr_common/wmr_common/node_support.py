@@ -214,14 +214,54 @@ def spin(executor, context, stop: StopRequest | None = None) -> None:
         executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
+HELP_FLAGS = ('-h', '--help')
+
+
+def node_usage(package: str, executable: str, doc: str | None, schema: Sequence[Param] = (),
+               notes: str = '') -> str:
+    """The ``--help`` text of a node's executable: the ``ros2 run`` line, the first paragraph of
+    the node module's docstring, ``notes``, and the node's own parameters with their defaults (the
+    shared robot, limits, timing and scenario parameters of config/robot.yaml and scenario.yaml are
+    accepted too)."""
+    lines = [f'usage: ros2 run {package} {executable} [--ros-args [--params-file FILE] '
+             '[-p NAME:=VALUE] [-r __node:=NAME] [-r __ns:=/NS] ...]', '']
+    summary = (doc or '').strip().split('\n\n')[0]
+    lines += [' '.join(summary.split()), '']
+    if notes:
+        lines += [notes, '']
+    if schema:
+        lines.append('parameters (the node\'s own; config/ holds their values):')
+        width = max(len(p.name) for p in schema)
+        for p in schema:
+            default = '(required)' if p.default is None else repr(p.default)
+            lines.append(f'  {p.name:<{width}}  {p.type:<12} {default:<14} {p.describe()}')
+        lines.append('')
+    lines.append('The workspace\'s scripts/run_<node>.sh start it with its parameter files '
+                 '(README.md, "Running the nodes"). Exit status 2: a parameter refused (one line '
+                 'naming it).')
+    return '\n'.join(lines)
+
+
+def asks_for_help(args: Sequence[str] | None) -> bool:
+    """Whether the command line (``args``, default ``sys.argv[1:]``) holds ``-h`` or ``--help``
+    outside the ROS arguments' values."""
+    args = list(sys.argv[1:] if args is None else args)
+    return any(a in HELP_FLAGS for a in args)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             after_spin: Callable[[Node], int] | None = None) -> int:
+             after_spin: Callable[[Node], int] | None = None,
+             usage: str | Callable[[], str] | None = None) -> int:
     """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up.
 
-    A :class:`ConfigError` raised by ``factory`` is printed as one line and gives status 2. SIGINT
-    and SIGTERM end the spin (:class:`StopRequest`) and give status 0 (or what ``after_spin``
-    returns); ``after_spin`` runs with the context still up.
+    With ``-h`` or ``--help`` on the command line, prints ``usage`` (:func:`node_usage`) and returns
+    0 without starting anything. A :class:`ConfigError` raised by ``factory`` is printed as one line
+    and gives status 2. SIGINT and SIGTERM end the spin (:class:`StopRequest`) and give status 0 (or
+    what ``after_spin`` returns); ``after_spin`` runs with the context still up.
     """
+    if usage is not None and asks_for_help(args if args is None else args[1:]):
+        print(usage() if callable(usage) else usage)
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest().install()
     context = rclpy.get_default_context()

@@ -46,11 +46,11 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_odom, decode_reference, decode_wheel_states,
                               encode_torque_command, leading_stamp_ns, next_controller, stamp_ns)
-from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
+from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, node_usage, run_node
 from wmr_common.params import ConfigError
 from wmr_common.shared import SHARED
 
-from .controllers import controller_schema, controller_values, make_controller
+from .controllers import controller_schema, controller_values, kinds, make_controller
 
 _NO_STAMP = -1
 _STATES_KEPT = 64  # recent supervisor/state stamps (and whether they name this node)
@@ -184,7 +184,22 @@ class ControllerNode(Node):
 def main_for(kind: str | None, args=None) -> int:
     """``main`` of an executable that runs the ``kind`` controller (None: the kind the ``kind``
     parameter names); returns the exit status."""
-    return run_node(lambda: ControllerNode(kind=kind), args)
+    executable = {None: 'controller', 'position': 'position_controller',
+                  'heading': 'heading_controller'}.get(kind, 'controller')
+    return run_node(lambda: ControllerNode(kind=kind), args, usage=lambda: _usage(executable, kind))
+
+
+def _usage(executable: str, kind: str | None) -> str:
+    shown = (kind,) if kind else kinds()
+    notes = ('The node runs the controller kind its `kind` parameter names (registered kinds: '
+             f"{', '.join(kinds())}); its section is /**/<node>: of config/controllers.yaml, so "
+             'the node name chooses it: -r __node:=NAME (scripts/run_controller.sh NAME).')
+    schema = tuple(p for k in shown for p in controller_schema(k)[1:])
+    names = {}
+    for p in schema:
+        names.setdefault(p.name, p)
+    return node_usage('wmr_controllers', executable, __doc__,
+                      (controller_schema(shown[0])[0],) + tuple(names.values()), notes)
 
 
 def main(args=None) -> int:

@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 
 from wmr_common.codec import (CodecError, decode_torque_command, encode_odom, encode_wheel_states,
                               leading_stamp_ns, set_stamp)
-from wmr_common.node_support import STEP_QOS, declare_schema, run_node
+from wmr_common.node_support import STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.shared import SHARED
 
 from .model import OMEGA_L, OMEGA_R, THETA_L, THETA_R, odom_fields
@@ -252,7 +252,8 @@ def _log_summary(node: PlantNode) -> int:
 
 
 def main(args=None):
-    return run_node(PlantNode, args, after_spin=_log_summary)
+    return run_node(PlantNode, args, after_spin=_log_summary,
+                    usage=lambda: node_usage('wmr_dynamics_sim', 'plant', __doc__, PLANT_SCHEMA))
 
 
 if __name__ == '__main__':

@@ -41,13 +41,14 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (SupervisorState, decode_odom, decode_reference,
                               encode_supervisor_state, leading_stamp_ns)
-from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
+from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, node_usage, run_node
 from wmr_common.params import ConfigError
 from wmr_common.protocol import RESET_HOLD, RESETS
 from wmr_common.shared import SHARED
 from wmr_controllers.controllers import controller_schema, controller_values, make_controller
 
-from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
+from .automaton import (SUPERVISOR_STATIC_SCHEMA, Decision, Supervisor, TransitionRecord,
+                        load_automaton, supervisor_schema)
 from .signals import SignalComputer, signal_names
 
 # Exit status after a fault (a start-up that could not complete, or a fault during the run).
@@ -504,4 +505,8 @@ class SupervisorNode(Node):
 
 def main(args=None) -> int:
     return run_node(lambda: SupervisorNode(exit_on_startup_failure=True), args,
-                    after_spin=SupervisorNode.exit_status)
+                    after_spin=SupervisorNode.exit_status,
+                    usage=lambda: node_usage(
+                        'wmr_supervisor', 'supervisor', __doc__, SUPERVISOR_STATIC_SCHEMA,
+                        'The automaton (automaton.*) comes from a scheme file config/supervisor_<NAME>.yaml '
+                        '(scripts/run_supervisor.sh --scheme NAME; docs/architecture.md, "Schemes").'))

@@ -33,7 +33,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_common.codec import (encode_events, encode_reference, event_status, leading_stamp_ns,
                               new_reference_message, set_stamp, stamp_ns)
 from wmr_common.conventions import ODOM_FRAME, yaw_to_quaternion
-from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_node
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import ReferenceProgress
 from wmr_common.shared import SHARED
 
@@ -180,7 +180,8 @@ class TrajectoryGeneratorNode(Node):
 
 
 def main(args=None):
-    return run_node(TrajectoryGeneratorNode, args)
+    return run_node(TrajectoryGeneratorNode, args, usage=lambda: node_usage(
+        'wmr_trajectory', 'trajectory_generator', __doc__, TRAJECTORY_SCHEMA))
 
 
 if __name__ == '__main__':
