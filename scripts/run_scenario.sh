@@ -21,7 +21,10 @@ signal.signal(signal.SIGINT, signal.SIG_DFL)
 os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
 fi
 SCRIPTS="$ROOT/scripts"
-STOP_TIMEOUT=10        # s each node is given to exit after SIGINT, then SIGKILL
+STOP_TIMEOUT=2         # s the plant, then the other nodes together, are given to exit after SIGINT,
+                       # then SIGKILL (a node stops within 0.1 s of SIGINT: node_support.SPIN_SLICE)
+RECORDER_STOP_TIMEOUT=10  # s the recorder, last, is given to write what it still holds and close
+                          # the bag
 RECORDER_READY=15      # s the recorder is given to report that it records
 GRAPH_READY=30         # s the nodes are given to offer their services before the supervisor starts
 FAULT_GRACE=30         # s a run goes on after a node stopped mid-run, for the monitor's verdict
@@ -152,6 +155,11 @@ while IFS= read -r name; do
     || usage_error "scheme $scheme: a mode's controller '$name' is not a node name"
   CONTROLLERS+=("$name")
 done <<< "$listed"
+# A section of a --params-file that applies to no node of this graph (a misspelt node name) would be
+# ignored by rcl: refuse it.
+checked="$(python -m wmr_analysis.scenario check --scheme "$scheme" --namespace "/$namespace" \
+  --config "$ROOT/config" "${controller_files[@]+"${controller_files[@]}"}" 2>&1)" \
+  || { echo "[run_scenario] error: ${checked#scenario: error: }" >&2; exit 2; }
 
 # --- the run directory -----------------------------------------------------------------------------
 mkdir -p "$out/logs" || { echo "[run_scenario] error: cannot create '$out'" >&2; exit 2; }
@@ -189,6 +197,7 @@ set -m
 declare -A PID=() STATUS=() KILLED=()
 STARTED=()          # node names in start order
 STOPPING=0
+STOP_WALL=?
 
 start() {  # start NAME SCRIPT [ARGS...]: SCRIPT ARGS PARAMS, output to logs/NAME.log
   local name="$1" script="$2"; shift 2
@@ -212,17 +221,18 @@ collect() {  # collect NAME: wait for its exit status (once)
   fi
 }
 
-stop_group() {  # stop_group NAME...: SIGINT to each, wait up to STOP_TIMEOUT s, then SIGKILL
-  local name deadline
+stop_group() {  # stop_group TIMEOUT NAME...: SIGINT to each, wait up to TIMEOUT s, then SIGKILL
+  local name deadline timeout="$1"
+  shift
   for name in "$@"; do running "$name" && kill -INT "${PID[$name]}" 2>/dev/null; done
-  deadline=$(( $(date +%s%N) + STOP_TIMEOUT * 1000000000 ))
+  deadline=$(( $(date +%s%N) + timeout * 1000000000 ))
   for name in "$@"; do
     [ -n "${PID[$name]:-}" ] || continue
     while running "$name" && [ "$(date +%s%N)" -lt "$deadline" ]; do sleep 0.1; done
     if running "$name"; then
       kill -KILL "${PID[$name]}" 2>/dev/null
-      KILLED[$name]=1
-      echo "[run_scenario] $name did not exit within ${STOP_TIMEOUT} s of SIGINT: killed" >&2
+      KILLED[$name]=$timeout
+      echo "[run_scenario] $name did not exit within ${timeout} s of SIGINT: killed" >&2
     fi
     collect "$name"
   done
@@ -232,14 +242,16 @@ stop_all() {  # the plant first (no new steps), then the others, the recorder la
   [ "$STOPPING" = 1 ] && return
   STOPPING=1
   [ -n "${grace_pid:-}" ] && kill "$grace_pid" 2>/dev/null  # the timer of --fault-grace
-  local name others=()
-  [ -n "${PID[plant]:-}" ] && stop_group plant
+  local name others=() stop_start
+  stop_start=$(date +%s%N)
+  [ -n "${PID[plant]:-}" ] && stop_group "$STOP_TIMEOUT" plant
   for name in "${STARTED[@]+"${STARTED[@]}"}"; do
     case "$name" in plant|recorder) ;; *) others+=("$name") ;; esac
   done
-  [ ${#others[@]} -gt 0 ] && stop_group "${others[@]}"
-  [ -n "${PID[recorder]:-}" ] && stop_group recorder
+  [ ${#others[@]} -gt 0 ] && stop_group "$STOP_TIMEOUT" "${others[@]}"
+  [ -n "${PID[recorder]:-}" ] && stop_group "$RECORDER_STOP_TIMEOUT" recorder
   wait 2>/dev/null  # the monitor's tee
+  STOP_WALL="$(awk -v ns="$(( $(date +%s%N) - stop_start ))" 'BEGIN { printf "%.1f", ns / 1e9 }')"
 }
 
 status_line() {
@@ -360,7 +372,7 @@ monitor_meaning() {
   esac
 }
 
-failed=0 refused=0
+failed=0 refused=0 slow=()
 for name in "${STARTED[@]}"; do
   if [ "${STATUS[$name]}" = 2 ] && [ -z "${KILLED[$name]:-}" ]; then
     echo "[run_scenario] $name refused its parameters: $(refusal "$name")" >&2
@@ -374,8 +386,12 @@ fi
 if [ "$refused" = 0 ]; then  # after a refusal, the others' statuses are its consequence
   for name in "${STARTED[@]}"; do
     st="${STATUS[$name]}"
-    if [ -n "${KILLED[$name]:-}" ]; then
-      echo "[run_scenario] $name: killed (SIGKILL) after ${STOP_TIMEOUT} s; last lines of logs/$name.log:" >&2
+    if [ -n "${KILLED[$name]:-}" ] && [ "$complete" = 1 ] && [ "$name" != recorder ]; then
+      # The verdict is the monitor's, on what was recorded; a node slow to stop after it does not
+      # change it (the recorder does: its bag would not be closed).
+      slow+=("$name")
+    elif [ -n "${KILLED[$name]:-}" ]; then
+      echo "[run_scenario] $name: killed (SIGKILL) after ${KILLED[$name]} s; last lines of logs/$name.log:" >&2
       tail -n 15 "$LOGS/$name.log" | sed 's/^/    /' >&2
       failed=1
     elif [ "$name" = scenario_monitor ] && [ "$st" != 0 ]; then
@@ -398,7 +414,10 @@ wall="$(awk -v ns="$wall_ns" 'BEGIN { printf "%.1f", ns / 1e9 }')"
 if [ "$complete" = 1 ] && [ "$failed" = 0 ] && [ "$refused" = 0 ]; then
   where="logs in $LOGS"
   [ "$use_recorder" = 1 ] && where+=", bag $OUT/bag"
-  say "complete in $wall s of wall time; $where"
+  say "complete in $wall s of wall time (the graph stopped in ${STOP_WALL} s); $where"
+  for name in "${slow[@]+"${slow[@]}"}"; do
+    say "note: $name was slow to stop after the run had completed (killed after ${KILLED[$name]} s of SIGINT); the verdict and the bag stand"
+  done
   exit 0
 fi
 if [ "$refused" = 1 ]; then

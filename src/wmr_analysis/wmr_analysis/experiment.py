@@ -22,7 +22,7 @@ import time
 from wmr_common.params import ConfigError
 from wmr_supervisor.schemes import scheme_file
 
-from .metrics import METRIC_KEYS
+from .metrics import METRIC_KEYS, incompletion_reason
 from .offline_runner import run_metrics
 from .report import comparison_table, print_table, write_report
 from .scenario import default_config_dir, load_scenario
@@ -46,16 +46,26 @@ def schemes_title(schemes) -> str:
     return ' and '.join([', '.join(names[:-1]), names[-1]] if len(names) > 1 else names)
 
 
-def offline_runs(config_dir: str, extra=(), runs=None, progress=print):
+def offline_runs(config_dir: str, extra=(), runs=None, progress=print, variant: str | None = None):
+    """Each of ``runs`` offline with the parameter files ``extra`` after the configuration; a
+    ``variant``'s figures carry its name (``variant``) and, for a run that does not complete, why
+    (``note``)."""
     runs = experiment_runs() if runs is None else runs
     metrics, data = [], []
+    label = f'variant {variant}: ' if variant else ''
     for trajectory, scheme in runs:
         started = time.perf_counter()
         cfg = load_scenario(trajectory, scheme, config_dir, extra)
         m, run = run_metrics(cfg)
-        progress(f'[offline] {trajectory:6s} scheme {scheme}: '
-                 f"{'complete' if m['completed'] else 'NOT complete'} at "
-                 f"t={run.data.t[-1]:.2f} s of simulated time, {time.perf_counter() - started:.1f} s wall")
+        why = incompletion_reason(run.data, cfg.scenario.goal_tolerance)
+        if variant:
+            m['variant'] = variant
+        if why:
+            m['note'] = f'not complete: {why}'
+        verdict = (f'complete at t={m["completion_time_s"]:.2f} s' if m['completed']
+                   else f'NOT complete: {why}')
+        progress(f'[offline] {label}{trajectory:6s} scheme {scheme}: {verdict} '
+                 f'({run.data.t[-1]:.2f} s simulated, {time.perf_counter() - started:.1f} s wall)')
         metrics.append(m)
         data.append(run.data)
     return metrics, data
@@ -80,23 +90,27 @@ def convergence(base: list[dict], half: list[dict]) -> tuple[str, float]:
     return '\n'.join(lines), worst
 
 
-def run_offline(out: str, config_dir: str, with_variants: bool = True, schemes=SCHEMES) -> int:
+def run_offline(out: str, config_dir: str, with_variants: bool = True, schemes=SCHEMES,
+                extra=()) -> int:
+    """The offline experiment into ``out``; ``extra``: parameter files after the configuration
+    (each variant's own file comes after them, so the variant's change holds)."""
     os.makedirs(out, exist_ok=True)
     runs = experiment_runs(schemes)
+    extra = list(extra)
     started = time.perf_counter()
-    metrics, data = offline_runs(config_dir, runs=runs)
+    metrics, data = offline_runs(config_dir, extra, runs=runs)
     elapsed = time.perf_counter() - started
     notes = [f'Offline runner, {elapsed:.1f} s wall for the {len(runs)} runs.']
     summary = {'main': metrics, 'wall_time_s': elapsed}
     if with_variants:
         for name, text in VARIANTS.items():
             variant = os.path.join(config_dir, 'variants', f'{name}.yaml')
-            vm, _ = offline_runs(config_dir, [variant], runs)
+            vm, _ = offline_runs(config_dir, extra + [variant], runs, variant=name)
             summary[name] = vm
             notes += ['', f'## Variant: {text} (`config/variants/{name}.yaml`)', '',
                       comparison_table(vm)]
         half_file = os.path.join(config_dir, 'variants', 'half_period.yaml')
-        hm, _ = offline_runs(config_dir, [half_file], runs)
+        hm, _ = offline_runs(config_dir, extra + [half_file], runs, variant='half_period')
         table, worst = convergence(metrics, hm)
         summary['half_period'] = hm
         summary['convergence_worst_relative_change'] = worst
@@ -173,6 +187,9 @@ def main(argv=None) -> int:
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     off.add_argument('--no-variants', action='store_true', help='only the main runs')
+    off.add_argument('--params-file', action='append', default=[], metavar='FILE', dest='extra',
+                     help='a further ROS 2 parameter file for every node, as run_scenario.sh '
+                     'takes it (repeatable)')
     graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
     graph.add_argument('--out', required=True, help='report directory')
     graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
@@ -190,7 +207,10 @@ def main(argv=None) -> int:
         if args.mode == 'graph':
             root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
             return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes)
-        return run_offline(args.out, config_dir, not args.no_variants, schemes)
+        for path in args.extra:
+            if not os.path.isfile(path):
+                raise ConfigError(path, 'no such parameter file')
+        return run_offline(args.out, config_dir, not args.no_variants, schemes, args.extra)
     except ConfigError as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2

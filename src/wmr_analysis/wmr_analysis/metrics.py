@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_common.protocol import run_complete
+from wmr_common.protocol import reference_finished, run_complete
 from wmr_trajectory.geometry import corner_overshoot, distance_to_polyline
 
 METRIC_KEYS = ('completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
@@ -89,6 +89,21 @@ def completion_index(run: RunData, goal_tolerance: float) -> int | None:
     distance = np.hypot(pc[:, 0] - run.goal[0], pc[:, 1] - run.goal[1])
     hits = np.flatnonzero(run_complete(run.progress, run.duration, distance, goal_tolerance))
     return int(hits[0]) if hits.size else None
+
+
+def incompletion_reason(run: RunData, goal_tolerance: float) -> str | None:
+    """Why ``run`` did not complete (None if it did): the reference never finished (it was held:
+    a turn that did not end), or it finished and P_c did not come within ``goal_tolerance`` of the
+    goal before the run was given up (``scenario.settle_time`` later)."""
+    if completion_index(run, goal_tolerance) is not None:
+        return None
+    pc = run.pc[-1]
+    distance = float(np.hypot(pc[0] - run.goal[0], pc[1] - run.goal[1]))
+    if not reference_finished(run.progress[-1], run.duration):
+        return (f'the reference never finished (held at progress {run.progress[-1]:.2f} s of '
+                f'{run.duration:.2f} s at t={run.t[-1]:.2f} s: a turn that did not end)')
+    return (f'P_c was still {distance:.3f} m from the goal (tolerance {goal_tolerance:g} m) at '
+            f't={run.t[-1]:.2f} s, when the run was given up')
 
 
 def compute_metrics(run: RunData, goal_tolerance: float, corner_window: float) -> dict:

@@ -41,16 +41,20 @@ def comparison_table(metrics: Sequence[dict]) -> str:
     header = ('| trajectory | scheme | time [s] | paper [s] | avg speed [m/s] | paper [m/s] | '
               'max overshoot [m] | RMS path error [m] | switches | MLF held | max v [m/s] | '
               'max lat. acc. [m/s²] | max ang. acc. [rad/s²] |')
+    notes = any(m.get('note') for m in metrics)
+    if notes:
+        header += ' note |'
     lines = [header, '|' + '---|' * (header.count('|') - 1)]
     for m in metrics:
         paper = PAPER.get((m['trajectory'], m['scheme']), {})
+        scheme = str(m['scheme']) + (f" ({m['variant']})" if m.get('variant') else '')
         lines.append('| ' + ' | '.join([
-            m['trajectory'], str(m['scheme']), _fmt(m['completion_time_s'], 2),
+            m['trajectory'], scheme, _fmt(m['completion_time_s'], 2),
             _fmt(paper.get('completion_time_s'), 1), _fmt(m['average_speed_mps']),
             _fmt(paper.get('average_speed_mps')), _fmt(m['max_corner_overshoot_m']),
             _fmt(m['rms_path_error_m']), str(m['switch_count']), _fmt(m['mlf_condition_held']),
             _fmt(m['max_speed_mps']), _fmt(m['max_lateral_accel_mps2']),
-            _fmt(m['max_angular_accel_radps2'])]) + ' |')
+            _fmt(m['max_angular_accel_radps2'])] + ([m.get('note', '')] if notes else [])) + ' |')
     return '\n'.join(lines)
 
 

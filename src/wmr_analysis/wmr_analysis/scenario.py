@@ -12,13 +12,14 @@ import os
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from wmr_common.params import SHARED_FILES, default_config_dir, load_parameter_files, validate
+from wmr_common.params import (SHARED_FILES, ConfigError, check_sections_apply, default_config_dir,
+                               load_parameter_files, read_parameter_file, validate)
 from wmr_common.protocol import RESETS
 from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
 from wmr_controllers.controllers import TrackingController, controller_values, make_controller
 from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
 from wmr_supervisor.automaton import Automaton, load_automaton, supervisor_schema
-from wmr_supervisor.schemes import scheme_file
+from wmr_supervisor.schemes import controllers_of, scheme_file
 from wmr_supervisor.signals import signal_names
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, Trajectory, make_trajectory
 
@@ -27,6 +28,24 @@ NODE_FILES = {
     'trajectory_generator': ('trajectory.yaml',),
     'supervisor': (),  # the scheme's file (wmr_supervisor.schemes)
 }
+# The nodes of a run's graph besides the controllers its automaton names (scripts/run_scenario.sh).
+GRAPH_NODES = ('plant', 'trajectory_generator', 'supervisor', 'recorder', 'scenario_monitor')
+
+
+def check_extra_files(scheme: str, config_dir: str, extra_files: Sequence[str],
+                      namespace: str = '/') -> list[str]:
+    """The nodes a section of ``extra_files`` may name: those of the graph of ``scheme``
+    (:data:`GRAPH_NODES` and the scheme's controllers) and every controller node
+    config/controllers.yaml defines (so one file serves every scheme, as config/variants/ do). A
+    section that applies to none of them is refused (ConfigError), as a misspelt node name would
+    otherwise be ignored."""
+    nodes = list(GRAPH_NODES) + controllers_of(scheme, config_dir, extra_files)
+    for section in read_parameter_file(os.path.join(config_dir, 'controllers.yaml')):
+        name = section.rstrip('/').rsplit('/', 1)[-1]
+        if name not in nodes and '*' not in name:
+            nodes.append(name)
+    check_sections_apply(extra_files, nodes, namespace)
+    return nodes
 
 
 @dataclass
@@ -68,6 +87,7 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
     Raises ConfigError naming the node and the parameter (``scheme`` for an unknown scheme).
     """
     config_dir = config_dir or default_config_dir()
+    check_extra_files(scheme, config_dir, extra_files)
     files = {node: node_files(config_dir, node, scheme, extra_files) for node in NODE_FILES}
 
     plant_values = _values(files['plant'], 'plant', PLANT_SCHEMA)
@@ -91,3 +111,30 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
     return ScenarioConfig(trajectory, scheme, plant.period, robot, limits, scenario, plant, traj,
                           automaton, (sup_values['mlf.abs_tolerance'], sup_values['mlf.rel_tolerance']),
                           controllers, files)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m wmr_analysis.scenario check --scheme NAME [--namespace NS] [--params-file F ...]``:
+    the check scripts/run_scenario.sh makes of its --params-file files before it starts a node."""
+    import argparse
+    import sys
+    parser = argparse.ArgumentParser(prog='python -m wmr_analysis.scenario',
+                                     description='Checks the extra parameter files of a run.')
+    sub = parser.add_subparsers(dest='command', required=True)
+    check = sub.add_parser('check', help='refuse a section that applies to no node of the graph')
+    check.add_argument('--scheme', required=True)
+    check.add_argument('--namespace', default='/')
+    check.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')
+    check.add_argument('--params-file', action='append', default=[])
+    args = parser.parse_args(argv)
+    try:
+        check_extra_files(args.scheme, args.config or default_config_dir(), args.params_file,
+                          '/' + args.namespace.strip('/'))
+    except ConfigError as exc:
+        print(f'scenario: error: {exc}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -4,6 +4,7 @@ one message and a non-zero status.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import weakref
@@ -251,13 +252,20 @@ def asks_for_help(args: Sequence[str] | None) -> bool:
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              after_spin: Callable[[Node], int] | None = None,
-             usage: str | Callable[[], str] | None = None) -> int:
+             usage: str | Callable[[], str] | None = None, exit_process: bool = True) -> int:
     """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up.
 
     With ``-h`` or ``--help`` on the command line, prints ``usage`` (:func:`node_usage`) and returns
     0 without starting anything. A :class:`ConfigError` raised by ``factory`` is printed as one line
     and gives status 2. SIGINT and SIGTERM end the spin (:class:`StopRequest`) and give status 0 (or
     what ``after_spin`` returns); ``after_spin`` runs with the context still up.
+
+    With ``exit_process`` (a node's executable), the process ends as soon as the node, its executor
+    and the context are shut down: stdout and stderr are flushed and ``os._exit`` skips the
+    interpreter's finalisation, which tears down every imported module and took about a second of
+    wall time per node on the loaded 2-core machine (so that a graph's nodes did not stop within
+    their stop timeout). Nothing is lost by it: every file a node writes (the recorder's bag) is
+    closed in ``after_spin`` or ``destroy_node``, before this point.
     """
     if usage is not None and asks_for_help(args if args is None else args[1:]):
         print(usage() if callable(usage) else usage)
@@ -292,9 +300,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
                 status = after_spin(node)
             node.destroy_node()
         rclpy.try_shutdown()
+        context.destroy()
+    if exit_process:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
     return status
 
 
 def _program() -> str:
-    import os
     return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else 'node'

@@ -258,3 +258,18 @@ def load_parameter_files(paths: Sequence[str], node_name: str, namespace: str = 
         if section_matches(section, node_name, namespace):
             merged.update(values)
     return merged
+
+
+def check_sections_apply(paths: Sequence[str], nodes: Sequence[str], namespace: str = '/') -> None:
+    """Refuse a section of the parameter files ``paths`` that applies to none of the nodes named
+    ``nodes`` in ``namespace`` (:func:`section_matches`): rcl would give it to no node, so a misspelt
+    node name (``positon_controller:``) or a pattern that matches nothing would be ignored in
+    silence. Raises :class:`ConfigError` naming the file and the section."""
+    for path in paths:
+        for section in read_parameter_file(path):
+            if not any(section_matches(section, node, namespace) for node in nodes):
+                where = f' in namespace {namespace}' if namespace.strip('/') else ''
+                error = ConfigError(section, f"applies to no node{where}; the nodes are "
+                                    f"{', '.join(nodes)} (a misspelt node name?)")
+                error.args = (f'{path}: section {section!r} {error.reason}',)
+                raise error
