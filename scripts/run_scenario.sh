@@ -21,7 +21,7 @@ signal.signal(signal.SIGINT, signal.SIG_DFL)
 os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
 fi
 SCRIPTS="$ROOT/scripts"
-STOP_TIMEOUT=2         # s the plant, then the other nodes together, are given to exit after SIGINT,
+STOP_TIMEOUT=3         # s the plant, then the other nodes together, are given to exit after SIGINT,
                        # then SIGKILL (a node stops within 0.1 s of SIGINT: node_support.SPIN_SLICE)
 RECORDER_STOP_TIMEOUT=10  # s the recorder, last, is given to write what it still holds and close
                           # the bag

@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 
 from wmr_common.params import ConfigError
-from wmr_supervisor.schemes import scheme_file
 
 from .metrics import METRIC_KEYS, incompletion_reason
 from .offline_runner import run_metrics
@@ -35,9 +35,9 @@ VARIANTS = {
 }
 
 
-def experiment_runs(schemes=SCHEMES) -> list[tuple[str, str]]:
+def experiment_runs(schemes=SCHEMES, trajectories=TRAJECTORIES) -> list[tuple[str, str]]:
     """The (trajectory, scheme) pairs of the experiment: every scheme on each staircase."""
-    return [(trajectory, scheme) for trajectory in TRAJECTORIES for scheme in schemes]
+    return [(trajectory, scheme) for trajectory in trajectories for scheme in schemes]
 
 
 def schemes_title(schemes) -> str:
@@ -91,11 +91,11 @@ def convergence(base: list[dict], half: list[dict]) -> tuple[str, float]:
 
 
 def run_offline(out: str, config_dir: str, with_variants: bool = True, schemes=SCHEMES,
-                extra=()) -> int:
+                extra=(), trajectories=TRAJECTORIES) -> int:
     """The offline experiment into ``out``; ``extra``: parameter files after the configuration
     (each variant's own file comes after them, so the variant's change holds)."""
     os.makedirs(out, exist_ok=True)
-    runs = experiment_runs(schemes)
+    runs = experiment_runs(schemes, trajectories)
     extra = list(extra)
     started = time.perf_counter()
     metrics, data = offline_runs(config_dir, extra, runs=runs)
@@ -128,31 +128,122 @@ def run_offline(out: str, config_dir: str, with_variants: bool = True, schemes=S
     return 0
 
 
-def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES) -> int:
-    """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags."""
-    import subprocess
+class Interrupted(Exception):
+    """SIGINT or SIGTERM reached the experiment (``signum``)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _Scenario:
+    """``scripts/run_scenario.sh`` as a child process that a signal to the experiment stops in
+    order: SIGINT and SIGTERM are passed on to it (a terminal's Ctrl-C reaches it too, in the same
+    process group; it ignores a second one), and the experiment waits for it to stop its nodes and
+    close its bag, never killing it, then raises :class:`Interrupted`."""
+
+    def __init__(self):
+        self.child = None
+        self.signum = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, _frame):
+        first = self.signum is None
+        self.signum = self.signum or signum
+        if self.child is not None and self.child.poll() is None:
+            if first:
+                self.child.send_signal(signal.SIGINT)
+        else:
+            raise Interrupted(signum)  # between runs, or in the offline comparison
+
+    def run(self, args, timeout: float) -> int:
+        import subprocess
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+        self.child = subprocess.Popen(args)
+        try:
+            status = self.child.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.child.send_signal(signal.SIGINT)
+            status = self.child.wait()
+        finally:
+            self.child = None
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+        return status
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    return f'{seconds // 60} min {seconds % 60:02d} s' if seconds >= 60 else f'{seconds} s'
+
+
+def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES,
+              extra=(), trajectories=TRAJECTORIES) -> int:
+    """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags. SIGINT
+    or SIGTERM stops the current run's graph (its bag is closed), writes the report of the runs that
+    completed and returns 130 (143 for SIGTERM)."""
     from .analyze import analyze_bag, check_mlf, mlf_tolerances
     os.makedirs(out, exist_ok=True)
     print(f'[experiment] report folder: {out}', flush=True)
     metrics, data, failures, walls = [], [], [], {}
-    runs = experiment_runs(schemes)
-    for i, (trajectory, scheme) in enumerate(runs, 1):
-        run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
-        print(f'[experiment] run {i}/{len(runs)}: {trajectory}, scheme {scheme} -> {run_dir}', flush=True)
-        started = time.perf_counter()
-        status = subprocess.call(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'),
-                                  '--trajectory', trajectory, '--scheme', scheme,
-                                  '--out', run_dir], timeout=timeout)
-        walls[f'{trajectory}-{scheme}'] = time.perf_counter() - started
-        if status != 0:
-            failures.append(f'{trajectory} scheme {scheme}: run_scenario.sh exited {status}')
-            continue
-        run, m = analyze_bag(os.path.join(run_dir, 'bag'), config_dir, trajectory, scheme)
-        m['mlf_verified'], _ = check_mlf(run.transitions, *mlf_tolerances(config_dir, scheme))
-        metrics.append(m)
-        data.append(run)
-    print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
-    offline, _ = offline_runs(config_dir, runs=runs, progress=lambda line: print(line, flush=True))
+    runs = experiment_runs(schemes, trajectories)
+    extra = [os.path.abspath(path) for path in extra]
+    # The reference's duration of each run, to estimate the time left from the wall time per
+    # simulated second of the runs so far (a run also turns on the spot, so this is a lower bound).
+    expected = [load_scenario(t, s, config_dir, extra).trajectory.duration for t, s in runs]
+    scenario = _Scenario()
+    simulated = wall_so_far = 0.0
+    current = None
+    try:
+        for i, (trajectory, scheme) in enumerate(runs, 1):
+            run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
+            left = ''
+            if simulated > 0:
+                left = (f'; about {_duration(sum(expected[i - 1:]) * wall_so_far / simulated)} '
+                        'left for the whole job')
+            print(f'[experiment] run {i}/{len(runs)}: {trajectory}, scheme {scheme} -> {run_dir}'
+                  f'{left}', flush=True)
+            current = (i, trajectory, scheme, run_dir)
+            started = time.perf_counter()
+            status = scenario.run(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'),
+                                   '--trajectory', trajectory, '--scheme', scheme,
+                                   '--out', run_dir]
+                                  + [a for path in extra for a in ('--params-file', path)], timeout)
+            walls[f'{trajectory}-{scheme}'] = time.perf_counter() - started
+            if status != 0:
+                failures.append(f'{trajectory} scheme {scheme}: run_scenario.sh exited {status}')
+                continue
+            run, m = analyze_bag(os.path.join(run_dir, 'bag'), config_dir, trajectory, scheme)
+            m['mlf_verified'], _ = check_mlf(run.transitions, *mlf_tolerances(config_dir, scheme))
+            metrics.append(m)
+            data.append(run)
+            simulated += float(run.t[-1])
+            wall_so_far += walls[f'{trajectory}-{scheme}']
+        current = None
+        print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
+        return _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra)
+    except Interrupted as stop:
+        status = 130  # interrupted, by SIGINT or SIGTERM
+        notes = [f'Interrupted by {stop} ', '']
+        if current is not None:
+            i, trajectory, scheme, run_dir = current
+            notes[0] += (f'during run {i}/{len(runs)} ({trajectory}, scheme {scheme}); its graph '
+                         f'was stopped and its bag closed in {run_dir}.')
+        report = write_report(out, metrics, data, 'The paper\'s experiment on the node graph '
+                              '(interrupted)', '\n'.join(notes)) if metrics else None
+        kept = (f'the report of the {len(metrics)} completed run(s) is {report}' if report
+                else 'no run had completed')
+        where = f'; the interrupted run\'s bag is in {current[3]}' if current else ''
+        print(f'[experiment] interrupted ({stop}): {kept}{where}', file=sys.stderr, flush=True)
+        return status
+
+
+def _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra) -> int:
+    """The offline comparison and the report of the graph's runs."""
+    offline, _ = offline_runs(config_dir, extra, runs=runs,
+                              progress=lambda line: print(line, flush=True))
     notes = ['Each run: a separate multi-process node graph (scripts/run_scenario.sh), lockstep, '
              'recorded to `<run>/bag`; figures computed from the bags.', '',
              'Wall time per run: ' + ', '.join(f'{k} {v:.0f} s' for k, v in walls.items()) + '.', '',
@@ -187,9 +278,6 @@ def main(argv=None) -> int:
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     off.add_argument('--no-variants', action='store_true', help='only the main runs')
-    off.add_argument('--params-file', action='append', default=[], metavar='FILE', dest='extra',
-                     help='a further ROS 2 parameter file for every node, as run_scenario.sh '
-                     'takes it (repeatable)')
     graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
     graph.add_argument('--out', required=True, help='report directory')
     graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
@@ -198,19 +286,29 @@ def main(argv=None) -> int:
         command.add_argument('--scheme', action='append', metavar='NAME', dest='schemes',
                              help='a scheme to run on both staircases (config/supervisor_NAME.yaml; '
                              'repeatable; default: 1 and 2)')
+        command.add_argument('--trajectory', action='append', metavar='NAME', dest='trajectories',
+                             help='a trajectory to run every scheme on (config/trajectory.yaml; '
+                             'repeatable; default: sparse and dense)')
+        command.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                             dest='extra', help='a further ROS 2 parameter file for every node, '
+                             'as run_scenario.sh takes it (repeatable)')
     args = parser.parse_args(argv)
     config_dir = args.config or default_config_dir()
     schemes = tuple(dict.fromkeys(args.schemes)) if args.schemes else SCHEMES
+    trajectories = tuple(dict.fromkeys(args.trajectories)) if args.trajectories else TRAJECTORIES
     try:
-        for scheme in schemes:
-            scheme_file(scheme, config_dir)  # an unknown scheme is refused before any run
-        if args.mode == 'graph':
-            root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
-            return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes)
         for path in args.extra:
             if not os.path.isfile(path):
                 raise ConfigError(path, 'no such parameter file')
-        return run_offline(args.out, config_dir, not args.no_variants, schemes, args.extra)
+        for trajectory, scheme in experiment_runs(schemes, trajectories):
+            # an unknown scheme or trajectory, or a bad parameter file, is refused before any run
+            load_scenario(trajectory, scheme, config_dir, args.extra)
+        if args.mode == 'graph':
+            root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
+            return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes,
+                             args.extra, trajectories)
+        return run_offline(args.out, config_dir, not args.no_variants, schemes, args.extra,
+                           trajectories)
     except ConfigError as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2

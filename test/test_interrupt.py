@@ -1,0 +1,114 @@
+"""Stopping what a user started (issue 11, points 1 and 2), with the real processes: Ctrl-C on
+``scripts/experiment.sh`` (SIGINT to its whole process group, as a terminal sends it) or SIGTERM to
+the script alone stops the current run's graph, closes its bag, leaves no process behind, keeps the
+report of the runs that completed and exits 130; a node that is slow to stop after a run completed
+does not turn the monitor's verdict into a failure."""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph import write_parameter_file  # noqa: E402
+from scenario_process import ROOT, ScenarioRun, domain_id, ros_env, short_run_parameters  # noqa: E402
+
+EXPERIMENT = ROOT / 'scripts' / 'experiment.sh'
+
+
+def processes_naming(path: Path) -> list[str]:
+    """The command lines of the processes that name ``path`` (every node of a run gets the run's
+    scenario.yaml as a parameter file)."""
+    out = subprocess.run(['pgrep', '-af', str(path)], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if 'pgrep' not in line]
+
+
+def wait_for(condition, timeout: float, what: str, proc: subprocess.Popen):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
+            stdout, stderr = proc.communicate()
+            pytest.fail(f'{what} did not happen:\n{stdout}\n{stderr}')
+        time.sleep(0.1)
+
+
+def monitor_running(run_dir: Path) -> bool:
+    log = run_dir / 'logs' / 'scenario_monitor.log'
+    return log.exists() and '[monitor] running:' in log.read_text()
+
+
+def start_experiment(tmp_path: Path, *schemes: str) -> tuple[subprocess.Popen, Path]:
+    params = write_parameter_file(tmp_path / 'short.yaml', short_run_parameters())
+    out = tmp_path / 'report'
+    command = ['bash', str(EXPERIMENT), '--trajectory', 'polyline', '--params-file', str(params)]
+    for scheme in schemes:
+        command += ['--scheme', scheme]
+    proc = subprocess.Popen(command + [str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=ros_env(domain_id()), start_new_session=True)
+    return proc, out
+
+
+def test_ctrl_c_on_the_experiment_stops_the_run_and_keeps_the_completed_ones(tmp_path):
+    proc, out = start_experiment(tmp_path, '2', '1')
+    second = out / 'polyline-scheme1'
+    wait_for(lambda: monitor_running(second), 400, 'the second run getting going', proc)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+    stopped = time.monotonic()
+    stdout, stderr = proc.communicate(timeout=60)
+    took = time.monotonic() - stopped
+    assert proc.returncode == 130, stdout + stderr
+    assert 'Traceback' not in stdout + stderr
+    assert not processes_naming(out), processes_naming(out)
+    assert took < 30, f'{took:.1f} s to stop'
+    # the interrupted run's bag is closed; the completed run is in the report, with its figures
+    assert (second / 'bag' / 'metadata.yaml').exists()
+    lines = [line for line in stderr.splitlines() if line.startswith('[experiment] interrupted')]
+    assert len(lines) == 1 and 'report of the 1 completed run' in lines[0], stderr
+    report = (out / 'report.md').read_text()
+    assert 'interrupted' in report and '| polyline | 2 |' in report
+    import json
+    runs = json.loads((out / 'results.json').read_text())['runs']
+    assert [(r['trajectory'], r['scheme'], r['completed']) for r in runs] == [('polyline', '2', True)]
+
+
+def test_sigterm_to_the_experiment_alone_stops_the_run(tmp_path):
+    proc, out = start_experiment(tmp_path, '1')
+    first = out / 'polyline-scheme1'
+    wait_for(lambda: monitor_running(first), 400, 'the run getting going', proc)
+    os.kill(proc.pid, signal.SIGTERM)  # the script's process only: it passes the stop on
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stdout + stderr
+    assert 'Traceback' not in stdout + stderr
+    assert not processes_naming(out), processes_naming(out)
+    assert (first / 'bag' / 'metadata.yaml').exists()
+    assert re.search(r'^\[experiment\] interrupted \(SIGTERM\): no run had completed', stderr, re.M), stderr
+    assert not (out / 'report.md').exists()
+
+
+def test_a_node_slow_to_stop_after_completion_does_not_fail_the_run(tmp_path):
+    with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2') as run:
+        supervisor = None
+        deadline = time.monotonic() + 400
+        # Freeze the supervisor as soon as the monitor reports completion: it can then not answer
+        # the SIGINT that run_scenario.sh sends once the plant has stopped.
+        while 'complete at' not in run.log('scenario_monitor'):
+            assert run.returncode is None and time.monotonic() < deadline, run.stderr
+            if supervisor is None:
+                supervisor = run.node_pids().get('supervisor')
+            time.sleep(0.005)
+        try:
+            os.kill(supervisor, signal.SIGSTOP)
+        except (ProcessLookupError, TypeError):
+            pytest.skip('the supervisor had exited before it could be frozen')
+        status = run.wait(timeout=120)
+    assert status == 0, run.stdout + run.stderr
+    assert re.search(r'note: supervisor was slow to stop after the run had completed', run.stdout)
+    assert 'complete in' in run.stdout
+    assert (run.out / 'bag' / 'metadata.yaml').exists()
