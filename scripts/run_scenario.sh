@@ -165,6 +165,8 @@ checked="$(python -m wmr_analysis.scenario check --scheme "$scheme" --namespace 
 mkdir -p "$out/logs" || { echo "[run_scenario] error: cannot create '$out'" >&2; exit 2; }
 OUT="$(cd "$out" && pwd)"
 LOGS="$OUT/logs"
+on_terminal=0
+[ -t 1 ] && on_terminal=1
 {
   echo "# Written by scripts/run_scenario.sh: the overrides of this run (given to every node after"
   echo "# the configuration files and any --params-file)."
@@ -175,6 +177,11 @@ LOGS="$OUT/logs"
   echo "/**/recorder:"   # a section, not -p recorder:output:=, which rcl applies in no namespace
   echo "  ros__parameters:"
   echo "    output: '${OUT//\'/\'\'}/bag'"
+  if [ "$on_terminal" = 1 ]; then  # the monitor's progress: one line, rewritten in place
+    echo "/**/scenario_monitor:"
+    echo "  ros__parameters:"
+    echo "    progress_style: line"
+  fi
   if [ -n "$rtf" ]; then
     echo "/**/plant:"
     echo "  ros__parameters:"

@@ -36,7 +36,7 @@ from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_pat
                               reference_progress_ns, stamp_ns, supervisor_status)
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import reference_finished, run_complete, run_failed
-from wmr_common.params import DOUBLE, Param
+from wmr_common.params import DOUBLE, STRING, Param
 from wmr_common.shared import SHARED, RobotParams, ScenarioParams
 
 EXIT_COMPLETE = 0
@@ -53,13 +53,33 @@ MAX_PENDING = 4000
 MONITOR_SCHEMA = (
     Param('wall_timeout', DOUBLE, 600.0, 'wall time without a new simulation step after which '
           'the run is declared stalled (exit status 4)', 's', low=0.0, low_open=True),
-    Param('progress_period', DOUBLE, 2.0, 'wall time between two progress lines on stdout', 's',
-          low=0.0, low_open=True),
+    Param('progress_period', DOUBLE, 5.0, 'wall time between two progress lines in the log style',
+          's', low=0.0, low_open=True),
+    Param('progress_style', STRING, 'auto', 'line: one progress line rewritten in place (a '
+          'terminal); log: a line every progress_period; auto: line if stdout is a terminal',
+          choices=('auto', 'line', 'log')),
 )
+LINE_REFRESH = 0.5  # s (wall) between two updates of the progress line in the line style
+
+_in_place = False  # the progress line is on the terminal, without its newline
 
 
 def _say(text: str):
-    print(f'[monitor] {text}', flush=True)
+    global _in_place
+    print(('\n' if _in_place else '') + f'[monitor] {text}', flush=True)
+    _in_place = False
+
+
+def _say_in_place(text: str):
+    """Rewrite the terminal's current line with ``text`` (clearing what was longer)."""
+    global _in_place
+    print(f'\r\033[K[monitor] {text}', end='', flush=True)
+    _in_place = True
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    return f'{seconds // 60} min {seconds % 60:02d} s' if seconds >= 60 else f'{seconds} s'
 
 
 class ScenarioMonitorNode(Node):
@@ -86,7 +106,7 @@ class ScenarioMonitorNode(Node):
         self.t = 0.0                  # latest simulation time seen [s]
         self._latest = -1.0
         self.progress = None          # progress of the latest /reference [s] (after the end)
-        self.mode = '?'
+        self.mode = None              # the active mode, once the supervisor's state has come
         self.switches = 0
         self.events = []              # names of the /reference_events statuses, in order
         self._held_ns = 0             # time held in closed hold intervals [ns]
@@ -102,7 +122,13 @@ class ScenarioMonitorNode(Node):
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor, STEP_QOS,
                                  raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(values['progress_period'], self._on_progress_timer, clock=steady)
+        style = values['progress_style']
+        self._in_place = style == 'line' or (style == 'auto' and sys.stdout.isatty())
+        self.create_timer(LINE_REFRESH if self._in_place else values['progress_period'],
+                          self._on_progress_timer, clock=steady)
+        self._waiting_said = False
+        self._wall_start = time.monotonic()
+        self._first_step = None       # (wall time, t) of the first step seen
         self._last_step_wall = time.monotonic()  # wall time at which t last advanced
         self.create_timer(min(1.0, 0.5 * self._wall_timeout), self._on_stall_timer, clock=steady)
 
@@ -202,6 +228,8 @@ class ScenarioMonitorNode(Node):
             self._judge(ns, progress, centre)
 
     def _advance_time(self, t: float):
+        if self._first_step is None:
+            self._first_step = (time.monotonic(), t)
         if t > self._latest:
             self._latest = t
             self._last_step_wall = time.monotonic()
@@ -238,13 +266,32 @@ class ScenarioMonitorNode(Node):
 
     # --- timers ---------------------------------------------------------------------------------
     def progress_line(self) -> str:
+        """``t=<simulated> s / ~<expected> s, mode <m>, switches <n>``, then the real-time factor,
+        the wall time elapsed and an estimate of the time left. The expected total is the
+        trajectory's duration plus the time held so far, so the estimate grows at each turn."""
         total = f'~{self.duration + self.held:.0f} s' if self.duration is not None else '? s'
-        return f't={self.t:.1f} s / {total}, mode {self.mode}, switches {self.switches}'
+        line = (f't={self.t:.1f} s / {total}, mode {self.mode or "-"}, switches {self.switches}')
+        now = time.monotonic()
+        line += f', {_duration(now - self._wall_start)} elapsed'
+        if self._first_step is not None and self.duration is not None:
+            wall0, t0 = self._first_step
+            if self.t > t0 and now > wall0:
+                factor = (self.t - t0) / (now - wall0)
+                left = max(0.0, self.duration + self.held - self.t) / factor
+                line += f', {factor:.2f}x real time, about {_duration(left)} left'
+        return line
 
     def _on_progress_timer(self):
-        if self.verdict is None:
-            _say(self.progress_line() if self.duration is not None
-                 else 'waiting for /reference_path')
+        if self.verdict is not None:
+            return
+        if self.duration is None or self.mode is None:
+            if not self._waiting_said:  # said once
+                self._waiting_said = True
+                _say('waiting for ' + ('/reference_path (the trajectory generator)'
+                                       if self.duration is None else
+                                       "the first step's /supervisor/state (the supervisor)"))
+            return
+        (_say_in_place if self._in_place else _say)(self.progress_line())
 
     def _on_stall_timer(self):
         if self.verdict is None and time.monotonic() - self._last_step_wall > self._wall_timeout:

@@ -43,6 +43,7 @@ from .plant_config import PLANT_SCHEMA, PlantConfig
 
 # Wall period of the timer that checks the lockstep timeouts [s].
 WATCHDOG_PERIOD = 0.02
+WAITING_NOTICE = 3.0   # s (wall) without its peers after which the plant says what it waits for
 # Minimum wall time between two log lines about invalid commands of the same reason [s].
 INVALID_LOG_INTERVAL = 1.0
 # Reasons for refusing a command, in the order they are checked.
@@ -84,6 +85,8 @@ class PlantNode(Node):
         self._last_valid_step = 0     # real time: last step that had a valid command
         self._invalid_logged = dict.fromkeys(INVALID_REASONS, -math.inf)
         self._rt_timer = None
+        self._created = time.monotonic()
+        self._waiting_said = False
 
         self._clock_msg = ClockMsg()
         self._odom_msg = encode_odom(0, odom_fields(self._robot, self.state))
@@ -169,9 +172,16 @@ class PlantNode(Node):
         if self._rt_timer is not None:
             return
         if self._wait_start is None:  # the first step: wait for the graph to be there
-            if (self._command_sub.get_publisher_count() > 0
-                    and self._supervisor_sub.get_publisher_count() > 0):
+            missing = [what for what, sub in (
+                ('a controller (wheel_torque_cmd)', self._command_sub),
+                ('the supervisor (supervisor/state)', self._supervisor_sub))
+                if sub.get_publisher_count() == 0]
+            if not missing:
                 self._wait_start = time.monotonic()
+            elif not self._waiting_said and time.monotonic() - self._created > WAITING_NOTICE:
+                self._waiting_said = True  # said once
+                self.get_logger().info(f'waiting for {" and ".join(missing)} before the first '
+                                       'step (t = 0 is published; no time passes until then)')
             return
         if time.monotonic() - self._wait_start < self.config.lockstep_timeout:
             return

@@ -24,7 +24,6 @@ import functools
 import math
 import time
 import traceback
-from typing import Awaitable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -56,6 +55,7 @@ EXIT_FAULT = 1
 HOLD_SERVICE = 'trajectory_generator/hold'
 _POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service, and
                     # the period of the timer that ends waits whose time is up
+_WAITING_NOTICE = 1.0  # s (wall) without a service after which the supervisor says it waits for it
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
 
 
@@ -461,8 +461,15 @@ class SupervisorNode(Node):
         """The client's fully resolved service name, for messages."""
         return self.resolve_service_name(client.srv_name)
 
-    def _wait_for_service(self, client) -> Awaitable[bool]:
-        return self._wait_until(client.service_is_ready, self._timeout)
+    async def _wait_for_service(self, client) -> bool:
+        """Await ``client``'s service for at most ``service_timeout`` s; after a second without
+        it, say once which service it waits for."""
+        if await self._wait_until(client.service_is_ready, min(_WAITING_NOTICE, self._timeout)):
+            return True
+        self.get_logger().info(f'waiting for the service {self._service(client)} (up to '
+                               f'{self._timeout:g} s)')
+        return await self._wait_until(client.service_is_ready,
+                                      max(0.0, self._timeout - _WAITING_NOTICE))
 
     async def _command_arrived(self, ns: int) -> bool:
         """Await the /wheel_torque_cmd of this step or a later one (it may have arrived already).
