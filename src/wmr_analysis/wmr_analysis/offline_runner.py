@@ -27,7 +27,7 @@ from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, odom_fields
 from wmr_supervisor.automaton import Supervisor
 from wmr_supervisor.signals import SignalComputer
-from wmr_trajectory.trajectories import reference_at
+from wmr_trajectory.trajectories import reference_at, reference_path_points
 
 from .metrics import RunData, compute_metrics
 from .scenario import ScenarioConfig, load_scenario
@@ -49,6 +49,10 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     traj = cfg.trajectory
     automaton = cfg.automaton
     lyapunov_by_mode = {name: cfg.controllers[mode.controller] for name, mode in automaton.modes.items()}
+    path_points = reference_path_points(traj)  # what /reference_path carries
+    for core in cfg.controllers.values():  # a path follower reads it before the first step
+        if getattr(core, 'needs_path', False):
+            core.set_path(path_points)
     signals = SignalComputer(robot.d, period, lyapunov_by_mode)
     supervisor = Supervisor(automaton, *cfg.mlf_tolerances, period)
     tol = cfg.scenario.goal_tolerance

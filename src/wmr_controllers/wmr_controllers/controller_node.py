@@ -13,7 +13,8 @@ default kind of Controller 1 and 2. The node:
 * keeps the newest ``odom`` and the recent ``reference`` messages by stamp (the reference of
   step k+1 can come before the odom of step k); once it has the reference of the newest odom's
   stamp t_k, the observer has seen that stamp's ``wheel_states`` (only needed with disturbance
-  compensation on), the node is enabled and the step is handed to it, publishes
+  compensation on), the node has the path (a kind whose ``needs_path`` is true: it follows the
+  latched ``reference_path``), the node is enabled and the step is handed to it, publishes
   ``wheel_torque_cmd`` for that stamp, once;
 * offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
 
@@ -38,15 +39,17 @@ from __future__ import annotations
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (CodecError, decode_odom, decode_reference, decode_wheel_states,
-                              encode_torque_command, leading_stamp_ns, next_controller, stamp_ns)
-from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
+from wmr_common.codec import (CodecError, decode_odom, decode_path, decode_reference,
+                              decode_wheel_states, encode_torque_command, leading_stamp_ns,
+                              next_controller, stamp_ns)
+from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
+                                     run_node)
 from wmr_common.params import ConfigError
 from wmr_common.shared import SHARED
 
@@ -86,6 +89,9 @@ class ControllerNode(Node):
         # The observer's estimate enters the torques only with compensation on; without it the
         # node does not wait for /wheel_states.
         self._needs_wheels = self.core.needs_wheel_states
+        # A path follower (``needs_path``) gets /reference_path (latched) before its first command.
+        self._needs_path = bool(getattr(self.core, 'needs_path', False))
+        self._has_path = False
         self.enabled = False
         self.commands_published = 0
         # The newest odom and the recent references as received (CDR bytes), decoded only for the
@@ -105,6 +111,8 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
                                  STEP_QOS, raw=True)
+        if self._needs_path:
+            self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.get_logger().info(f'{chosen} controller ready, disabled ({self.core.describe()})')
 
@@ -119,6 +127,18 @@ class ControllerNode(Node):
         self._references[leading_stamp_ns(data)] = data
         if len(self._references) > _REFERENCES_KEPT:
             del self._references[min(self._references)]
+        self._answer()
+
+    def _on_path(self, msg: Path) -> None:
+        if self._has_path:
+            return  # published once; a repeat carries the same path
+        try:
+            points = decode_path(msg).points
+            self.core.set_path(points)
+        except (CodecError, ValueError) as exc:
+            self.get_logger().error(f'reference_path refused ({exc}): no commands without a path')
+            return
+        self._has_path = True
         self._answer()
 
     def _on_wheel_states(self, msg: JointState) -> None:
@@ -167,7 +187,8 @@ class ControllerNode(Node):
         ns = self._odom_ns
         reference = self._references.get(ns)
         if (not self.enabled or reference is None or ns <= self._answered_ns
-                or (self._needs_wheels and ns != self._observed_ns) or not self._handed(ns)):
+                or (self._needs_wheels and ns != self._observed_ns)
+                or (self._needs_path and not self._has_path) or not self._handed(ns)):
             return
         tau_r, tau_l = self.core.torques(decode_odom(self._odom), decode_reference(reference))
         self._answered_ns = ns

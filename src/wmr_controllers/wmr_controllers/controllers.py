@@ -77,6 +77,29 @@ class DisturbanceObserver:
         self.estimate = (ev + self.gain * (rv - ev), ew + self.gain * (rw - ew))
 
 
+class BodyTorques:
+    """The last stage every controller kind shares: the torques (tau_r, tau_l) [N m] that give the
+    requested body accelerations (v', omega') at the state (v, omega), under the limits
+    (``limits.py``), less the disturbance estimate (None: no compensation), through eq. (6) of the
+    nominal model: tau = M J^-1 (v', omega') + C(Theta'). So all kinds run under the same limits."""
+
+    def __init__(self, robot: RobotParams, limits: Limits, period: float):
+        self.robot, self.limits, self.period = robot, limits, period
+        self.mass = mass_matrix(robot)
+        self.jacobian = body_jacobian(robot)
+        self.jacobian_inv = np.linalg.inv(self.jacobian)
+
+    def __call__(self, disturbance: tuple[float, float] | None, v: float, omega: float,
+                 v_dot: float, omega_dot: float) -> tuple[float, float]:
+        v_dot, omega_dot = limit_accelerations(self.limits, v, omega, v_dot, omega_dot, self.period)
+        if disturbance is not None:
+            v_dot, omega_dot = v_dot - disturbance[0], omega_dot - disturbance[1]
+        u = self.jacobian_inv @ np.array([v_dot, omega_dot])
+        omega_r, omega_l = body_to_wheel(self.robot, v, omega)
+        tau = self.mass @ u + coriolis(self.robot, omega_r, omega_l)
+        return float(tau[0]), float(tau[1])
+
+
 TRACKING_SCHEMA = (
     Param('kp', DOUBLE_ARRAY, [16.0, 16.0], 'proportional gains K_p of the two output channels',
           '1/s^2', low=0.0, low_open=True, length=2),
@@ -108,6 +131,7 @@ class TrackingController:
         self.p = lyapunov_matrix(self.kp, self.kd)
         self.compensation = compensation
         self.observer = DisturbanceObserver(robot, observer_gain)
+        self._body_torques = BodyTorques(robot, limits, period)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'TrackingController':
@@ -154,17 +178,9 @@ class TrackingController:
 
     def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] for this step: eqs. (8) and (6) under the limits."""
-        u = self.wheel_accelerations(m, ref)
-        v_dot, omega_dot = self.jacobian @ u
-        v_dot, omega_dot = limit_accelerations(self.limits, m.v, m.omega, float(v_dot),
-                                               float(omega_dot), self.period)
-        if self.compensation:
-            dv, dw = self.observer.estimate
-            v_dot, omega_dot = v_dot - dv, omega_dot - dw
-        u = self.jacobian_inv @ np.array([v_dot, omega_dot])
-        omega_r, omega_l = body_to_wheel(self.robot, m.v, m.omega)
-        tau = self.mass @ u + coriolis(self.robot, omega_r, omega_l)
-        return float(tau[0]), float(tau[1])
+        v_dot, omega_dot = self.jacobian @ self.wheel_accelerations(m, ref)
+        return self._body_torques(self.observer.estimate if self.compensation else None,
+                                  m.v, m.omega, float(v_dot), float(omega_dot))
 
     def lyapunov(self, m: Measurement, ref: Reference) -> float:
         """V_i = e_i^T P_i e_i + V~_i."""
@@ -298,3 +314,6 @@ def make_controller(values: Mapping[str, Any]):
 
 register(PositionController)
 register(HeadingController)
+
+# Kinds defined in modules of their own register themselves on import (after the names above exist).
+from . import nav2_peer  # noqa: E402,F401

@@ -6,6 +6,7 @@ Start-up (a coroutine driven by the futures it awaits; nothing blocks the execut
 1. for every controller the modes name, read ``kind`` and that kind's parameters from that node
    (``<controller>/get_parameters``) and build a local controller core from the controller
    registry, used only to evaluate the Lyapunov functions ``V.<mode>`` -- the gains have one home;
+   a core that follows the path (``needs_path``) gets the latched ``/reference_path`` first;
 2. wait for every ``/<controller>/enable`` service and, when an edge carries a reset, for
    ``/trajectory_generator/hold``;
 3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
@@ -27,7 +28,7 @@ import traceback
 from typing import Awaitable
 
 from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -39,9 +40,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (SupervisorState, decode_odom, decode_reference,
-                              encode_supervisor_state, leading_stamp_ns)
-from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
+from wmr_common.codec import (CodecError, SupervisorState, decode_odom, decode_path,
+                              decode_reference, encode_supervisor_state, leading_stamp_ns)
+from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
+                                     run_node)
 from wmr_common.params import ConfigError
 from wmr_common.protocol import RESET_HOLD, RESETS
 from wmr_common.shared import SHARED
@@ -175,6 +177,10 @@ class SupervisorNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
                                  raw=True)
         self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS, raw=True)
+        # The path (latched, once a run): a controller kind that follows it (``needs_path``) needs
+        # it for its V too.
+        self._path: Path | None = None
+        self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         # The coroutine that runs start-up and then the steps is driven by the futures it awaits
         # (_drive): each callback that completes one resumes it, so a step is processed in the
         # callback of the message that completes it. A wall timer ends the waits that time out.
@@ -199,6 +205,9 @@ class SupervisorNode(Node):
             if len(self._reference) > _MAX_PENDING:
                 del self._reference[min(self._reference)]
             self._wake_up()
+
+    def _on_path(self, msg: Path) -> None:
+        self._path = msg
 
     def _on_command(self, data: bytes) -> None:
         ns = leading_stamp_ns(data)
@@ -258,6 +267,9 @@ class SupervisorNode(Node):
             reason = await self._read_controller(controller)
             if reason is not None:
                 return reason
+        reason = await self._give_path()
+        if reason is not None:
+            return reason
         for controller, client in self._enable.items():
             if not await self._wait_for_service(client):
                 return self._absent(self._named(controller), client)
@@ -292,6 +304,23 @@ class SupervisorNode(Node):
         except ConfigError as exc:
             return f'controller {controller!r}: {exc}'
         self._cores[controller] = make_controller(values)
+        return None
+
+    async def _give_path(self) -> str | None:
+        """Hand /reference_path to the cores that follow it (``needs_path``), waiting for it up to
+        ``service_timeout``; the reason it failed, or None (also when no core needs it)."""
+        followers = [name for name, core in self._cores.items() if getattr(core, 'needs_path', False)]
+        if not followers:
+            return None
+        if not await self._wait_until(lambda: self._path is not None, self._timeout):
+            return (f"no reference_path within {self._timeout:g} s (controller "
+                    f"{', '.join(repr(f) for f in followers)} follows it)")
+        try:
+            points = decode_path(self._path).points
+            for name in followers:
+                self._cores[name].set_path(points)
+        except (CodecError, ValueError) as exc:
+            return f'reference_path refused: {exc}'
         return None
 
     async def _get(self, client, controller: str, names: list[str]):

@@ -37,10 +37,7 @@ from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, run_n
 from wmr_common.protocol import ReferenceProgress
 from wmr_common.shared import SHARED
 
-from .trajectories import TRAJECTORY_SCHEMA, make_trajectory, reference_at
-
-# Spacing of the poses of /reference_path along the path [m].
-PATH_SPACING = 0.05
+from .trajectories import PATH_SPACING, TRAJECTORY_SCHEMA, make_trajectory, reference_at
 
 
 def progress_along(points) -> list[float]:

@@ -37,6 +37,9 @@ MIN_SEGMENT_LENGTH = 1e-9
 # A heading change smaller than this [rad] at a vertex is not a corner (collinear segments).
 MIN_CORNER_ANGLE = 1e-9
 
+# Spacing of the poses of /reference_path along the path [m].
+PATH_SPACING = 0.05
+
 TRAJECTORY_NAMES = ('sparse', 'dense', 'polyline', 'circle', 'figure_eight')
 
 
@@ -475,6 +478,14 @@ def make_trajectory(values: Mapping[str, Any]) -> Trajectory:
     if kind == 'circle':
         return Circle(v['circle.radius'], v['circle.laps'], speed, 'circle')
     return FigureEight(v['figure_eight.radius'], v['figure_eight.laps'], speed, 'figure_eight')
+
+
+def reference_path_points(traj: Trajectory) -> np.ndarray:
+    """The positions (N, 2) [m] of the poses of /reference_path: the path every ``PATH_SPACING``
+    and at every corner, the last one the goal (what a path follower reads from that topic)."""
+    points = np.array(traj.path(PATH_SPACING), dtype=float)
+    points[-1] = traj.goal
+    return points
 
 
 def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False) -> Reference:
