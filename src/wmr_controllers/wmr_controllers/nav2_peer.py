@@ -407,10 +407,14 @@ class Nav2PeerController:
 
     def torques(self, m: Measurement, ref: Reference | None = None) -> tuple[float, float]:
         """(tau_r, tau_l) [N m]: the inner loop towards the held twist, under the limits."""
-        v_c, w_c = self.twist(m)
+        return self.inner_loop(m, *self.twist(m))
+
+    def inner_loop(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
+        """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega,
+        under the limits, through the nominal model (``controllers.BodyTorques``)."""
         t_v, t_w = self.time_constant
         return self._body_torques(self.observer.estimate if self.compensation else None, m.v,
-                                  m.omega, (v_c - m.v) / t_v, (w_c - m.omega) / t_w)
+                                  m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
 
     def lyapunov(self, m: Measurement, ref: Reference | None = None) -> float:
         """V (module docstring)."""

@@ -1,0 +1,70 @@
+"""The Nav2 peer on the in-process graph against the offline runner, on a short path with one
+corner: the controller node and the supervisor's Lyapunov copy both read the latched
+/reference_path (``needs_path``), the offline runner the same poses, so the graph steps through
+the same /odom and the supervisor reports the same V, step for step."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph import CONFIG, Graph, OdomLog, assert_graph_equals_offline, config_files  # noqa: E402
+
+from wmr_analysis.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode  # noqa: E402
+from wmr_analysis.offline_runner import run_metrics  # noqa: E402
+from wmr_analysis.scenario import load_scenario  # noqa: E402
+from wmr_common.codec import decode_supervisor_state  # noqa: E402
+from wmr_common.node_support import STEP_QOS  # noqa: E402
+from wmr_controllers.controller_node import ControllerNode  # noqa: E402
+from wmr_dynamics_sim.plant_node import PlantNode  # noqa: E402
+from wmr_supervisor.supervisor_node import SupervisorNode  # noqa: E402
+from wmr_trajectory.generator_node import TrajectoryGeneratorNode  # noqa: E402
+
+WAYPOINTS = [0.0, 0.0, 1.0, 0.0, 1.0, 0.6]  # one 90-degree corner, 1.6 m
+
+
+class StateLog(Node):
+    """V of every /supervisor/state: stamp [ns] -> {mode: V}."""
+
+    def __init__(self, **kwargs):
+        super().__init__('state_log', **kwargs)
+        self.lyapunov = {}
+        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_state, STEP_QOS)
+
+    def _on_state(self, msg):
+        state = decode_supervisor_state(msg)
+        self.lyapunov[state.stamp_ns] = state.lyapunov
+
+
+def test_nav2_peer_graph_equals_offline_step_for_step(tmp_path):
+    extra = tmp_path / 'short.yaml'
+    extra.write_text(yaml.safe_dump({'trajectory_generator': {'ros__parameters': {
+        'polyline': {'waypoints': WAYPOINTS}}}}))
+    cfg = load_scenario('polyline', 'nav2_peer', str(CONFIG), [str(extra)])
+    metrics, run = run_metrics(cfg)
+    assert metrics['completed'] and metrics['switch_count'] == 0
+    files = config_files('nav2_peer', CONFIG) + [extra]
+    with Graph(tmp_path, overrides={'trajectory_generator': {'trajectory': 'polyline'}},
+               files=files) as graph:
+        odom = graph.add(OdomLog)
+        states = graph.add(StateLog)
+        monitor = graph.add(ScenarioMonitorNode, exit_on_verdict=False)
+        plant = graph.add(PlantNode)
+        graph.add(TrajectoryGeneratorNode)
+        graph.add(ControllerNode, node_name='nav2_peer_controller')
+        graph.add(SupervisorNode)
+        graph.spin_until(lambda: monitor.verdict is not None, 300.0, "the monitor's verdict")
+    assert monitor.verdict == EXIT_COMPLETE
+    assert plant.command_timeouts == 0
+    assert assert_graph_equals_offline(odom.samples, [], run.data) == []
+    # every state up to the completion step (the graph stops at the verdict, maybe before the
+    # last state reaches the log)
+    stamps = np.round(run.data.t * 1e9).astype(np.int64)
+    seen = [i for i, s in enumerate(stamps) if s in states.lyapunov]
+    assert seen == list(range(len(seen))) and len(seen) >= len(stamps) - 1
+    graph_v = np.array([states.lyapunov[stamps[i]]['follow'] for i in seen])
+    np.testing.assert_array_equal(graph_v, run.data.lyapunov['follow'][:len(seen)])
+    assert np.all(np.isfinite(graph_v)) and graph_v[0] > 0.0
