@@ -68,3 +68,35 @@ def test_nav2_peer_graph_equals_offline_step_for_step(tmp_path):
     graph_v = np.array([states.lyapunov[stamps[i]]['follow'] for i in seen])
     np.testing.assert_array_equal(graph_v, run.data.lyapunov['follow'][:len(seen)])
     assert np.all(np.isfinite(graph_v)) and graph_v[0] > 0.0
+
+
+def test_the_shim_turns_a_misaligned_start_on_the_spot_then_hands_over(tmp_path):
+    # The robot starts facing 1.0 rad to the left of a path along +x: the sampled point 0.5 m ahead
+    # is 1.0 rad off (> 0.785), so the shim rotates in place (v = 0) until the error is below the
+    # disengage threshold 0.3925 rad, then RPP drives off.
+    extra = tmp_path / 'misaligned.yaml'
+    extra.write_text(yaml.safe_dump({
+        'trajectory_generator': {'ros__parameters': {'polyline': {'waypoints': [0.0, 0.0, 2.0, 0.0]}}},
+        'plant': {'ros__parameters': {'initial': {'yaw': 1.0}}}}))
+    cfg = load_scenario('polyline', 'nav2_peer', str(CONFIG), [str(extra)])
+    core = cfg.controllers['nav2_peer_controller']
+    rotating = []
+    compute = core._compute
+
+    def logged(m):
+        twist = compute(m)
+        rotating.append((m.stamp, core.rotating, twist))
+        return twist
+
+    core._compute = logged
+    metrics, run = run_metrics(cfg)
+    assert metrics['completed']
+    assert metrics['max_angular_accel_radps2'] <= 3.0 * 1.02
+    assert rotating[0][1] and rotating[0][2][0] == 0.0 and rotating[0][2][1] < 0.0  # turns right
+    handover = next(stamp for stamp, rot, _ in rotating if not rot)
+    assert all(rot for stamp, rot, _ in rotating if stamp < handover)   # one rotation, then RPP
+    k = int(round(handover / cfg.period))
+    # the sampled point lies on the path ahead, so the error is about the heading itself
+    assert abs(run.data.yaw[k]) < 0.3925 + 0.02 and abs(run.data.yaw[k - 50]) > 0.3925 - 0.02
+    assert np.max(np.abs(run.data.v[:k])) < 0.01   # on the spot (P_o) while it rotates
+    assert np.min(run.data.omega[:k]) < -0.5
