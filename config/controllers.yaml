@@ -45,6 +45,9 @@
       regulated_linear_scaling_min_speed: 0.25   # m/s, default
       min_approach_linear_velocity: 0.05         # m/s, default
       approach_velocity_scaling_dist: 0.6        # m, default
+      use_rotate_to_heading: true                # default
+      rotate_to_heading_min_angle: 0.785         # rad, default
+      rotate_to_heading_angular_vel: 1.8         # rad/s, default (max_angular_accel: the limit)
       max_robot_pose_search_dist: 1.5   # m, default: half the local costmap (3 m, nav2_params.yaml)
       local_plan_extent: 1.5            # m, half the local costmap
     inner_loop:

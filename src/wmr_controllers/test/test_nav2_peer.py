@@ -177,3 +177,12 @@ def test_the_kind_is_registered_and_follows_the_path_without_the_reference():
     # the twist is held for the controller period (20 Hz): a step later, another pose, same twist
     assert peer.twist(Measurement(0.001, 0.0, 0.3, 0.5, 0.0, 0.0)) == pytest.approx((1.0, 0.0))
     assert peer.twist(Measurement(0.05, 0.0, 0.3, 0.0, 0.0, 0.0)) != pytest.approx((1.0, 0.0))
+
+
+def test_rpp_rotates_in_place_to_a_carrot_beyond_its_minimum_angle_and_to_the_goal_heading():
+    from wmr_controllers.nav2_peer import rpp_rotation
+    off = (0.9 * math.cos(0.8), 0.9 * math.sin(0.8))               # 0.8 rad > 0.785
+    assert rpp_rotation(off, 0.0, 0.0, False, RPP) == pytest.approx(0.8)
+    assert rpp_rotation((0.9 * math.cos(0.78), -0.9 * math.sin(0.78)), 0.0, 0.0, False, RPP) is None
+    assert rpp_rotation((0.005, 0.0), 0.3, 0.0, True, RPP) == pytest.approx(-0.3)  # at the goal
+    assert rpp_rotation(off, 0.0, 0.0, False, RppParams(use_rotate_to_heading=False)) is None

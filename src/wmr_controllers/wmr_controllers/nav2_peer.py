@@ -17,7 +17,9 @@ is that of the Nav2 sources (ros-navigation/navigation2, branch ``jazzy``), func
   :func:`curvature` (2 y / L^2 in the robot frame); ``applyConstraints`` -> :func:`regulated_speed`
   with ``regulation_functions.hpp`` ``curvatureConstraint`` and ``approachVelocityConstraint``
   (:func:`curvature_constraint`, :func:`approach_constraint`); the angular speed is
-  ``linear_vel * curvature``;
+  ``linear_vel * curvature``; ``shouldRotateToGoalHeading``, ``shouldRotateToPath`` and
+  ``rotateToHeading`` (RPP's own rotation in place, ``use_rotate_to_heading``) ->
+  :func:`rpp_rotation` and the shim's rotation law with RPP's speed;
 * ``nav2_regulated_pure_pursuit_controller/src/path_handler.cpp`` ``transformGlobalPlan`` ->
   :meth:`Route.local_plan` (closest pose within ``max_robot_pose_search_dist`` of the pruned plan,
   the plan pruned behind it, the poses within the local costmap's half extent, in the robot frame);
@@ -137,6 +139,10 @@ class RppParams:
     regulated_linear_scaling_min_speed: float = 0.25  # m/s
     min_approach_linear_velocity: float = 0.05        # m/s
     approach_velocity_scaling_dist: float = 0.6       # m
+    use_rotate_to_heading: bool = True
+    rotate_to_heading_min_angle: float = 0.785        # rad
+    rotate_to_heading_angular_vel: float = 1.8        # rad/s
+    max_angular_accel: float = 3.2                    # rad/s^2
 
 
 def lookahead_distance(speed: float, p: RppParams) -> float:
@@ -204,6 +210,20 @@ def regulated_speed(kappa: float, local: np.ndarray, p: RppParams) -> float:
     v = max(v, p.regulated_linear_scaling_min_speed)
     v = approach_constraint(v, local, p.min_approach_linear_velocity, p.approach_velocity_scaling_dist)
     return min(max(abs(v), 0.0), p.desired_linear_vel)
+
+
+def rpp_rotation(carrot: np.ndarray, yaw: float, goal_yaw: float, at_goal: bool,
+                 p: RppParams) -> float | None:
+    """RPP's ``shouldRotateToGoalHeading`` and ``shouldRotateToPath`` (use_rotate_to_heading): the
+    heading error [rad] to rotate through in place -- to the goal heading ``at_goal`` (the carrot
+    within the goal checker's xy tolerance), else to the carrot when it is more than
+    ``rotate_to_heading_min_angle`` off -- or None (drive on)."""
+    if not p.use_rotate_to_heading:
+        return None
+    if at_goal:
+        return wrap_angle(goal_yaw - yaw)
+    angle = math.atan2(carrot[1], carrot[0])
+    return angle if abs(angle) > p.rotate_to_heading_min_angle else None
 
 
 def to_robot_frame(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
@@ -308,6 +328,12 @@ NAV2_PEER_SCHEMA = (
           'm/s', low=0.0, low_open=True),
     Param('rpp.approach_velocity_scaling_dist', DOUBLE, 0.6, 'path left at which the approach '
           'slows down', 'm', low=0.0, low_open=True),
+    Param('rpp.use_rotate_to_heading', BOOL, True, 'RPP\'s own rotation in place: towards the '
+          'carrot beyond rotate_to_heading_min_angle, and to the goal heading at the goal'),
+    Param('rpp.rotate_to_heading_min_angle', DOUBLE, 0.785, 'angle to the carrot above which RPP '
+          'rotates in place', 'rad', low=0.0, low_open=True),
+    Param('rpp.rotate_to_heading_angular_vel', DOUBLE, 1.8, 'RPP\'s rotation speed in place',
+          'rad/s', low=0.0, low_open=True),
     Param('rpp.max_robot_pose_search_dist', DOUBLE, 1.5, 'path searched for the closest pose '
           '(default: half the local costmap)', 'm', low=0.0, low_open=True),
     Param('rpp.local_plan_extent', DOUBLE, 1.5, 'poses farther from the robot are left out of '
@@ -342,6 +368,9 @@ class Nav2PeerController:
         self.robot, self.limits, self.period = robot, limits, period
         self.shim_params, self.rpp = shim, rpp
         self.shim = RotationShim(shim)
+        # RPP's rotateToHeading is the shim's rotation law with RPP's own speed and acceleration
+        self._rpp_rotation = ShimParams(rotate_to_heading_angular_vel=rpp.rotate_to_heading_angular_vel,
+                                        max_angular_accel=rpp.max_angular_accel)
         self.tick_ns = round(1e9 / controller_frequency)
         self.plan_ns = round(1e9 / plan_update_frequency)
         self.dt = self.tick_ns * 1e-9
@@ -355,6 +384,7 @@ class Nav2PeerController:
         self.command = (0.0, 0.0)   # the held twist (v_c, omega_c)
         self.goal_reached = False
         self._xy_reached = False
+        self._carrot_at_goal = False
         self.rotating = False       # the shim commanded the current twist
         self._tick = None
         self._plan = None
@@ -373,7 +403,9 @@ class Nav2PeerController:
                         values['rpp.regulated_linear_scaling_min_radius'],
                         values['rpp.regulated_linear_scaling_min_speed'],
                         values['rpp.min_approach_linear_velocity'],
-                        values['rpp.approach_velocity_scaling_dist'])
+                        values['rpp.approach_velocity_scaling_dist'],
+                        values['rpp.use_rotate_to_heading'], values['rpp.rotate_to_heading_min_angle'],
+                        values['rpp.rotate_to_heading_angular_vel'], limits.max_angular_accel)
         return cls(RobotParams.from_values(values), limits, values['control_period'], shim, rpp,
                    controller_frequency=values['controller_frequency'],
                    plan_update_frequency=values['plan_update_frequency'],
@@ -438,6 +470,7 @@ class Nav2PeerController:
             if plan != self._plan:
                 self._plan = plan
                 self.shim.new_plan()
+                self._carrot_at_goal = False
             self.command = self._compute(m)
         return self.command
 
@@ -455,6 +488,13 @@ class Nav2PeerController:
             self.rotating = True
             return 0.0, rotate_to_heading(angle, m.omega, self.shim_params, self.dt)
         carrot = lookahead_point(local, lookahead_distance(m.v, self.rpp))
+        # stateful (default): reached once, until the next plan (``setPlan`` resets it)
+        self._carrot_at_goal = (self._carrot_at_goal
+                                or math.hypot(carrot[0], carrot[1]) < self.xy_goal_tolerance)
+        rotation = rpp_rotation(carrot, m.yaw, self.goal_yaw, self._carrot_at_goal, self.rpp)
+        if rotation is not None:
+            self.rotating = True
+            return 0.0, rotate_to_heading(rotation, m.omega, self._rpp_rotation, self.dt)
         kappa = curvature(carrot)
         v = regulated_speed(kappa, local, self.rpp)
         return v, v * kappa
