@@ -186,3 +186,13 @@ def test_rpp_rotates_in_place_to_a_carrot_beyond_its_minimum_angle_and_to_the_go
     assert rpp_rotation((0.9 * math.cos(0.78), -0.9 * math.sin(0.78)), 0.0, 0.0, False, RPP) is None
     assert rpp_rotation((0.005, 0.0), 0.3, 0.0, True, RPP) == pytest.approx(-0.3)  # at the goal
     assert rpp_rotation(off, 0.0, 0.0, False, RppParams(use_rotate_to_heading=False)) is None
+
+
+def test_crossed_lookahead_bounds_or_hysteresis_are_refused_naming_the_parameter():
+    from wmr_common.params import ConfigError
+    from wmr_controllers.controllers import controller_values, make_controller
+    base = {'kind': 'nav2_peer'}
+    assert isinstance(make_controller(controller_values(base)), Nav2PeerController)
+    for key, value in (('rpp.min_lookahead_dist', 1.0), ('shim.angular_disengage_threshold', 0.8)):
+        with pytest.raises(ConfigError, match=key.replace('.', r'\.')):
+            make_controller(controller_values({**base, key: value}))

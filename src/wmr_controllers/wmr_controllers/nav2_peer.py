@@ -61,7 +61,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, Param
+from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, ConfigError, Param
 from wmr_common.shared import Limits, RobotParams
 
 from .controllers import BodyTorques, DisturbanceObserver, register
@@ -391,6 +391,13 @@ class Nav2PeerController:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'Nav2PeerController':
+        """The peer from the validated values of ``SCHEMA`` and the shared ones; ConfigError when
+        the lookahead bounds are crossed or the disengage threshold exceeds the engage one."""
+        if values['rpp.min_lookahead_dist'] > values['rpp.max_lookahead_dist']:
+            raise ConfigError('rpp.min_lookahead_dist', 'must not exceed rpp.max_lookahead_dist')
+        if values['shim.angular_disengage_threshold'] > values['shim.angular_dist_threshold']:
+            raise ConfigError('shim.angular_disengage_threshold',
+                              'must not exceed shim.angular_dist_threshold (the hysteresis)')
         limits = Limits.from_values(values)
         shim = ShimParams(values['shim.angular_dist_threshold'],
                           values['shim.angular_disengage_threshold'],
