@@ -48,6 +48,11 @@ the robot is on the route, aligned with it and moving as commanded; at the goal 
 zero) only the path terms remain. The terms are lengths squared [m^2] and angles, as the paper's
 V~_1 and V~_2 (1 - cos of the heading error, half the squared position error).
 
+The twist is a function of the /odom sequence at the controller's ticks, so the supervisor's copy
+(for V, fed every step) and the node's core (fed the steps it answers) hold the same twist in a
+one-mode scheme. In an automaton that switches the peer off and on again the node's core misses
+the ticks while it is disabled and the copy does not: V is then the copy's, not the node's.
+
 Parameters with one home elsewhere: the maximum speed (RPP ``desired_linear_vel``) is
 ``limits.max_speed`` and the shim's ``max_angular_accel`` is ``limits.max_angular_accel``
 (config/robot.yaml). docs/results.md, "The Nav2 peer", lists every value with its Nav2 default.
@@ -385,7 +390,7 @@ class Nav2PeerController:
         self.goal_reached = False
         self._xy_reached = False
         self._carrot_at_goal = False
-        self.rotating = False       # the shim commanded the current twist
+        self.rotating = False       # the current twist is a rotation in place (shim or RPP)
         self._tick = None
         self._plan = None
 
