@@ -47,7 +47,10 @@ def graph_namespace(bag: str, namespace: str | None = None) -> str:
 def scenario_labels(bag_dir: str) -> dict[str, Any]:
     """``trajectory`` and ``scheme`` of the run, from ``scenario.yaml`` beside the bag
     (written by scripts/run_scenario.sh), or empty."""
-    path = os.path.join(os.path.dirname(os.path.abspath(bag_dir.rstrip('/'))), 'scenario.yaml')
+    bag_dir = os.path.abspath(bag_dir.rstrip('/'))
+    if os.path.isfile(bag_dir):  # an .mcap file: its bag directory is beside scenario.yaml
+        bag_dir = os.path.dirname(bag_dir)
+    path = os.path.join(os.path.dirname(bag_dir), 'scenario.yaml')
     try:
         with open(path, encoding='utf-8') as f:
             text = f.read()

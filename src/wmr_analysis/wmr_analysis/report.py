@@ -65,7 +65,8 @@ def print_table(metrics: Sequence[dict]) -> str:
     rows = []
     for m in metrics:
         paper = PAPER.get((m['trajectory'], m['scheme']), {})
-        rows.append((m['trajectory'], str(m['scheme']), _fmt(m['completion_time_s'], 2),
+        scheme = str(m['scheme']) + (f" ({m['variant']})" if m.get('variant') else '')
+        rows.append((m['trajectory'], scheme, _fmt(m['completion_time_s'], 2),
                      _fmt(paper.get('completion_time_s'), 1), _fmt(m['average_speed_mps']),
                      _fmt(paper.get('average_speed_mps')), _fmt(m['max_corner_overshoot_m']),
                      _fmt(m['rms_path_error_m']), str(m['switch_count']),

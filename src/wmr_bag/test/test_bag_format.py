@@ -457,3 +457,10 @@ def test_recover_command(tmp_path):
         assert 'error:' in done.stderr
     assert not (tmp_path / 'out1').exists() and not (tmp_path / 'out2').exists()
     assert run_recover().returncode == 2
+
+
+def test_a_file_that_is_not_mcap_gets_no_salvage_advice(tmp_path):
+    (tmp_path / 'notes.mcap').write_text('results, not a recording')
+    with pytest.raises(BagReadError, match='not an MCAP file') as caught:
+        list(br.iter_raw(str(tmp_path / 'notes.mcap')))
+    assert 'recovery' not in str(caught.value)

@@ -85,6 +85,9 @@ def mcap_path(path: str) -> str:
     return found[0]
 
 
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
 def _open_reader(path: str):
     from mcap.reader import make_reader
     file_path = mcap_path(path)
@@ -92,6 +95,11 @@ def _open_reader(path: str):
         stream = open(file_path, 'rb')
     except OSError as exc:
         raise BagReadError(f"cannot open '{file_path}': {exc.strerror}") from None
+    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:  # salvage advice only for an MCAP file
+        stream.close()
+        raise BagReadError(f"'{file_path}' is not an MCAP file (it does not start with the MCAP "
+                           'magic bytes)')
+    stream.seek(0)
     try:
         reader = make_reader(stream)
         summary = reader.get_summary()
