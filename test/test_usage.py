@@ -71,3 +71,30 @@ def test_executable_answers_help_without_starting_a_node(package, executable, wo
         assert 'Traceback' not in result.stdout + result.stderr
         # a node that started would log its start-up line or its summary
         assert '[INFO]' not in result.stdout + result.stderr
+
+
+def test_a_misspelt_section_is_refused_before_anything_starts(tmp_path):
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('positon_controller:\n  ros__parameters:\n    kp: [1.0, 1.0]\n')
+    commands = {
+        'run_scenario': ['bash', str(ROOT / 'scripts' / 'run_scenario.sh'), '--trajectory', 'dense',
+                         '--scheme', '2', '--out', str(tmp_path / 'run'), '--params-file', str(typo)],
+        'offline': [sys.executable, '-m', 'wmr_analysis.offline_runner', '--trajectory', 'dense',
+                    '--params-file', str(typo)],
+        'offline_experiment': ['bash', str(ROOT / 'scripts' / 'offline_experiment.sh'), '--out',
+                               str(tmp_path / 'off'), '--params-file', str(typo)],
+    }
+    for name, command in commands.items():
+        result = subprocess.run(command, capture_output=True, text=True, timeout=120,
+                                env=ros_env(domain_id()))
+        assert result.returncode == 2, (name, result.stdout, result.stderr)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and "section 'positon_controller' applies to no node" in lines[0], (
+            name, result.stderr)
+        assert 'position_controller' in lines[0]  # the names it could have meant
+    assert not (tmp_path / 'run').exists() and not (tmp_path / 'off').exists()
+    # a section for a controller the configuration defines, though not in this scheme, is fine
+    ok = subprocess.run([sys.executable, '-m', 'wmr_analysis.scenario', 'check', '--scheme', '2',
+                         '--params-file', str(ROOT / 'config' / 'variants' / 'paper_controllers.yaml')],
+                        capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0, ok.stderr
