@@ -13,7 +13,7 @@ import sys
 
 from wmr_bag.errors import BagReadError
 from wmr_common.params import SHARED_FILES, ConfigError, load_parameter_files, validate
-from wmr_common.shared import SHARED, SHARED_NAMES, RobotParams, ScenarioParams
+from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
 from wmr_supervisor.schemes import scheme_file, scheme_names
 
 from .bag_analysis import load_run
@@ -45,6 +45,7 @@ def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None, namespa
     values = shared_values(config_dir)
     robot, scenario = RobotParams.from_values(values), ScenarioParams.from_values(values)
     run = load_run(bag, robot.d, trajectory, scheme, namespace)
+    run.limits = Limits.from_values(values)  # drawn in the figures
     metrics = compute_metrics(run, scenario.goal_tolerance, scenario.corner_window)
     return run, metrics
 

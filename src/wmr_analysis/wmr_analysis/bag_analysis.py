@@ -82,7 +82,7 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
             odom[stamp_ns(m.header.stamp)] = decode_odom(m)
         elif topic == '/reference':
             r = decode_reference(m)
-            ref[stamp_ns(m.header.stamp)] = (r.x, r.y, r.progress)
+            ref[stamp_ns(m.header.stamp)] = (r.x, r.y, r.progress, r.yaw)
         elif topic == '/reference_path':
             path = m
         elif topic == '/reference_events':
@@ -135,4 +135,4 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
         transitions=transitions, path=xy, corners=[corners[i] for i in sorted(corners)],
         goal=(float(xy[-1, 0]), float(xy[-1, 1])),
         length=float(np.sum(np.hypot(*np.diff(xy, axis=0).T))), duration=stamp_seconds(last),
-        faults=faults)
+        faults=faults, ref_yaw=r[:, 3])

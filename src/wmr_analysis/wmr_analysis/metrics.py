@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wmr_common.protocol import run_complete
+from wmr_common.shared import Limits
 from wmr_trajectory.geometry import corner_overshoot, distance_to_polyline
 
 METRIC_KEYS = ('completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
@@ -52,7 +53,10 @@ class RunData:
     ref: reference point (N, 2); progress [s] of the reference; mode: active mode per step;
     lyapunov: mode -> V per step; tau: applied wheel torques (N, 2) (NaN where unknown);
     transitions: the supervisor's transition records (dicts); path (M, 2), corners [(x, y)],
-    goal (x, y), length [m] and duration [s] of the trajectory.
+    goal (x, y), length [m] and duration [s] of the trajectory; ref_yaw: heading of the reference
+    per step [rad] (None if unknown); limits: the motion limits the run used
+    (``wmr_common.shared.Limits``, None if unknown); torque_bound: the bound on |tau| of each wheel
+    [N m] if one was configured, else None. The figures draw the limits they are given.
     """
 
     trajectory: str
@@ -77,6 +81,9 @@ class RunData:
     length: float
     duration: float
     faults: list = field(default_factory=list)
+    ref_yaw: np.ndarray | None = None
+    limits: Limits | None = None
+    torque_bound: float | None = None
 
     @property
     def pc(self) -> np.ndarray:

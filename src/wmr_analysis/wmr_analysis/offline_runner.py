@@ -71,7 +71,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
         tau = controller.torques(m, ref)
         decision = supervisor.step(stamp, signals.compute(m, ref, progress.held))
         progress.apply_resets(decision.resets)
-        rows.append((stamp, m.x, m.y, m.yaw, m.v, m.omega, ref.x, ref.y, ref.progress, tau[0], tau[1]))
+        rows.append((stamp, m.x, m.y, m.yaw, m.v, m.omega, ref.x, ref.y, ref.progress, tau[0], tau[1],
+                     ref.yaw))
         states.append(state)
         modes.append(decision.mode)
         decisions.append(decision)
@@ -101,7 +102,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
         lyapunov={name: np.array(values) for name, values in lyap.items()},
         tau=arr[:, 9:11], transitions=[tr.as_dict() for tr in supervisor.history],
         path=traj.path(), corners=[(c.x, c.y) for c in traj.corners()], goal=tuple(goal),
-        length=traj.length, duration=traj.duration)
+        length=traj.length, duration=traj.duration, ref_yaw=arr[:, 11], limits=cfg.limits)
     return OfflineRun(data, np.array(states), decisions)
 
 

@@ -1,5 +1,6 @@
 """Reports: ``results.json``, the comparison table beside the paper's figures, and the PNG figures
-(the paper's Figs. 5-8, tracking error, Lyapunov functions, wheel torques). Used alike for offline
+(the paper's Figs. 5-8, tracking error, Lyapunov functions, v, omega and the accelerations
+against their limits, heading and heading error, wheel torques). Used alike for offline
 runs and for bags (no rclpy).
 """
 from __future__ import annotations
@@ -74,6 +75,12 @@ def print_table(metrics: Sequence[dict]) -> str:
 
 
 # ----------------------------------------------------------------------------------------- figures
+# Each figure_* function builds and returns a matplotlib Figure (tests inspect its Axes);
+# write_figures saves and closes them.
+
+LIMIT_STYLE = {'color': 'tab:red', 'ls': '--', 'lw': 0.9}
+SWITCH_STYLE = {'color': 'grey', 'lw': 0.4, 'alpha': 0.5}
+
 
 def _plt():
     import matplotlib
@@ -82,11 +89,51 @@ def _plt():
     return plt
 
 
+def _scheme_label(scheme) -> str:
+    return SCHEME_NAMES.get(str(scheme), f'scheme {scheme}')
+
+
 def _corner_to_zoom(run: RunData):
     return run.corners[min(2, len(run.corners) - 1)] if run.corners else run.goal
 
 
-def figure_references(runs: Sequence[RunData], path: str) -> None:
+def _draw_bound(ax, bound, label: str) -> None:
+    """The lines +-bound, labelled once; nothing for ``bound`` None."""
+    if bound is None:
+        return
+    ax.axhline(bound, label=label, **LIMIT_STYLE)
+    ax.axhline(-bound, **LIMIT_STYLE)
+
+
+def _draw_switches(ax, run: RunData) -> bool:
+    """A grey vertical line at each switch; whether there was one."""
+    for tr in run.transitions:
+        ax.axvline(tr['stamp'], **SWITCH_STYLE)
+    return bool(run.transitions)
+
+
+def _legend_outside(ax) -> None:
+    """The axes' legend to the right of the axes, over no data."""
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+
+
+def _switch_note(run: RunData) -> str:
+    return ' (grey: switches)' if run.transitions else ''
+
+
+def _wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def angular_acceleration(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """(t, d omega/dt): the difference of omega over each period, at the end of the period (the
+    same definition as ``max_angular_accel_radps2``)."""
+    if len(run.t) < 2:
+        return run.t[:0], run.t[:0]
+    return run.t[1:], np.diff(run.omega) / run.period
+
+
+def figure_references(runs: Sequence[RunData]):
     """Fig. 5: the reference paths."""
     plt = _plt()
     seen = {}
@@ -104,28 +151,30 @@ def figure_references(runs: Sequence[RunData], path: str) -> None:
         ax.set_ylabel('y [m]')
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def figure_tracking(runs: Sequence[RunData], path: str, zoom: float = 0.8) -> None:
-    """Figs. 6 and 7: P_c of every run against the reference, with a zoom on one corner."""
+def figure_tracking(runs: Sequence[RunData], zoom: float = 0.8):
+    """Figs. 6 and 7: P_c of every run against the reference, with a zoom on one corner. The
+    legend is the figure's, below both panels, so it hides no line."""
     plt = _plt()
-    fig, (ax, az) = plt.subplots(1, 2, figsize=(11, 5))
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(11, 5.6), layout='constrained')
     ref = runs[0]
     cx, cy = _corner_to_zoom(ref)
     for a in (ax, az):
         a.plot(ref.path[:, 0], ref.path[:, 1], 'k--', lw=1, label='reference')
+    switched = False
     for run in runs:
         pc = run.pc
-        label = SCHEME_NAMES.get(run.scheme, f'scheme {run.scheme}')
         for a in (ax, az):
-            a.plot(pc[:, 0], pc[:, 1], lw=1.2, label=label)
+            a.plot(pc[:, 0], pc[:, 1], lw=1.2, label=_scheme_label(run.scheme))
         switches = [tr['stamp'] for tr in run.transitions]
         if switches:
             idx = np.searchsorted(run.t, switches)
             idx = idx[idx < len(run.t)]
-            az.plot(pc[idx, 0], pc[idx, 1], 'x', color='tab:red', ms=7, label='switches')
+            az.plot(pc[idx, 0], pc[idx, 1], 'x', color='tab:red', ms=7,
+                    label=None if switched else 'switches')
+            switched = True
     ax.set_title(f'{ref.trajectory}: P_c against the reference')
     az.set_xlim(cx - zoom, cx + zoom)
     az.set_ylim(cy - zoom, cy + zoom)
@@ -135,13 +184,13 @@ def figure_tracking(runs: Sequence[RunData], path: str, zoom: float = 0.8) -> No
         a.set_xlabel('x [m]')
         a.set_ylabel('y [m]')
         a.grid(alpha=0.3)
-    az.legend(fontsize=8, loc='best')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    handles, labels = az.get_legend_handles_labels()
+    fig.legend(handles, labels, loc='outside lower center', ncol=len(labels), fontsize=8,
+               frameon=False)
+    return fig
 
 
-def figure_switching(run: RunData, path: str) -> None:
+def figure_switching(run: RunData):
     """Fig. 8: the active mode over time."""
     plt = _plt()
     modes = list(run.lyapunov) or sorted(set(run.mode))
@@ -154,18 +203,18 @@ def figure_switching(run: RunData, path: str) -> None:
                  f'({len(run.transitions)} switches)')
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def figure_errors(runs: Sequence[RunData], path: str) -> None:
+def figure_errors(runs: Sequence[RunData]):
     """Distance of P_c from the reference path, and each V_i, over time."""
     from wmr_trajectory.geometry import distance_to_polyline
     plt = _plt()
     fig, (ae, av) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=False)
     for run in runs:
         ae.plot(run.t, distance_to_polyline(run.pc, run.path), lw=1,
-                label=f'{run.trajectory}, {SCHEME_NAMES.get(run.scheme, run.scheme)}')
+                label=f'{run.trajectory}, {_scheme_label(run.scheme)}')
+    ae.set_title(f'{runs[0].trajectory}: distance of P_c from the reference path')
     ae.set_ylabel('path error [m]')
     ae.set_xlabel('t [s]')
     ae.grid(alpha=0.3)
@@ -173,41 +222,108 @@ def figure_errors(runs: Sequence[RunData], path: str) -> None:
     hybrid = next((r for r in runs if len(r.lyapunov) > 1), runs[0])
     for mode, values in hybrid.lyapunov.items():
         av.semilogy(hybrid.t, np.maximum(values, 1e-12), lw=1, label=f'V.{mode}')
-    for tr in hybrid.transitions:
-        av.axvline(tr['stamp'], color='grey', lw=0.4, alpha=0.5)
+    _draw_switches(av, hybrid)
     av.set_ylabel('V')
     av.set_xlabel('t [s]')
-    av.set_title(f'Lyapunov functions, {hybrid.trajectory}, scheme {hybrid.scheme} '
-                 '(grey: switches)')
+    av.set_title(f'Lyapunov functions, {hybrid.trajectory}, scheme {hybrid.scheme}'
+                 + _switch_note(hybrid))
     av.grid(alpha=0.3)
-    av.legend(fontsize=8)
+    if hybrid.lyapunov:
+        av.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def figure_torques(run: RunData, path: str) -> None:
+def figure_motion(run: RunData):
+    """v, omega, lateral acceleration v omega and angular acceleration d omega/dt against time,
+    with the limits of ``run.limits`` (red dashed: +-max_speed, +-max_lateral_accel,
+    +-max_angular_accel; omega has no limit of its own, |omega| <= max_lateral_accel / |v|)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(10, 3.2))
+    limits = run.limits
+    fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True, layout='constrained')
+    av, aw, alat, aang = axes
+    av.plot(run.t, run.v, lw=0.8, label='v')
+    _draw_bound(av, limits and limits.max_speed, 'limit')
+    av.set_ylabel('v [m/s]')
+    aw.plot(run.t, run.omega, lw=0.8, label='omega')
+    aw.set_ylabel('omega [rad/s]')
+    alat.plot(run.t, run.v * run.omega, lw=0.8, label='v omega')
+    _draw_bound(alat, limits and limits.max_lateral_accel, 'limit')
+    alat.set_ylabel('lat. acc. [m/s²]')
+    t1, alpha = angular_acceleration(run)
+    aang.plot(t1, alpha, lw=0.8, label='d omega/dt')
+    _draw_bound(aang, limits and limits.max_angular_accel, 'limit')
+    aang.set_ylabel('ang. acc. [rad/s²]')
+    aang.set_xlabel('t [s]')
+    titles = ('forward speed v', 'angular velocity omega', 'lateral acceleration v omega',
+              'angular acceleration d omega/dt')
+    for ax, title in zip(axes, titles):
+        _draw_switches(ax, run)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        _legend_outside(ax)
+    note = '' if limits is not None else ' (limits not known)'
+    fig.suptitle(f'motion: {run.trajectory}, {_scheme_label(run.scheme)}{note}'
+                 + ('; red dashed: limits' if limits is not None else '') + _switch_note(run),
+                 fontsize=10)
+    return fig
+
+
+def figure_heading(run: RunData):
+    """The heading of the robot and of the reference (unwrapped), and the heading error
+    yaw - yaw_ref wrapped to [-pi, pi)."""
+    plt = _plt()
+    fig, (ah, ae) = plt.subplots(2, 1, figsize=(11, 5.5), sharex=True, layout='constrained')
+    ah.plot(run.t, np.degrees(np.unwrap(run.yaw)), lw=0.9, label='robot yaw')
+    if run.ref_yaw is not None:
+        ah.plot(run.t, np.degrees(np.unwrap(run.ref_yaw)), 'k--', lw=0.8, label='reference yaw')
+        ae.plot(run.t, np.degrees(_wrap(run.yaw - run.ref_yaw)), lw=0.8, label='yaw - yaw_ref')
+        _legend_outside(ae)
+    ae.set_title('heading error' + ('' if run.ref_yaw is not None else ' (reference heading not known)'),
+                 fontsize=9)
+    ah.set_title(f'heading: {run.trajectory}, {_scheme_label(run.scheme)}' + _switch_note(run),
+                 fontsize=10)
+    for ax in (ah, ae):
+        _draw_switches(ax, run)
+        ax.grid(alpha=0.3)
+    _legend_outside(ah)
+    ah.set_ylabel('heading [deg]')
+    ae.set_ylabel('error [deg]')
+    ae.set_xlabel('t [s]')
+    return fig
+
+
+def figure_torques(run: RunData):
+    """The applied wheel torques, with +-``run.torque_bound`` if one was configured."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(11, 3.4), layout='constrained')
     ax.plot(run.t, run.tau[:, 0], lw=0.8, label='tau_r')
     ax.plot(run.t, run.tau[:, 1], lw=0.8, label='tau_l')
+    _draw_bound(ax, run.torque_bound, 'torque bound')
+    _draw_switches(ax, run)
     ax.set_xlabel('t [s]')
     ax.set_ylabel('torque [N m]')
-    ax.set_title(f'wheel torques: {run.trajectory}, scheme {run.scheme}')
+    bound = (f'bound {run.torque_bound:g} N m' if run.torque_bound is not None
+             else 'no torque bound configured')
+    ax.set_title(f'wheel torques: {run.trajectory}, {_scheme_label(run.scheme)} ({bound})'
+                 + _switch_note(run), fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _legend_outside(ax)
+    return fig
 
 
 def write_figures(runs: Sequence[RunData], out_dir: str) -> list[str]:
     """Every figure for ``runs`` into ``out_dir``; returns the file names."""
+    plt = _plt()
     os.makedirs(out_dir, exist_ok=True)
     names = []
 
     def save(fn, name, *args):
-        fn(*args, os.path.join(out_dir, name))
+        fig = fn(*args)
+        try:
+            fig.savefig(os.path.join(out_dir, name), dpi=120, bbox_inches='tight')
+        finally:
+            plt.close(fig)
         names.append(name)
 
     save(figure_references, 'fig5_references.png', runs)
@@ -219,6 +335,8 @@ def write_figures(runs: Sequence[RunData], out_dir: str) -> list[str]:
                 save(figure_switching, f'switching_{trajectory}_scheme{run.scheme}.png', run)
         save(figure_errors, f'errors_lyapunov_{trajectory}.png', group)
         for run in group:
+            save(figure_motion, f'motion_{trajectory}_scheme{run.scheme}.png', run)
+            save(figure_heading, f'heading_{trajectory}_scheme{run.scheme}.png', run)
             save(figure_torques, f'torques_{trajectory}_scheme{run.scheme}.png', run)
     return names
 
