@@ -32,6 +32,7 @@ NON_ROS_KEYS = {
     'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib',
     'mcap': None,
+    'foxglove': None,
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 

@@ -22,6 +22,8 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- foxglove (the live view's WebSocket server, PyPI foxglove-sdk) has no rosdep key:
+       requirements.txt installs it. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -22,6 +22,7 @@ setup(
             'scenario_monitor = wmr_analysis.monitor_node:main',
             'analyze = wmr_analysis.analyze:main',
             'compare = wmr_analysis.compare:main',
+            'live_view = wmr_analysis.live_view_node:main',
         ],
     },
 )

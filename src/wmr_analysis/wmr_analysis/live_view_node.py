@@ -1,0 +1,300 @@
+"""The live view: serves the graph's topics to Foxglove over the Foxglove WebSocket protocol
+(``foxglove.websocket.v1``), with the Foxglove SDK's server (``foxglove-sdk``).
+
+``ros2 run wmr_analysis live_view`` (``scripts/run_live_view.sh``), then connect Foxglove to
+``ws://127.0.0.1:8765`` (``host`` and ``port`` in ``config/live_view.yaml``) and import the layout
+``docs/foxglove/wmr_layout.json``.
+
+What it serves:
+
+- every topic of the graph (with ``topics`` empty: every published, non-hidden topic of the node's
+  namespace, found as the recorder finds them; else the topics listed), each as one channel with
+  the ``ros2msg`` schema the bag holds (:func:`wmr_bag.definitions.message_definition`) and the
+  ``cdr`` bytes as received: subscriptions are raw, nothing is converted;
+- ``tf`` (in the node's namespace): the robot's pose from each forwarded ``odom`` as a
+  ``foxglove.FrameTransform`` ``odom -> base_link`` (decoded with :func:`wmr_common.codec.decode_odom`),
+  so the 3D panel shows the robot on ``reference_path`` (nav_msgs/Path, drawn by the 3D panel);
+- the server's time is the simulation time (the newest header stamp seen), and every message's
+  log time is its header stamp: Foxglove's plots run on simulation time, as with a bag.
+
+Off the critical path: the lockstep loop never waits for the viewer. The subscriptions keep only
+the last few messages (``KEEP_LAST``, depth :data:`DEPTH`; a publisher's history is not held up by
+a slow reader), a callback stores the bytes and, at most ``max_rate`` times a second per topic,
+hands them to the SDK, whose server queues them per client in its own threads (a slow client
+loses the oldest). A message skipped by the rate limit is kept and sent when the interval ends,
+so the newest state of every topic is always shown. A client that subscribes to a channel is sent
+that channel's newest message at once: a latched topic (``reference_path``) reaches a client that
+connects late.
+
+SIGINT or SIGTERM: the server stops, exit 0. A port in use: one message, exit 2.
+"""
+from __future__ import annotations
+
+import collections
+import functools
+import sys
+import time
+from typing import Optional
+
+from rclpy.clock import Clock, ClockType
+from rclpy.expand_topic_name import expand_topic_name
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+from wmr_bag.definitions import message_definition, share_lookup
+from wmr_bag.errors import BagReadError
+from wmr_bag.reader import message_class
+from wmr_common.codec import CodecError, decode_odom, leading_stamp_ns
+from wmr_common.conventions import BASE_FRAME, ODOM_FRAME, yaw_to_quaternion
+from wmr_common.node_support import declare_schema, run_node
+from wmr_common.params import DOUBLE, INTEGER, STRING, STRING_ARRAY, ConfigError, Param
+
+LIVE_VIEW_SCHEMA = (
+    Param('host', STRING, '127.0.0.1', 'interface the WebSocket server listens on'),
+    Param('port', INTEGER, 8765, 'TCP port of the WebSocket server; 0: any free port',
+          low=0, high=65535),
+    Param('topics', STRING_ARRAY, [], 'topics to serve; empty: every published, non-hidden topic '
+          "of the node's namespace"),
+    Param('max_rate', DOUBLE, 50.0, 'messages per topic sent to the clients per second of wall '
+          'time at most (the newest one skipped is sent when the interval ends); 0: every message',
+          'Hz', low=0.0),
+)
+
+DISCOVERY_PERIOD = 0.5      # s, wall clock: how often the graph is searched for new topics
+FLUSH_PERIOD = 0.02         # s, wall clock: skipped messages and late subscribers are served
+TIME_PERIOD = 0.1           # s, wall clock: the server's time is broadcast
+DEPTH = 10                  # history of each subscription
+TF_TOPIC = 'tf'
+# Types whose CDR begins with a std_msgs/Header (or, for the clock, a time): their log time is
+# that stamp. Any other type (/rosout, /parameter_events) is logged at the newest stamp seen.
+STAMPED_TYPES = frozenset({
+    'nav_msgs/msg/Odometry', 'nav_msgs/msg/Path', 'sensor_msgs/msg/JointState',
+    'trajectory_msgs/msg/MultiDOFJointTrajectory', 'diagnostic_msgs/msg/DiagnosticArray',
+    'rosgraph_msgs/msg/Clock'})
+ODOM_TYPE = 'nav_msgs/msg/Odometry'
+
+
+def _share_directory(package: str) -> Optional[str]:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return get_package_share_directory(package)
+    except (PackageNotFoundError, ValueError, LookupError):
+        return None
+
+
+class _Served:
+    """One served topic: its channel, the newest message received and whether it was sent."""
+
+    __slots__ = ('name', 'channel', 'stamped', 'odom', 'subscription', 'last', 'pending',
+                 'next_send')
+
+    def __init__(self, name: str, channel, stamped: bool, odom: bool):
+        self.name, self.channel, self.stamped, self.odom = name, channel, stamped, odom
+        self.subscription = None
+        self.last: Optional[bytes] = None
+        self.pending = False
+        self.next_send = 0.0
+
+
+class _Listener:
+    """The server's listener: notes which client subscribed to which channel (served from the
+    node's executor, never from the server's thread)."""
+
+    def __init__(self):
+        self.subscribed = collections.deque()
+
+    def on_subscribe(self, client, channel) -> None:
+        self.subscribed.append((client.id, channel.id))
+
+    def on_unsubscribe(self, client, channel) -> None:
+        return None
+
+
+class LiveViewNode(Node):
+    """Serves the graph's topics to Foxglove clients; :meth:`stop` stops the server."""
+
+    def __init__(self, **kwargs):
+        super().__init__('live_view', **kwargs)
+        import foxglove
+        from foxglove.channels import FrameTransformChannel
+        from foxglove.websocket import Capability
+        self._foxglove = foxglove
+        values = declare_schema(self, LIVE_VIEW_SCHEMA)
+        self._wanted = self._requested_topics(values['topics'])
+        self._interval = 1.0 / values['max_rate'] if values['max_rate'] > 0 else 0.0
+        namespace = self.get_namespace()
+        self._scope = '/' if namespace == '/' else namespace + '/'
+        self._fox = foxglove.Context()
+        self._listener = _Listener()
+        try:
+            self._server = foxglove.start_server(
+                name='wmr live view', host=values['host'], port=values['port'],
+                capabilities=[Capability.Time], server_listener=self._listener,
+                context=self._fox)
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error for a busy port
+            raise ConfigError('port', f"cannot serve on {values['host']}:{values['port']}: {exc}",
+                              self.get_name()) from None
+        self.port = self._server.port
+        self._tf_topic = expand_topic_name(TF_TOPIC, self.get_name(), namespace)
+        self._tf = FrameTransformChannel(self._tf_topic, context=self._fox)
+        self._messages = foxglove.messages
+        self._lookup = share_lookup(_share_directory)
+        self._served: dict[str, _Served] = {}
+        self._by_channel: dict[int, _Served] = {}
+        self._skipped: set[str] = set()
+        self._sim_ns = 0
+        self._last_tf: Optional[bytes] = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
+        self.create_timer(FLUSH_PERIOD, self._flush, clock=steady)
+        self.create_timer(TIME_PERIOD, self._broadcast_time, clock=steady)
+        what = 'every topic' if self._wanted is None else ', '.join(sorted(self._wanted))
+        rate = f"at most {values['max_rate']:g} messages/s per topic" if self._interval else \
+            'every message'
+        self.get_logger().info(f"serving {what} on ws://{values['host']}:{self.port} "
+                               f'(Foxglove WebSocket protocol; {rate}; robot pose on '
+                               f'{self._tf_topic})')
+
+    # configuration
+    def _requested_topics(self, names: list[str]) -> Optional[frozenset[str]]:
+        if not names:
+            return None
+        full = set()
+        for name in names:
+            try:
+                expanded = expand_topic_name(name, self.get_name(), self.get_namespace())
+                validate_full_topic_name(expanded)
+            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
+                raise ConfigError('topics', f'{name!r} is not a valid topic name ({exc})',
+                                  self.get_name()) from None
+            full.add(expanded)
+        return frozenset(full)
+
+    @property
+    def served_topics(self) -> list[str]:
+        return list(self._served)
+
+    # discovery
+    def _discover(self) -> None:
+        for name, types in self.get_topic_names_and_types():
+            if name in self._served or name in self._skipped or name == self._tf_topic:
+                continue
+            if self._wanted is None:
+                if topic_or_service_is_hidden(name) or not name.startswith(self._scope):
+                    continue
+            elif name not in self._wanted:
+                continue
+            if len(types) != 1:
+                continue  # several types: not served while they differ
+            publishers = self.get_publishers_info_by_topic(name)
+            if publishers:
+                self._serve(name, types[0], publishers)
+
+    def _serve(self, name: str, type_name: str, publishers) -> None:
+        try:
+            msg_type = message_class(type_name)
+        except BagReadError as exc:
+            self._skipped.add(name)
+            self.get_logger().warn(f"'{name}' not served: {exc}")
+            return
+        definition = message_definition(type_name, self._lookup)
+        schema = self._foxglove.Schema(name=type_name, encoding=definition.encoding,
+                                       data=definition.text.encode('utf-8'))
+        channel = self._foxglove.Channel(name, schema=schema, message_encoding='cdr',
+                                         context=self._fox)
+        entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE)
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+        latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                      for p in publishers)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        entry.subscription = self.create_subscription(
+            msg_type, name, functools.partial(self._on_message, entry), qos, raw=True)
+        self._served[name] = entry
+        self._by_channel[channel.id()] = entry
+        self.get_logger().info(f"serving '{name}' ({type_name})")
+
+    # messages
+    def _on_message(self, entry: _Served, data: bytes) -> None:
+        entry.last = data
+        now = time.monotonic()
+        if now < entry.next_send:
+            entry.pending = True
+            return
+        entry.next_send = now + self._interval
+        entry.pending = False
+        self._send(entry, data)
+
+    def _send(self, entry: _Served, data: bytes, sink_id: Optional[int] = None) -> None:
+        stamp = self._sim_ns
+        if entry.stamped:
+            try:
+                stamp = leading_stamp_ns(data)
+            except CodecError:
+                pass
+            else:
+                self._sim_ns = max(self._sim_ns, stamp)
+        entry.channel.log(data, log_time=stamp, sink_id=sink_id)
+        if entry.odom:
+            self._send_transform(data, stamp, sink_id)
+
+    def _send_transform(self, data: bytes, stamp: int, sink_id: Optional[int]) -> None:
+        try:
+            m = decode_odom(data)
+        except CodecError:
+            return
+        qx, qy, qz, qw = yaw_to_quaternion(m.yaw)
+        msgs = self._messages
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        transform = msgs.FrameTransform(
+            timestamp=msgs.Timestamp(sec, nsec), parent_frame_id=ODOM_FRAME,
+            child_frame_id=BASE_FRAME, translation=msgs.Vector3(x=m.x, y=m.y, z=0.0),
+            rotation=msgs.Quaternion(x=qx, y=qy, z=qz, w=qw))
+        self._tf.log(transform, log_time=stamp, sink_id=sink_id)
+
+    def _flush(self) -> None:
+        """Send what the rate limit held back, and the newest message of a channel to a client
+        that has just subscribed to it."""
+        now = time.monotonic()
+        for entry in self._served.values():
+            if entry.pending and now >= entry.next_send and entry.last is not None:
+                entry.pending = False
+                entry.next_send = now + self._interval
+                self._send(entry, entry.last)
+        while self._listener.subscribed:
+            client_id, channel_id = self._listener.subscribed.popleft()
+            entry = self._by_channel.get(channel_id)
+            if entry is not None and entry.last is not None:
+                self._send(entry, entry.last, sink_id=client_id)
+            elif channel_id == self._tf.id():
+                odom = next((e for e in self._served.values() if e.odom and e.last), None)
+                if odom is not None:
+                    self._send_transform(odom.last, self._sim_ns, client_id)
+
+    def _broadcast_time(self) -> None:
+        if self._sim_ns:
+            self._server.broadcast_time(self._sim_ns)
+
+    def stop(self) -> int:
+        self._server.stop()
+        return 0
+
+
+def main(args=None) -> int:
+    """``ros2 run wmr_analysis live_view [--ros-args -p port:=8765]``."""
+    if any(a in ('-h', '--help') for a in (args if args is not None else sys.argv[1:])):
+        print(__doc__.split('\n\n')[0] + '\n\nusage: ros2 run wmr_analysis live_view '
+              '[--ros-args -p host:=H -p port:=P -p topics:=[...] -p max_rate:=HZ]\n'
+              'Parameters (config/live_view.yaml):')
+        for p in LIVE_VIEW_SCHEMA:
+            print(f'  {p.name} (default {p.default!r}): {p.describe()}')
+        return 0
+    return run_node(LiveViewNode, args=args, after_spin=lambda node: node.stop())
+
+
+if __name__ == '__main__':
+    sys.exit(main())
