@@ -3,6 +3,7 @@
 # publish/subscribe in the same topology, deliveries per step, and real time; in one run
 # (multi-process and single-process; docs/results.md, "Performance").
 #   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--json FILE]
+#   scripts/benchmark.sh --live-view PAIRS [--json FILE]   (the live view's cost on the step time)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"

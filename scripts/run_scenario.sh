@@ -5,6 +5,7 @@
 #
 #   scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
 #                           [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
+#                           [--live-view]
 #
 # Writes DIR/scenario.yaml (this run's overrides), DIR/logs/<node>.log and, when the recorder is
 # installed, the bag DIR/bag. Exit status: 0 the monitor reported completion and every node exited
@@ -64,7 +65,7 @@ sys.exit(status)
 
 USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
                               [--realtime-factor F] [--params-file EXTRA.yaml ...] [--namespace NS]
-                              [--fault-grace S]
+                              [--fault-grace S] [--live-view]
   --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
   --scheme NAME          the automaton config/supervisor_NAME.yaml: 1 the paper's hybrid automaton,
                          2 Controller 1 only, or another (python -m wmr_supervisor.schemes names)
@@ -74,13 +75,15 @@ USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
   --namespace NS         run the whole graph in namespace /NS (-r __ns:=/NS for every node), so
                          several robots can share one ROS domain
   --fault-grace S        after a node other than the plant stops mid-run, wait up to S s (default
-                         $FAULT_GRACE) for the monitor's verdict before stopping the graph; 0: at once"
+                         $FAULT_GRACE) for the monitor's verdict before stopping the graph; 0: at once
+  --live-view            also start the live view (scripts/run_live_view.sh): the graph in Foxglove
+                         on ws://127.0.0.1:8765 (config/live_view.yaml), stopped with the graph"
 
 say() { echo "[run_scenario] $*"; }
 usage_error() { echo "[run_scenario] error: $*" >&2; echo "$USAGE" >&2; exit 2; }
 
 # --- arguments -------------------------------------------------------------------------------------
-trajectory='' scheme='' out='' rtf='' namespace='' extras=()
+trajectory='' scheme='' out='' rtf='' namespace='' extras=() live_view=0
 need_value() { [ "$2" -ge 2 ] || usage_error "$1 needs a value"; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -98,6 +101,7 @@ while [ $# -gt 0 ]; do
     --namespace=*) namespace="${1#*=}"; shift ;;
     --fault-grace) need_value "$1" $#; FAULT_GRACE="$2"; shift 2 ;;
     --fault-grace=*) FAULT_GRACE="${1#*=}"; shift ;;
+    --live-view) live_view=1; shift ;;
     -h|--help) echo "$USAGE"; exit 0 ;;
     *) usage_error "unknown argument '$1'" ;;
   esac
@@ -287,6 +291,16 @@ if [ -z "$no_recorder" ]; then
   done
 else
   say "the run is not recorded: $no_recorder"
+fi
+if [ "$live_view" = 1 ] && { [ "$use_recorder" = 0 ] || running recorder; }; then
+  start live_view run_live_view.sh  # a viewer only: nothing of the run waits for it
+  deadline=$(( $(date +%s%N) + RECORDER_READY * 1000000000 ))
+  until grep -q 'serving .* on ws://' "$LOGS/live_view.log" 2>/dev/null; do
+    if ! running live_view || [ "$(date +%s%N)" -ge "$deadline" ]; then break; fi
+    sleep 0.1
+  done
+  url="$(grep -o -m1 'ws://[^ ]*' "$LOGS/live_view.log" 2>/dev/null)"
+  [ -n "$url" ] && say "live view: connect Foxglove to $url (layout: docs/foxglove/wmr_layout.json)"
 fi
 if [ "$use_recorder" = 0 ] || running recorder; then
   start plant run_plant.sh

@@ -33,6 +33,7 @@ NON_ROS_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'mcap': None,
     'foxglove': None,
+    'websockets': 'python3-websockets',
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 

@@ -13,6 +13,7 @@
   <exec_depend>wmr_trajectory</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -22,6 +23,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-websockets</exec_depend>
   <!-- foxglove (the live view's WebSocket server, PyPI foxglove-sdk) has no rosdep key:
        requirements.txt installs it. -->
 

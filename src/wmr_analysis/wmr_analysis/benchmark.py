@@ -16,6 +16,10 @@ Prints, side by side:
   command timeouts from the plant's summary, and the differences of the bag's figures from the
   lockstep bag's.
 
+``--live-view N`` measures instead the cost of the live view alone: N pairs of lockstep runs, each
+pair one without and one with ``run_scenario.sh --live-view`` and a Foxglove client subscribed to
+every channel (``bench_live_client``), and prints both step times and their ratio.
+
 Step times come from the plant's own wall clock between its first and last advance (its
 ``stepping wall``), so start-up and discovery do not count.
 """
@@ -110,19 +114,52 @@ rclpy.try_shutdown()
 '''
 
 
-def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False):
-    """One recorded multi-process run; (plant summary figures, deliveries per topic or None)."""
+def _live_view_client(out: str, run: subprocess.Popen):
+    """The benchmark's Foxglove client of the run's live view (its address from the log)."""
+    log = os.path.join(out, 'logs', 'live_view.log')
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and run.poll() is None:
+        try:
+            with open(log, encoding='utf-8') as f:
+                match = re.search(r'on (ws://\S+) ', f.read())
+        except OSError:
+            match = None
+        if match:
+            return subprocess.Popen(_python('wmr_analysis.bench_live_client', '--url',
+                                            match.group(1)), stdout=subprocess.PIPE, text=True)
+        time.sleep(0.2)
+    raise RuntimeError(f'the live view did not start (logs in {out}/logs)')
+
+
+def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False,
+              live_view: bool = False):
+    """One recorded multi-process run; (plant summary figures, deliveries per topic or None).
+    With ``live_view``, also the live view (on any free port) and a client reading everything."""
     command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', 'dense',
                '--scheme', '1', '--out', out]
     if realtime_factor:
         command += ['--realtime-factor', f'{realtime_factor:g}']
+    if live_view:
+        params = out.rstrip('/') + '.live_view.yaml'
+        with open(params, 'w', encoding='utf-8') as f:
+            f.write('/**/live_view:\n  ros__parameters:\n    port: 0\n')
+        command += ['--live-view', '--params-file', params]
     run = subprocess.Popen(command, stdout=subprocess.DEVNULL)
-    deliveries = None
+    deliveries = client = None
+    if live_view:
+        client = _live_view_client(out, run)
     if count:
         deliveries = json.loads(subprocess.run(
             [sys.executable, '-c', COUNT_DELIVERIES, *PER_STEP_TOPICS], capture_output=True,
             text=True, timeout=300, check=True).stdout.strip().splitlines()[-1])
     status = run.wait(timeout=3600)
+    received = None
+    if client is not None:
+        try:
+            received = json.loads(client.communicate(timeout=30)[0].strip().splitlines()[-1])
+        except (subprocess.TimeoutExpired, IndexError, ValueError):
+            client.kill()
+            client.wait()
     if status != 0 and not realtime_factor:
         raise RuntimeError(f'run_scenario.sh exited {status} (logs in {out}/logs)')
     with open(os.path.join(out, 'logs', 'plant.log'), encoding='utf-8') as f:
@@ -133,7 +170,25 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
         verdicts = [line.strip() for line in f if line.startswith('[monitor]')]
     return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1), 'command_timeouts': timeouts,
             'deadline_misses': misses, 'exit_status': status,
-            'verdict': verdicts[-1] if verdicts else ''}, deliveries
+            'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received}, deliveries
+
+
+def live_view_overhead(root: str, work: str, pairs: int) -> dict:
+    """Step time [ms] without and with the live view and a client, over ``pairs`` alternating
+    pairs of dense Scheme 1 lockstep runs."""
+    without, with_view, clients = [], [], []
+    for i in range(pairs):
+        for live in (False, True):
+            run, _ = graph_run(root, os.path.join(work, f'live{int(live)}-{i}'), live_view=live)
+            (with_view if live else without).append(run['step_ms'])
+            if live:
+                clients.append(run['live_view_client'])
+            print(f"[benchmark] pair {i + 1}/{pairs}, {'with' if live else 'without'} the live "
+                  f"view: {run['step_ms']:.3f} ms/step"
+                  + (f", client received {run['live_view_client']}" if live else ''), flush=True)
+    mean_without, mean_with = sum(without) / pairs, sum(with_view) / pairs
+    return {'without_ms': without, 'with_ms': with_view, 'mean_without_ms': mean_without,
+            'mean_with_ms': mean_with, 'ratio': mean_with / mean_without, 'clients': clients}
 
 
 def bag_figures(bag: str, config_dir: str) -> dict:
@@ -172,8 +227,22 @@ def main(argv=None) -> int:
     parser.add_argument('--realtime-factors', default='1,0.5', metavar='F,F',
                         help='the real-time runs, as realtime_factor values (empty: none)')
     parser.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
+    parser.add_argument('--live-view', type=int, default=0, metavar='PAIRS',
+                        help='instead: the live view\'s cost, over PAIRS pairs of runs without and '
+                        'with it (run_scenario.sh --live-view and a client reading every channel)')
     args = parser.parse_args(argv)
     root = os.environ.get('WMR_ROOT') or os.getcwd()
+    if args.live_view > 0:
+        with tempfile.TemporaryDirectory() as work:
+            f = live_view_overhead(root, work, args.live_view)
+        print(f"lockstep step time, dense Scheme 1, {args.live_view} pairs: without the live view "
+              f"{f['mean_without_ms']:.3f} ms ({', '.join(f'{x:.3f}' for x in f['without_ms'])}), "
+              f"with it and a client {f['mean_with_ms']:.3f} ms "
+              f"({', '.join(f'{x:.3f}' for x in f['with_ms'])}): ratio {f['ratio']:.3f}")
+        if args.json:
+            with open(args.json, 'w', encoding='utf-8') as out:
+                json.dump(f, out, indent=2)
+        return 0
     config_dir = os.path.join(root, 'config')
     period_ms = 1.0  # config/robot.yaml control_period
     f = {'machine': f'{platform.node()} {platform.machine()} {os.cpu_count()} cores, '
