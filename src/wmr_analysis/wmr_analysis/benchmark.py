@@ -18,7 +18,8 @@ Prints, side by side:
 
 ``--live-view N`` measures instead the cost of the live view alone: N pairs of lockstep runs, each
 pair one without and one with ``run_scenario.sh --live-view`` and a Foxglove client subscribed to
-every channel (``bench_live_client``), and prints both step times and their ratio.
+every channel (``bench_live_client``), Scheme 1 on a short polyline with one corner, and prints
+both step times, their ratio and the CPU time of the live view.
 
 Step times come from the plant's own wall clock between its first and last advance (its
 ``stepping wall``), so start-up and discovery do not count.
@@ -132,11 +133,13 @@ def _live_view_client(out: str, run: subprocess.Popen):
 
 
 def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False,
-              live_view: bool = False):
+              live_view: bool = False, trajectory: str = 'dense', params: tuple = ()):
     """One recorded multi-process run; (plant summary figures, deliveries per topic or None).
     With ``live_view``, also the live view (on any free port) and a client reading everything."""
-    command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', 'dense',
+    command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', trajectory,
                '--scheme', '1', '--out', out]
+    for file in params:
+        command += ['--params-file', file]
     if realtime_factor:
         command += ['--realtime-factor', f'{realtime_factor:g}']
     if live_view:
@@ -154,6 +157,7 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
             text=True, timeout=300, check=True).stdout.strip().splitlines()[-1])
     status = run.wait(timeout=3600)
     received = None
+    viewer_cpu = _cpu_seconds(os.path.join(out, 'logs', 'live_view.log')) if live_view else None
     if client is not None:
         try:
             received = json.loads(client.communicate(timeout=30)[0].strip().splitlines()[-1])
@@ -170,25 +174,49 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
         verdicts = [line.strip() for line in f if line.startswith('[monitor]')]
     return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1), 'command_timeouts': timeouts,
             'deadline_misses': misses, 'exit_status': status,
-            'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received}, deliveries
+            'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received,
+            'live_view_cpu_s': viewer_cpu}, deliveries
+
+
+def _cpu_seconds(log: str):
+    """The CPU time the live view reported for itself on exit (its last log line), or None."""
+    try:
+        with open(log, encoding='utf-8') as f:
+            found = re.findall(r'CPU time ([\d.]+) s', f.read())
+    except OSError:
+        return None
+    return float(found[-1]) if found else None
+
+
+LIVE_VIEW_PATH = '/**/trajectory_generator:\n  ros__parameters:\n    polyline:\n' \
+    '      waypoints: [0.0, 0.0, 2.0, 0.0, 2.0, 2.0]\n'  # 4 m, one corner: about 6 s simulated
 
 
 def live_view_overhead(root: str, work: str, pairs: int) -> dict:
-    """Step time [ms] without and with the live view and a client, over ``pairs`` alternating
-    pairs of dense Scheme 1 lockstep runs."""
-    without, with_view, clients = [], [], []
+    """Step time [ms] without and with the live view and a client, over ``pairs`` pairs of
+    lockstep Scheme 1 runs on a short polyline (one corner), in the order A B B A A B ... so that
+    a drift of the machine's load weighs on both alike."""
+    path = os.path.join(work, 'short_path.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(LIVE_VIEW_PATH)
+    without, with_view, clients, cpu, steps = [], [], [], [], []
     for i in range(pairs):
-        for live in (False, True):
-            run, _ = graph_run(root, os.path.join(work, f'live{int(live)}-{i}'), live_view=live)
+        for live in ((False, True) if i % 2 == 0 else (True, False)):
+            run, _ = graph_run(root, os.path.join(work, f'live{int(live)}-{i}'), live_view=live,
+                               trajectory='polyline', params=(path,))
             (with_view if live else without).append(run['step_ms'])
+            steps.append(run['steps'])
             if live:
                 clients.append(run['live_view_client'])
+                cpu.append(run['live_view_cpu_s'])
             print(f"[benchmark] pair {i + 1}/{pairs}, {'with' if live else 'without'} the live "
-                  f"view: {run['step_ms']:.3f} ms/step"
-                  + (f", client received {run['live_view_client']}" if live else ''), flush=True)
+                  f"view: {run['step_ms']:.3f} ms/step over {run['steps']} steps"
+                  + (f", live view CPU {run['live_view_cpu_s']} s, client received "
+                     f"{run['live_view_client']}" if live else ''), flush=True)
     mean_without, mean_with = sum(without) / pairs, sum(with_view) / pairs
     return {'without_ms': without, 'with_ms': with_view, 'mean_without_ms': mean_without,
-            'mean_with_ms': mean_with, 'ratio': mean_with / mean_without, 'clients': clients}
+            'mean_with_ms': mean_with, 'ratio': mean_with / mean_without, 'clients': clients,
+            'live_view_cpu_s': cpu, 'steps': steps}
 
 
 def bag_figures(bag: str, config_dir: str) -> dict:
@@ -235,7 +263,7 @@ def main(argv=None) -> int:
     if args.live_view > 0:
         with tempfile.TemporaryDirectory() as work:
             f = live_view_overhead(root, work, args.live_view)
-        print(f"lockstep step time, dense Scheme 1, {args.live_view} pairs: without the live view "
+        print(f"lockstep step time, Scheme 1 on a one-corner polyline, {args.live_view} pairs: without the live view "
               f"{f['mean_without_ms']:.3f} ms ({', '.join(f'{x:.3f}' for x in f['without_ms'])}), "
               f"with it and a client {f['mean_with_ms']:.3f} ms "
               f"({', '.join(f'{x:.3f}' for x in f['with_ms'])}): ratio {f['ratio']:.3f}")

@@ -36,6 +36,7 @@ import sys
 import time
 from typing import Optional
 
+import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
@@ -88,7 +89,7 @@ class _Served:
     """One served topic: its channel, the newest message received and whether it was sent."""
 
     __slots__ = ('name', 'channel', 'stamped', 'odom', 'subscription', 'last', 'pending',
-                 'next_send')
+                 'next_send', 'received', 'sent')
 
     def __init__(self, name: str, channel, stamped: bool, odom: bool):
         self.name, self.channel, self.stamped, self.odom = name, channel, stamped, odom
@@ -96,6 +97,7 @@ class _Served:
         self.last: Optional[bytes] = None
         self.pending = False
         self.next_send = 0.0
+        self.received = self.sent = 0
 
 
 class _Listener:
@@ -221,6 +223,7 @@ class LiveViewNode(Node):
     # messages
     def _on_message(self, entry: _Served, data: bytes) -> None:
         entry.last = data
+        entry.received += 1
         now = time.monotonic()
         if now < entry.next_send:
             entry.pending = True
@@ -239,6 +242,7 @@ class LiveViewNode(Node):
             else:
                 self._sim_ns = max(self._sim_ns, stamp)
         entry.channel.log(data, log_time=stamp, sink_id=sink_id)
+        entry.sent += 1
         if entry.odom:
             self._send_transform(data, stamp, sink_id)
 
@@ -280,7 +284,14 @@ class LiveViewNode(Node):
             self._server.broadcast_time(self._sim_ns)
 
     def stop(self) -> int:
+        """Stop the server; log what was received and sent, and the CPU time of the process."""
         self._server.stop()
+        log = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
+            f'{self.get_name()}.summary')
+        received = sum(e.received for e in self._served.values())
+        sent = sum(e.sent for e in self._served.values())
+        log.info(f'stopped: {received} messages received on {len(self._served)} topics, {sent} '
+                 f'sent to the clients; CPU time {time.process_time():.2f} s')
         return 0
 
 
