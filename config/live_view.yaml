@@ -5,6 +5,7 @@
     host: 127.0.0.1            # interface the WebSocket server listens on (0.0.0.0: every interface)
     port: 8765                 # Foxglove's default; 0: any free port (the node logs the one it took)
     topics: []                 # empty: every topic of the graph's namespace, as the recorder
-    max_rate: 50.0             # Hz of wall time: at most this many messages per topic are sent to
-                               # the clients (the newest one skipped is sent when the interval ends);
-                               # 0: every message
+    max_rate: 20.0             # Hz of wall time: this often the newest message of each topic is
+                               # taken and sent (no work per step); 0: every message of every
+                               # topic, by a callback each (slower for the graph: docs/results.md)
+    every_message_topics: [reference_events, rosout]   # of these every message is sent

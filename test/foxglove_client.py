@@ -35,6 +35,7 @@ class FoxgloveClient:
         self._subscriptions: dict[int, str] = {}  # subscription id -> topic
         self.times: list[int] = []               # server time broadcasts [ns]
         self._pending: list[tuple[str, int, bytes]] = []
+        self.closed = False                      # the server closed the connection
 
     def __enter__(self) -> 'FoxgloveClient':
         self.ws = self._connection.__enter__()
@@ -44,10 +45,16 @@ class FoxgloveClient:
         self._connection.__exit__(*exc)
 
     def _receive(self, timeout: float) -> bool:
-        """Handle one frame; False on timeout."""
+        """Handle one frame; False on timeout or once the server has closed the connection."""
+        from websockets.exceptions import ConnectionClosed
+        if self.closed:
+            return False
         try:
             frame = self.ws.recv(timeout=timeout)
         except TimeoutError:
+            return False
+        except ConnectionClosed:
+            self.closed = True
             return False
         if isinstance(frame, str):
             msg = json.loads(frame)
@@ -71,7 +78,7 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while not topics <= set(self.channels):
             left = deadline - time.monotonic()
-            if left <= 0:
+            if left <= 0 or self.closed:
                 raise AssertionError(f'channels {sorted(topics - set(self.channels))} not advertised '
                                      f'within {timeout} s (advertised: {sorted(self.channels)})')
             self._receive(min(left, 0.5))
@@ -86,10 +93,10 @@ class FoxgloveClient:
         self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
 
     def collect(self, until, timeout: float) -> list[tuple[str, int, bytes]]:
-        """Receive until ``until(messages)`` holds (or ``timeout``); the (topic, log time, payload)
-        of every message received so far."""
+        """Receive until ``until(messages)`` holds, the server closes the connection, or
+        ``timeout``; the (topic, log time, payload) of every message received so far."""
         deadline = time.monotonic() + timeout
-        while not until(self._pending) and time.monotonic() < deadline:
+        while not until(self._pending) and not self.closed and time.monotonic() < deadline:
             self._receive(min(max(deadline - time.monotonic(), 0.01), 0.2))
         return list(self._pending)
 

@@ -41,6 +41,7 @@ EXECUTABLES = {
     'supervisor': 'wmr_supervisor/supervisor',
     'recorder': 'wmr_bag/recorder',
     'scenario_monitor': 'wmr_analysis/scenario_monitor',
+    'live_view': 'wmr_analysis/live_view',
 }
 CONTROLLER_EXECUTABLE = 'wmr_controllers/controller'
 SUMMARY = re.compile(

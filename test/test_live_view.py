@@ -2,7 +2,8 @@
 per the protocol and receives the /odom messages a peer publishes as the CDR bytes rclpy
 published (decoded here to the published message and numbers), the robot's pose as a foxglove.FrameTransform
 odom -> base_link, the latched /reference_path although it connected after it was published, and
-the server's time on the simulation clock. SIGINT stops the node with status 0."""
+the server's time on the simulation clock. SIGINT stops the node with status 0. And ``run_scenario.sh --live-view`` runs it with a short graph:
+the /odom a client receives are the bag's, and the live view stops with the graph, status 0."""
 from __future__ import annotations
 
 import math
@@ -16,7 +17,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from foxglove_client import FoxgloveClient, protobuf_fields  # noqa: E402
-from scenario_process import Peer, domain_id, start_node, stop_node  # noqa: E402
+from scenario_process import (Peer, ScenarioRun, domain_id, odom_sequence, start_node,  # noqa: E402
+                              stop_node)
 
 NS = 1_000_000_000
 SERVING = re.compile(r'serving .* on ws://127\.0\.0\.1:(\d+) ')
@@ -49,8 +51,9 @@ def test_a_foxglove_client_receives_odom_bytes_pose_and_latched_path(tmp_path):
 
     domain = domain_id()
     log = tmp_path / 'live_view.log'
+    # the default sampling (the newest message of each topic, max_rate times a second)
     process = start_node('run_live_view.sh', '--ros-args', '-p', 'live_view:port:=0',
-                         '-p', 'live_view:max_rate:=0.0', domain=domain, log=log)
+                         domain=domain, log=log)
     try:
         port = wait_for_port(log, process)
         with Peer(domain) as peer:
@@ -88,7 +91,7 @@ def test_a_foxglove_client_receives_odom_bytes_pose_and_latched_path(tmp_path):
                     msg = encode_odom(stamp, (x, y, *yaw_to_quaternion(yaw), v, omega))
                     odom_pub.publish(msg)
                     published[stamp] = (msg, (x, y, yaw, v, omega))
-                    peer.spin_for(0.01)
+                    peer.spin_for(0.15)  # three sampling periods (max_rate 20 Hz): each is taken
 
                 def complete(messages):
                     odoms = {t for topic, t, _ in messages if topic == '/odom'}
@@ -132,3 +135,35 @@ def test_a_foxglove_client_receives_odom_bytes_pose_and_latched_path(tmp_path):
     # the server's time is the simulation time: the newest stamp seen
     assert max(client.times) == max(published)
     assert status == 0, text
+
+
+@pytest.mark.timeout(600)
+def test_run_scenario_live_view_serves_the_odom_the_bag_records(tmp_path):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from wmr_common.codec import decode_odom
+
+    params = {'live_view': {'port': 0}}
+    with ScenarioRun(tmp_path / 'run', domain_id(), params=params, args=('--live-view',)) as run:
+        run.wait_until(lambda: SERVING.search(run.log('live_view')), 120, 'the live view serving')
+        port = int(SERVING.search(run.log('live_view')).group(1))
+        with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:
+            client.wait_for_channels({'/odom'}, 240)  # once the plant publishes
+            client.subscribe(['/odom'])
+            messages = client.collect(lambda _: False, timeout=500)  # until the server stops
+        status = run.wait(timeout=120)
+        assert status == 0, run.report()
+    statuses = run.statuses()
+    assert statuses.get('live_view') == '0', statuses
+    assert 'live view: connect Foxglove to ws://127.0.0.1:' in run.stdout
+    recorded = {row[0]: row[1:] for row in odom_sequence(run.bag)}
+    received = {t: payload for topic, t, payload in messages if topic == '/odom'}
+    assert received, run.log('live_view')
+    for stamp, payload in received.items():
+        msg = deserialize_message(payload, Odometry)
+        p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        assert recorded[stamp] == (p.x, p.y, q.z, q.w, tw.linear.x, tw.angular.z)
+        assert decode_odom(payload).x == p.x
+    # sampled 20 times a second of wall time over a run of several seconds
+    assert len(received) >= 10, sorted(received)
+    assert 'stopped: ' in run.log('live_view')

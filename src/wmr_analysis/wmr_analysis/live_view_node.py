@@ -17,14 +17,16 @@ What it serves:
 - the server's time is the simulation time (the newest header stamp seen), and every message's
   log time is its header stamp: Foxglove's plots run on simulation time, as with a bag.
 
-Off the critical path: the lockstep loop never waits for the viewer. The subscriptions keep only
-the last few messages (``KEEP_LAST``, depth :data:`DEPTH`; a publisher's history is not held up by
-a slow reader), a callback stores the bytes and, at most ``max_rate`` times a second per topic,
-hands them to the SDK, whose server queues them per client in its own threads (a slow client
-loses the oldest). A message skipped by the rate limit is kept and sent when the interval ends,
-so the newest state of every topic is always shown. A client that subscribes to a channel is sent
-that channel's newest message at once: a latched topic (``reference_path``) reaches a client that
-connects late.
+Off the critical path: the lockstep loop never waits for the viewer, and the viewer does no work
+per step. With ``max_rate`` > 0 (the default) the subscriptions belong to a node that no executor
+waits on: the middleware keeps the newest message of each topic (``KEEP_LAST`` depth 1; depth
+:data:`EVERY_DEPTH` for the topics of ``every_message_topics``) and ``max_rate`` times a second
+(wall clock) a timer takes it, raw, and hands the bytes to the SDK, whose server queues them per
+client in its own threads (a slow client loses the oldest). No Python runs when a step's message
+arrives. With ``max_rate`` 0 every message of every topic is forwarded by a callback (raw; one
+callback per message: measurably slower for the graph, docs/results.md). A client that subscribes
+to a channel is sent that channel's newest message at once: a latched topic (``reference_path``,
+published once at start-up) reaches a client that connects late.
 
 SIGINT or SIGTERM: the server stops, exit 0. A port in use: one message, exit 2.
 """
@@ -58,15 +60,20 @@ LIVE_VIEW_SCHEMA = (
           low=0, high=65535),
     Param('topics', STRING_ARRAY, [], 'topics to serve; empty: every published, non-hidden topic '
           "of the node's namespace"),
-    Param('max_rate', DOUBLE, 50.0, 'messages per topic sent to the clients per second of wall '
-          'time at most (the newest one skipped is sent when the interval ends); 0: every message',
-          'Hz', low=0.0),
+    Param('max_rate', DOUBLE, 20.0, 'how often per second of wall time the newest message of '
+          'each topic is taken and sent to the clients (the topics of every_message_topics: every '
+          'message since the last time); 0: every message of every topic, each by a callback',
+          'Hz', low=0.0, high=1000.0),
+    Param('every_message_topics', STRING_ARRAY, ['reference_events', 'rosout'],
+          'topics of which every message is sent, not only the newest (with max_rate > 0): '
+          'rare messages that each matter'),
 )
 
 DISCOVERY_PERIOD = 0.5      # s, wall clock: how often the graph is searched for new topics
-FLUSH_PERIOD = 0.02         # s, wall clock: skipped messages and late subscribers are served
+FLUSH_PERIOD = 0.05         # s, wall clock: late subscribers are served
 TIME_PERIOD = 0.1           # s, wall clock: the server's time is broadcast
-DEPTH = 10                  # history of each subscription
+SAMPLED_DEPTH = 1           # history of a sampled topic's subscription: the newest message
+EVERY_DEPTH = 100           # history of a topic of every_message_topics (and with max_rate 0)
 TF_TOPIC = 'tf'
 # Types whose CDR begins with a std_msgs/Header (or, for the clock, a time): their log time is
 # that stamp. Any other type (/rosout, /parameter_events) is logged at the newest stamp seen.
@@ -88,16 +95,19 @@ def _share_directory(package: str) -> Optional[str]:
 class _Served:
     """One served topic: its channel, the newest message received and whether it was sent."""
 
-    __slots__ = ('name', 'channel', 'stamped', 'odom', 'subscription', 'last', 'pending',
-                 'next_send', 'received', 'sent')
+    __slots__ = ('name', 'channel', 'stamped', 'odom', 'every', 'subscription', 'last',
+                 'received', 'sent')
 
-    def __init__(self, name: str, channel, stamped: bool, odom: bool):
+    def __init__(self, name: str, channel, stamped: bool, odom: bool, every: bool):
         self.name, self.channel, self.stamped, self.odom = name, channel, stamped, odom
+        self.every = every
         self.subscription = None
         self.last: Optional[bytes] = None
-        self.pending = False
-        self.next_send = 0.0
         self.received = self.sent = 0
+
+
+def _never_called(_data) -> None:
+    """The callback of a sampled subscription, which no executor waits on."""
 
 
 class _Listener:
@@ -124,7 +134,9 @@ class LiveViewNode(Node):
         from foxglove.websocket import Capability
         self._foxglove = foxglove
         values = declare_schema(self, LIVE_VIEW_SCHEMA)
-        self._wanted = self._requested_topics(values['topics'])
+        self._wanted = self._requested_topics(values['topics'], 'topics')
+        self._every = self._requested_topics(values['every_message_topics'],
+                                             'every_message_topics') or frozenset()
         self._interval = 1.0 / values['max_rate'] if values['max_rate'] > 0 else 0.0
         namespace = self.get_namespace()
         self._scope = '/' if namespace == '/' else namespace + '/'
@@ -149,18 +161,25 @@ class LiveViewNode(Node):
         self._sim_ns = 0
         self._last_tf: Optional[bytes] = None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Sampled: the subscriptions live on a node no executor waits on (taken by _sample).
+        self._sampler = None
+        if self._interval:
+            self._sampler = Node('_live_view_sampler', context=self.context, namespace=namespace,
+                                 use_global_arguments=False, start_parameter_services=False,
+                                 enable_rosout=False)
+            self.create_timer(self._interval, self._sample, clock=steady)
         self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
         self.create_timer(FLUSH_PERIOD, self._flush, clock=steady)
         self.create_timer(TIME_PERIOD, self._broadcast_time, clock=steady)
         what = 'every topic' if self._wanted is None else ', '.join(sorted(self._wanted))
-        rate = f"at most {values['max_rate']:g} messages/s per topic" if self._interval else \
-            'every message'
+        rate = (f"the newest message of each topic {values['max_rate']:g} times a second"
+                if self._interval else 'every message')
         self.get_logger().info(f"serving {what} on ws://{values['host']}:{self.port} "
                                f'(Foxglove WebSocket protocol; {rate}; robot pose on '
                                f'{self._tf_topic})')
 
     # configuration
-    def _requested_topics(self, names: list[str]) -> Optional[frozenset[str]]:
+    def _requested_topics(self, names: list[str], parameter: str) -> Optional[frozenset[str]]:
         if not names:
             return None
         full = set()
@@ -169,7 +188,7 @@ class LiveViewNode(Node):
                 expanded = expand_topic_name(name, self.get_name(), self.get_namespace())
                 validate_full_topic_name(expanded)
             except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-                raise ConfigError('topics', f'{name!r} is not a valid topic name ({exc})',
+                raise ConfigError(parameter, f'{name!r} is not a valid topic name ({exc})',
                                   self.get_name()) from None
             full.add(expanded)
         return frozenset(full)
@@ -206,31 +225,53 @@ class LiveViewNode(Node):
                                        data=definition.text.encode('utf-8'))
         channel = self._foxglove.Channel(name, schema=schema, message_encoding='cdr',
                                          context=self._fox)
-        entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE)
+        every = name in self._every or not self._interval
+        entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE, every)
         reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
         latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                       for p in publishers)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+            history=HistoryPolicy.KEEP_LAST, depth=EVERY_DEPTH if every else SAMPLED_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-        entry.subscription = self.create_subscription(
-            msg_type, name, functools.partial(self._on_message, entry), qos, raw=True)
+        if self._sampler is not None:  # taken by _sample, never by a callback
+            entry.subscription = self._sampler.create_subscription(
+                msg_type, name, _never_called, qos, raw=True)
+        else:
+            entry.subscription = self.create_subscription(
+                msg_type, name, functools.partial(self._on_message, entry), qos, raw=True)
         self._served[name] = entry
         self._by_channel[channel.id()] = entry
         self.get_logger().info(f"serving '{name}' ({type_name})")
 
     # messages
     def _on_message(self, entry: _Served, data: bytes) -> None:
+        """max_rate 0: every message, as it arrives."""
         entry.last = data
         entry.received += 1
-        now = time.monotonic()
-        if now < entry.next_send:
-            entry.pending = True
-            return
-        entry.next_send = now + self._interval
-        entry.pending = False
         self._send(entry, data)
+
+    def _sample(self) -> None:
+        """max_rate > 0: take what each subscription holds (its newest message, or every message
+        for a topic of every_message_topics) and send it."""
+        for entry in self._served.values():
+            subscription = entry.subscription
+            fresh = False
+            while True:
+                try:
+                    with subscription.handle:
+                        result = subscription.handle.take_message(subscription.msg_type, True)
+                except Exception:  # noqa: BLE001 - a handle destroyed at shutdown has nothing
+                    break
+                if result is None:
+                    break
+                entry.last = result[0]
+                entry.received += 1
+                fresh = True
+                if entry.every:
+                    self._send(entry, entry.last)
+            if fresh and not entry.every:
+                self._send(entry, entry.last)
 
     def _send(self, entry: _Served, data: bytes, sink_id: Optional[int] = None) -> None:
         stamp = self._sim_ns
@@ -261,14 +302,7 @@ class LiveViewNode(Node):
         self._tf.log(transform, log_time=stamp, sink_id=sink_id)
 
     def _flush(self) -> None:
-        """Send what the rate limit held back, and the newest message of a channel to a client
-        that has just subscribed to it."""
-        now = time.monotonic()
-        for entry in self._served.values():
-            if entry.pending and now >= entry.next_send and entry.last is not None:
-                entry.pending = False
-                entry.next_send = now + self._interval
-                self._send(entry, entry.last)
+        """Send the newest message of a channel to a client that has just subscribed to it."""
         while self._listener.subscribed:
             client_id, channel_id = self._listener.subscribed.popleft()
             entry = self._by_channel.get(channel_id)
@@ -286,11 +320,13 @@ class LiveViewNode(Node):
     def stop(self) -> int:
         """Stop the server; log what was received and sent, and the CPU time of the process."""
         self._server.stop()
+        if self._sampler is not None:
+            self._sampler.destroy_node()
         log = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
             f'{self.get_name()}.summary')
         received = sum(e.received for e in self._served.values())
         sent = sum(e.sent for e in self._served.values())
-        log.info(f'stopped: {received} messages received on {len(self._served)} topics, {sent} '
+        log.info(f'stopped: {received} messages taken on {len(self._served)} topics, {sent} '
                  f'sent to the clients; CPU time {time.process_time():.2f} s')
         return 0
 
