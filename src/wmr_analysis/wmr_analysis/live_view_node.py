@@ -1,5 +1,5 @@
-"""The live view: serves the graph's topics to Foxglove over the Foxglove WebSocket protocol
-(``foxglove.websocket.v1``), with the Foxglove SDK's server (``foxglove-sdk``).
+"""The live view: serves the graph's topics to Foxglove over the Foxglove WebSocket protocol, with
+the Foxglove SDK's server (``foxglove-sdk``; subprotocol ``foxglove.sdk.v1``, docs/nodes.md).
 
 ``ros2 run wmr_analysis live_view`` (``scripts/run_live_view.sh``), then connect Foxglove to
 ``ws://127.0.0.1:8765`` (``host`` and ``port`` in ``config/live_view.yaml``) and import the layout
@@ -19,8 +19,9 @@ What it serves:
 
 Off the critical path: the lockstep loop never waits for the viewer, and the viewer does no work
 per step. With ``max_rate`` > 0 (the default) the subscriptions belong to a node that no executor
-waits on: the middleware keeps the newest message of each topic (``KEEP_LAST`` depth 1; depth
-:data:`EVERY_DEPTH` for the topics of ``every_message_topics``) and ``max_rate`` times a second
+waits on: the middleware keeps the newest message of each topic (``KEEP_LAST`` depth 1, best
+effort: no acknowledgements to the publishers; for the ``latched_topics``, reliable and transient
+local, depth :data:`EVERY_DEPTH`, every message) and ``max_rate`` times a second
 (wall clock) a timer takes it, raw, and hands the bytes to the SDK, whose server queues them per
 client in its own threads (a slow client loses the oldest). No Python runs when a step's message
 arrives. With ``max_rate`` 0 every message of every topic is forwarded by a callback (raw; one
@@ -58,22 +59,23 @@ LIVE_VIEW_SCHEMA = (
     Param('host', STRING, '127.0.0.1', 'interface the WebSocket server listens on'),
     Param('port', INTEGER, 8765, 'TCP port of the WebSocket server; 0: any free port',
           low=0, high=65535),
-    Param('topics', STRING_ARRAY, [], 'topics to serve; empty: every published, non-hidden topic '
-          "of the node's namespace"),
+    Param('topics', STRING_ARRAY, [], 'topics to serve (config/live_view.yaml: what the layout '
+          "reads); empty: every published, non-hidden topic of the node's namespace"),
     Param('max_rate', DOUBLE, 20.0, 'how often per second of wall time the newest message of '
-          'each topic is taken and sent to the clients (the topics of every_message_topics: every '
-          'message since the last time); 0: every message of every topic, each by a callback',
+          'each topic is taken and sent to the clients (of the latched_topics: every message since '
+          'the last time); 0: every message of every topic, each by a callback',
           'Hz', low=0.0, high=1000.0),
-    Param('every_message_topics', STRING_ARRAY, ['reference_events', 'rosout'],
-          'topics of which every message is sent, not only the newest (with max_rate > 0): '
-          'rare messages that each matter'),
+    Param('latched_topics', STRING_ARRAY, ['reference_path', 'reference_events'],
+          'topics published once or rarely, each message of which matters: subscribed reliable and '
+          'transient local (where the publishers offer it), every message sent; the others '
+          '(with max_rate > 0) best effort, the newest message only'),
 )
 
 DISCOVERY_PERIOD = 0.5      # s, wall clock: how often the graph is searched for new topics
 FLUSH_PERIOD = 0.05         # s, wall clock: late subscribers are served
 TIME_PERIOD = 0.1           # s, wall clock: the server's time is broadcast
 SAMPLED_DEPTH = 1           # history of a sampled topic's subscription: the newest message
-EVERY_DEPTH = 100           # history of a topic of every_message_topics (and with max_rate 0)
+EVERY_DEPTH = 100           # history of a latched topic (and of every topic with max_rate 0)
 TF_TOPIC = 'tf'
 # Types whose CDR begins with a std_msgs/Header (or, for the clock, a time): their log time is
 # that stamp. Any other type (/rosout, /parameter_events) is logged at the newest stamp seen.
@@ -135,8 +137,8 @@ class LiveViewNode(Node):
         self._foxglove = foxglove
         values = declare_schema(self, LIVE_VIEW_SCHEMA)
         self._wanted = self._requested_topics(values['topics'], 'topics')
-        self._every = self._requested_topics(values['every_message_topics'],
-                                             'every_message_topics') or frozenset()
+        self._latched = self._requested_topics(values['latched_topics'],
+                                               'latched_topics') or frozenset()
         self._interval = 1.0 / values['max_rate'] if values['max_rate'] > 0 else 0.0
         namespace = self.get_namespace()
         self._scope = '/' if namespace == '/' else namespace + '/'
@@ -225,11 +227,14 @@ class LiveViewNode(Node):
                                        data=definition.text.encode('utf-8'))
         channel = self._foxglove.Channel(name, schema=schema, message_encoding='cdr',
                                          context=self._fox)
-        every = name in self._every or not self._interval
+        every = name in self._latched or not self._interval
         entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE, every)
-        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
-        latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                      for p in publishers)
+        # A sampled topic: best effort, volatile (no acknowledgements to the publisher, nothing
+        # replayed); a latched one (or every message, max_rate 0): what every publisher offers.
+        reliable = every and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                                 for p in publishers)
+        latched = every and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                for p in publishers)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=EVERY_DEPTH if every else SAMPLED_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -253,7 +258,7 @@ class LiveViewNode(Node):
 
     def _sample(self) -> None:
         """max_rate > 0: take what each subscription holds (its newest message, or every message
-        for a topic of every_message_topics) and send it."""
+        for a latched topic) and send it."""
         for entry in self._served.values():
             subscription = entry.subscription
             fresh = False
