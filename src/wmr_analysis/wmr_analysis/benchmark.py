@@ -179,13 +179,18 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
 
 
 def _cpu_seconds(log: str):
-    """The CPU time the live view reported for itself on exit (its last log line), or None."""
+    """The CPU time [s] the live view reported for itself on exit (its last log line): in all,
+    and while it served the run's simulated time, with that time [s]; or None."""
     try:
         with open(log, encoding='utf-8') as f:
-            found = re.findall(r'CPU time ([\d.]+) s', f.read())
+            found = re.findall(r'CPU time ([\d.]+) s(?: \(([\d.]+) s while ([\d.]+) s)?', f.read())
     except OSError:
         return None
-    return float(found[-1]) if found else None
+    if not found:
+        return None
+    total, running, sim = found[-1]
+    return {'total': float(total), 'running': float(running) if running else None,
+            'sim_s': float(sim) if sim else None}
 
 
 LIVE_VIEW_PATH = '/**/trajectory_generator:\n  ros__parameters:\n    polyline:\n' \

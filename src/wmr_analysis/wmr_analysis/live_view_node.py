@@ -161,7 +161,8 @@ class LiveViewNode(Node):
         self._by_channel: dict[int, _Served] = {}
         self._skipped: set[str] = set()
         self._sim_ns = 0
-        self._last_tf: Optional[bytes] = None
+        self._first_stamp: Optional[tuple[int, float]] = None   # (sim ns, CPU s) at the first
+        self._last_stamp: Optional[tuple[int, float]] = None    # and the newest stamp sent
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Sampled: the subscriptions live on a node no executor waits on (taken by _sample).
         self._sampler = None
@@ -286,7 +287,11 @@ class LiveViewNode(Node):
             except CodecError:
                 pass
             else:
-                self._sim_ns = max(self._sim_ns, stamp)
+                if stamp > self._sim_ns:
+                    self._sim_ns = stamp
+                    self._last_stamp = (stamp, time.process_time())
+                    if self._first_stamp is None:
+                        self._first_stamp = self._last_stamp
         entry.channel.log(data, log_time=stamp, sink_id=sink_id)
         entry.sent += 1
         if entry.odom:
@@ -331,8 +336,13 @@ class LiveViewNode(Node):
             f'{self.get_name()}.summary')
         received = sum(e.received for e in self._served.values())
         sent = sum(e.sent for e in self._served.values())
+        running = ''
+        if self._first_stamp and self._last_stamp and self._last_stamp[0] > self._first_stamp[0]:
+            cpu = self._last_stamp[1] - self._first_stamp[1]
+            sim = (self._last_stamp[0] - self._first_stamp[0]) * 1e-9
+            running = f' ({cpu:.2f} s while {sim:.3f} s of simulated time were served)'
         log.info(f'stopped: {received} messages taken on {len(self._served)} topics, {sent} '
-                 f'sent to the clients; CPU time {time.process_time():.2f} s')
+                 f'sent to the clients; CPU time {time.process_time():.2f} s{running}')
         return 0
 
 
