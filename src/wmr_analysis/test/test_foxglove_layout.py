@@ -82,3 +82,57 @@ def test_the_limits_and_modes_are_those_of_the_configuration():
     for value in values:
         if value.startswith(foxglove_layout.MOTION_TOPIC + '.'):
             assert re.search(rf'\b{value.split(".", 1)[1]}\b', motion), value
+
+
+TOPIC_TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/wheel_states': 'sensor_msgs/msg/JointState',
+               '/supervisor/state': 'diagnostic_msgs/msg/DiagnosticArray',
+               '/reference_path': 'nav_msgs/msg/Path'}
+
+
+def resolve(type_name: str, fields: list[str]) -> str:
+    """The type of ``type_name``'s field chain ``fields`` (sequences stepped into), from the ROS
+    message classes; KeyError if a field does not exist."""
+    from wmr_bag.reader import message_class
+    current = type_name
+    for name in fields:
+        field_types = message_class(current).get_fields_and_field_types()
+        current = field_types[name]
+        for prefix in ('sequence<', ):
+            if current.startswith(prefix):
+                current = current[len(prefix):].split(',')[0].rstrip('>')
+        current = current.split('[')[0]
+        if '/' in current and '/msg/' not in current:
+            package, base = current.split('/')
+            current = f'{package}/msg/{base}'
+    return current
+
+
+def message_path_fields(path: str) -> tuple[str, list[str]]:
+    """('/topic', [field, ...]) of a Foxglove message path, without indices and filters."""
+    topic = next(t for t in sorted(TOPIC_TYPES, key=len, reverse=True) if path.startswith(t + '.'))
+    rest = re.sub(r'\[[^\]]*\]|\{[^}]*\}', '', path[len(topic) + 1:])
+    return topic, rest.split('.')
+
+
+def test_every_message_path_of_the_graph_s_topics_names_fields_that_exist():
+    values = [s.get(k) for p in panels(layout()['content']) for s in p['config'].get('paths', [])
+              for k in ('value', 'xValuePath')]
+    checked = 0
+    for value in filter(None, values):
+        if value.startswith('/studio_script/'):
+            continue
+        topic, fields = message_path_fields(value)
+        assert resolve(TOPIC_TYPES[topic], fields) in ('double', 'string'), value
+        checked += 1
+    assert checked >= 7
+    # the fields the scripts read
+    for topic, path in (('/odom', 'header.stamp.sec'), ('/odom', 'header.stamp.nanosec'),
+                        ('/odom', 'twist.twist.linear.x'), ('/odom', 'twist.twist.angular.z'),
+                        ('/supervisor/state', 'status.message'),
+                        ('/supervisor/state', 'status.values.key'),
+                        ('/supervisor/state', 'status.values.value')):
+        resolve(TOPIC_TYPES[topic], path.split('.'))
+    scripts = ''.join(s['sourceCode'] for s in layout()['userScripts'].values())
+    for text in ('m.header.stamp.sec', 'm.header.stamp.nanosec', 'm.twist.twist.linear.x',
+                 'm.twist.twist.angular.z', 'status.message', 'status.values', 'kv.key', 'kv.value'):
+        assert text in scripts, text
