@@ -302,7 +302,7 @@ if [ "$live_view" = 1 ] && { [ "$use_recorder" = 0 ] || running recorder; }; the
   url="$(grep -o -m1 'ws://[^ ]*' "$LOGS/live_view.log" 2>/dev/null)"
   [ -n "$url" ] && say "live view: connect Foxglove to $url (layout: docs/foxglove/wmr_layout.json)"
 fi
-if [ "$use_recorder" = 0 ] || running recorder; then
+if { [ "$use_recorder" = 0 ] || running recorder; } && { [ "$live_view" = 0 ] || running live_view; }; then
   start plant run_plant.sh
   start trajectory_generator run_trajectory_generator.sh
   for name in "${CONTROLLERS[@]+"${CONTROLLERS[@]}"}"; do start "$name" run_controller.sh "$name"; done
