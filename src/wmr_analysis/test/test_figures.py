@@ -53,7 +53,7 @@ def vertical_lines(ax) -> list[float]:
 
 def texts(fig) -> list[str]:
     """Every title, suptitle and legend entry of ``fig``."""
-    out = [fig._suptitle.get_text()] if fig._suptitle is not None else []
+    out = [fig.get_suptitle()]
     for ax in fig.axes:
         out.append(ax.get_title())
         if ax.get_legend() is not None:
@@ -97,7 +97,7 @@ def test_motion_figure_plots_the_hand_computed_quantities():
 def test_motion_figure_without_limits_says_so_and_draws_none():
     fig = report.figure_motion(make_run(limits=None))
     assert all(horizontal_lines(ax) == [] for ax in fig.axes)
-    assert 'limits not known' in fig._suptitle.get_text()
+    assert 'limits not known' in fig.get_suptitle()
 
 
 def test_no_switch_legend_or_note_without_switches():
