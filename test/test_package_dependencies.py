@@ -32,6 +32,8 @@ NON_ROS_KEYS = {
     'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib',
     'mcap': None,
+    'foxglove': None,
+    'websockets': 'python3-websockets',
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 

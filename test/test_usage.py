@@ -26,6 +26,7 @@ EXECUTABLES = [
     ('wmr_supervisor', 'supervisor', 'scheme'),
     ('wmr_bag', 'recorder', 'output'),
     ('wmr_analysis', 'scenario_monitor', 'wall_timeout'),
+    ('wmr_analysis', 'live_view', 'port'),
     ('wmr_analysis', 'offline', '--trajectory'),
     ('wmr_analysis', 'analyze', '--json'),
     ('wmr_analysis', 'compare', 'usage'),

@@ -29,7 +29,8 @@ NODE_FILES = {
     'supervisor': (),  # the scheme's file (wmr_supervisor.schemes)
 }
 # The nodes of a run's graph besides the controllers its automaton names (scripts/run_scenario.sh).
-GRAPH_NODES = ('plant', 'trajectory_generator', 'supervisor', 'recorder', 'scenario_monitor')
+GRAPH_NODES = ('plant', 'trajectory_generator', 'supervisor', 'recorder', 'scenario_monitor',
+               'live_view')
 
 
 def check_extra_files(scheme: str, config_dir: str, extra_files: Sequence[str],
