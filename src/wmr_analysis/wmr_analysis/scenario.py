@@ -36,12 +36,15 @@ GRAPH_NODES = ('plant', 'trajectory_generator', 'supervisor', 'recorder', 'scena
 def check_extra_files(scheme: str, config_dir: str, extra_files: Sequence[str],
                       namespace: str = '/') -> list[str]:
     """The nodes a section of ``extra_files`` may name: those of the graph of ``scheme``
-    (:data:`GRAPH_NODES` and the scheme's controllers) and every controller node
-    config/controllers.yaml defines (so one file serves every scheme, as config/variants/ do). A
-    section that applies to none of them is refused (ConfigError), as a misspelt node name would
-    otherwise be ignored."""
+    (:data:`GRAPH_NODES` and the scheme's controllers) and every controller node that
+    config/controllers.yaml or one of ``extra_files`` defines (a section with a ``kind``), so that one
+    file serves every scheme, as config/variants/ do. A section that applies to none of them is
+    refused (ConfigError), as a misspelt node name would otherwise be ignored."""
     nodes = list(GRAPH_NODES) + controllers_of(scheme, config_dir, extra_files)
-    for section in read_parameter_file(os.path.join(config_dir, 'controllers.yaml')):
+    defined = dict(read_parameter_file(os.path.join(config_dir, 'controllers.yaml')))
+    for path in extra_files:
+        defined.update({s: v for s, v in read_parameter_file(path).items() if 'kind' in v})
+    for section in defined:
         name = section.rstrip('/').rsplit('/', 1)[-1]
         if name not in nodes and '*' not in name:
             nodes.append(name)
