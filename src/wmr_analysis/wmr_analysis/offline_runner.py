@@ -10,11 +10,17 @@ same numbers:
    hold or release the reference progress from step k+1 on;
 5. the plant integrates one period with the torques held.
 
+With a :class:`~wmr_analysis.perturbation.Perturbation` the plant is the perturbed one (its
+parameters, start, torque delay and bound) and the controllers and the supervisor see its state
+with measurement noise; the record (``RunData``) and the figures are the plant's true state. The
+default (no perturbation) is the nominal plant and a noiseless measurement.
+
 ``python -m wmr_analysis.offline_runner --trajectory dense --scheme 1`` prints the run's figures.
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 from dataclasses import dataclass
@@ -24,12 +30,13 @@ import numpy as np
 from wmr_common.conventions import Measurement, as_received
 from wmr_common.protocol import ReferenceProgress, run_complete
 from wmr_common.params import ConfigError
-from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, odom_fields
+from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, Integrator, Model, odom_fields
 from wmr_supervisor.automaton import Supervisor
 from wmr_supervisor.signals import SignalComputer
 from wmr_trajectory.trajectories import reference_at
 
 from .metrics import RunData, compute_metrics
+from .perturbation import MeasurementNoise, Perturbation, TorqueChannel
 from .scenario import ScenarioConfig, load_scenario
 
 
@@ -41,20 +48,32 @@ class OfflineRun:
 
 
 def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completion: bool = True,
-             extra_steps: int = 0) -> OfflineRun:
-    """Run the scenario until completion (plus ``extra_steps``), failure to settle, or ``max_steps``."""
+             extra_steps: int = 0, perturbation: Perturbation | None = None) -> OfflineRun:
+    """Run the scenario until completion (plus ``extra_steps``), failure to settle, or ``max_steps``;
+    with ``perturbation``, on the perturbed plant (module docstring)."""
     robot, period = cfg.robot, cfg.period
     period_ns = round(period * 1e9)
-    integrator = cfg.plant.integrator()
+    if perturbation is None:
+        plant_robot, integrator = robot, cfg.plant.integrator()
+        state = np.array(cfg.plant.initial, dtype=float)
+        noise, channel = None, TorqueChannel()
+    else:
+        plant_robot = perturbation.plant_robot(cfg.plant.robot)
+        model = Model(plant_robot, perturbation.plant_friction(cfg.plant.friction))
+        integrator = Integrator(model, period, cfg.plant.substeps)
+        state = perturbation.initial_state(cfg.plant.initial)
+        noise = MeasurementNoise(perturbation) if perturbation.noisy else None
+        channel = TorqueChannel(perturbation.torque_delay, perturbation.torque_bound)
     traj = cfg.trajectory
     automaton = cfg.automaton
-    lyapunov_by_mode = {name: cfg.controllers[mode.controller] for name, mode in automaton.modes.items()}
+    # each run starts from fresh copies of the controllers: their disturbance observers keep state
+    controllers = {name: copy.deepcopy(core) for name, core in cfg.controllers.items()}
+    lyapunov_by_mode = {name: controllers[mode.controller] for name, mode in automaton.modes.items()}
     signals = SignalComputer(robot.d, period, lyapunov_by_mode)
     supervisor = Supervisor(automaton, *cfg.mlf_tolerances, period)
     tol = cfg.scenario.goal_tolerance
     goal = traj.goal
 
-    state = np.array(cfg.plant.initial, dtype=float)
     progress = ReferenceProgress()
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
@@ -63,15 +82,24 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     k = 0
     while max_steps is None or k < max_steps:
         stamp = k * period_ns * 1e-9
-        m = Measurement.as_received(stamp, odom_fields(robot, state))
+        truth = Measurement.as_received(stamp, odom_fields(plant_robot, state))
         ref = as_received(reference_at(traj, stamp, progress.progress, progress.held))
-        for core in cfg.controllers.values():  # every controller follows /wheel_states
-            core.observe(stamp, state[OMEGA_R], state[OMEGA_L], applied)
-        controller = cfg.controllers[automaton.modes[supervisor.mode].controller]
+        omega_r, omega_l = state[OMEGA_R], state[OMEGA_L]
+        if noise is None:
+            m = truth
+        else:
+            n = noise.next()
+            m = Measurement(stamp, truth.x + n[0], truth.y + n[1], truth.yaw + n[2],
+                            truth.v + n[3], truth.omega + n[4])
+            omega_r, omega_l = omega_r + n[5], omega_l + n[6]
+        for core in controllers.values():  # every controller follows /wheel_states
+            core.observe(stamp, omega_r, omega_l, applied)
+        controller = controllers[automaton.modes[supervisor.mode].controller]
         tau = controller.torques(m, ref)
         decision = supervisor.step(stamp, signals.compute(m, ref, progress.held))
         progress.apply_resets(decision.resets)
-        rows.append((stamp, m.x, m.y, m.yaw, m.v, m.omega, ref.x, ref.y, ref.progress, tau[0], tau[1]))
+        rows.append((stamp, truth.x, truth.y, truth.yaw, truth.v, truth.omega, ref.x, ref.y,
+                     ref.progress, tau[0], tau[1]))
         states.append(state)
         modes.append(decision.mode)
         decisions.append(decision)
@@ -79,7 +107,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
             lyap[name].append(decision.signals[f'V.{name}'])
 
         if remaining is None:
-            px, py = m.centre_of_mass(robot.d)
+            px, py = truth.centre_of_mass(robot.d)
             if bool(run_complete(ref.progress, traj.duration, np.hypot(px - goal[0], py - goal[1]), tol)):
                 remaining = extra_steps
             elif progress.failed(stamp, traj.duration, cfg.scenario.settle_time):
@@ -88,8 +116,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
             if stop_at_completion and remaining <= 0:
                 break
             remaining -= 1
-        state = integrator.step(state, *tau)
-        applied = tau
+        applied = channel.apply(tau)
+        state = integrator.step(state, *applied)
         progress.advance(period_ns)
         k += 1
 
