@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# A robustness study on dask.distributed (docs/results.md, "Robustness"; README.md):
+#   scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--scheduler ADDRESS] [--workers N]
+# writes DIR/runs.csv (one row per run), DIR/summary.json and the figures. Without --scheduler the
+# batches run on a LocalCluster of --workers processes (default: one per core).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+if [ -z "${WMR_ROOT:-}" ]; then
+  bash "$ROOT/scripts/setup.sh" >&2
+  set +u; source "$ROOT/scripts/env.sh"; set -u
+fi
+exec python -m wmr_robustness.monte_carlo "$@"
