@@ -3,9 +3,12 @@
 # publish/subscribe in the same topology, deliveries per step, and real time; in one run
 # (multi-process and single-process; docs/results.md, "Performance").
 #   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--json FILE]
+#   scripts/benchmark.sh --batch [--json FILE]: the batch runner against the offline runner
+#   (wmr_robustness.bench_batch)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"
 set +u; source "$ROOT/scripts/env.sh"; set -u
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+if [ "${1:-}" = "--batch" ]; then shift; exec python -m wmr_robustness.bench_batch "$@"; fi
 exec python -m wmr_analysis.benchmark "$@"

@@ -25,13 +25,15 @@ PACKAGE_XMLS = sorted(SRC.glob('*/package.xml'))
 
 # Imported top-level module -> rosdep key, for the libraries that are not ROS packages; None for
 # a library without a key (rosdep's lists have mcap-ros2-support but not mcap itself:
-# requirements.txt installs it).
+# requirements.txt installs it; likewise dask and distributed, pinned together there).
 NON_ROS_KEYS = {
     'numpy': 'python3-numpy',
     'scipy': 'python3-scipy',
     'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib',
     'mcap': None,
+    'dask': None,
+    'distributed': None,
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 

@@ -410,8 +410,7 @@ class BatchRunner:
         n_total = len(self.perturbations)
         results: list = [None] * n_total
         transitions = []
-        poses = [[] for _ in range(n_total)] if record else None
-        modes = [[] for _ in range(n_total)] if record else None
+        trace = []
         r = self._initial()
         block = None
         k = 0
@@ -522,9 +521,7 @@ class BatchRunner:
                 for run, ok in zip(r.ids[who], mlf[who]):
                     transitions.append((int(run), k, edge.name, bool(ok)))
             if record:
-                for j, run in enumerate(r.ids):
-                    poses[run].append((r.x[j], r.y[j], yaw_true[j]))
-                    modes[run].append(self.mode_names[r.mode[j]])
+                trace.append((r.ids, r.x, r.y, yaw_true, r.mode))
             # 5. the figures of this step (true state)
             cos_t, sin_t = np.cos(yaw_true), np.sin(yaw_true)
             px, py = r.x + d * cos_t, r.y + d * sin_t
@@ -574,8 +571,15 @@ class BatchRunner:
         result = BatchResult(results, transitions, k, None, None,
                              time.perf_counter() - started, simulated)
         if record:
-            result.poses = [np.array(p) for p in poses]
-            result.modes = modes
+            ids = np.concatenate([t[0] for t in trace])
+            columns = [np.concatenate([t[i] for t in trace]) for i in range(1, 5)]
+            order = np.argsort(ids, kind='stable')  # by run, then by step
+            bounds = np.searchsorted(ids[order], np.arange(n_total + 1))
+            pose = np.column_stack(columns[:3])[order]
+            mode = columns[3][order]
+            result.poses = [pose[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+            result.modes = [[self.mode_names[q] for q in mode[a:b]]
+                            for a, b in zip(bounds[:-1], bounds[1:])]
         return result
 
     def _closest(self, px, py):

@@ -345,7 +345,7 @@ def main(argv=None) -> int:
     try:
         if args.scheduler:
             try:
-                client = Client(args.scheduler, timeout='20s')
+                client = Client(args.scheduler, timeout='10s')
             except (OSError, TimeoutError) as exc:
                 return fail(f'cannot reach the scheduler {args.scheduler} ({exc})')
         else:

@@ -1,0 +1,117 @@
+"""The batch runner against the scalar offline runner, run by run: the same true pose at every step
+(to 1e-9 m), the same transitions at the same steps, the same figures; and the per-kind table
+refusing what it has no vectorised implementation of.
+
+A short polyline (one corner, about 2.5 s simulated) keeps the scalar runs fast; the samples come
+from the repository's study (every perturbation, measurement noise and torque delay included)."""
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from wmr_analysis.metrics import compute_metrics
+from wmr_analysis.offline_runner import simulate
+from wmr_analysis.perturbation import Perturbation
+from wmr_analysis.scenario import load_scenario
+from wmr_controllers.controllers import PositionController
+from wmr_robustness.batch import VECTOR_KINDS, BatchRunner, unsupported
+from wmr_robustness.study import load_study
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / 'config'
+WAYPOINTS = [0.0, 0.0, 0.6, 0.0, 0.6, 0.4]
+SAMPLES = (0, 1)
+
+
+def short_config(tmp: Path) -> Path:
+    config = tmp / 'config'
+    shutil.copytree(CONFIG, config)
+    traj = yaml.safe_load((config / 'trajectory.yaml').read_text())
+    traj['/**/trajectory_generator']['ros__parameters']['polyline']['waypoints'] = WAYPOINTS
+    (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
+    return config
+
+
+@pytest.fixture(scope='module')
+def config(tmp_path_factory):
+    return short_config(tmp_path_factory.mktemp('batch'))
+
+
+@pytest.fixture(scope='module')
+def perturbations():
+    study = load_study(str(CONFIG / 'studies' / 'robustness.yaml'))
+    return [Perturbation()] + [study.sample(i) for i in SAMPLES]
+
+
+@pytest.mark.parametrize('scheme', ['1', '2', 'three_mode'])
+def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
+    cfg = load_scenario('polyline', scheme, str(config))
+    batch = BatchRunner(cfg, perturbations).run(record=True)
+    first_switches = set()
+    for index, p in enumerate(perturbations):
+        scalar = simulate(cfg, perturbation=p).data
+        pose = batch.poses[index]
+        assert len(pose) == len(scalar.t), (index, len(pose), len(scalar.t))
+        assert np.max(np.abs(pose[:, 0] - scalar.x)) < 1e-9
+        assert np.max(np.abs(pose[:, 1] - scalar.y)) < 1e-9
+        assert batch.modes[index] == list(scalar.mode)
+        steps = [(k, edge) for run, k, edge, _ in batch.transitions if run == index]
+        expected = [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
+        assert steps == expected
+        if steps:
+            first_switches.add(tuple(k for k, _ in steps))
+        want = compute_metrics(scalar, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+        got = batch.metrics[index]
+        for key in ('completed', 'switch_count', 'mlf_condition_held', 'completion_time_s'):
+            assert got[key] == want[key], key
+        for key in ('max_corner_overshoot_m', 'rms_path_error_m', 'max_speed_mps',
+                    'max_lateral_accel_mps2', 'max_angular_accel_radps2'):
+            assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
+    if scheme != '2':  # the perturbed runs switch at steps of their own
+        assert len(first_switches) == len(perturbations)
+
+
+def test_a_run_gives_the_same_numbers_in_any_batch(config, perturbations):
+    cfg = load_scenario('polyline', '1', str(config))
+    together = BatchRunner(cfg, perturbations).run(max_steps=800)
+    alone = BatchRunner(cfg, perturbations[2:3]).run(max_steps=800)
+    assert together.metrics[2] == alone.metrics[0]
+
+
+def test_a_failed_run_stops_when_the_settle_time_has_passed(config):
+    """A torque bound far below what the robot needs: it cannot reach the goal and the run fails
+    at duration + settle_time (nothing held, Scheme 2), as the scalar runner's does."""
+    cfg = load_scenario('polyline', '2', str(config))
+    p = Perturbation(torque_bound=1e-4)
+    batch = BatchRunner(cfg, [p]).run()
+    m = batch.metrics[0]
+    assert not m['completed'] and m['completion_time_s'] is None
+    failed_at = cfg.trajectory.duration + cfg.scenario.settle_time
+    assert m['simulated_time_s'] == pytest.approx(failed_at, abs=1.5 * cfg.period)
+
+
+def test_kinds_without_a_vectorised_implementation_are_refused_in_one_line(config):
+    class Custom(PositionController):
+        kind = 'custom_position'
+
+    cfg = load_scenario('polyline', '1', str(config))
+    assert unsupported(cfg) is None
+    core = cfg.controllers['position_controller']
+    cfg.controllers['position_controller'] = Custom(core.robot, core.limits, core.kp, core.kd,
+                                                    core.period)
+    reason = unsupported(cfg)
+    assert "kind 'custom_position'" in reason and '\n' not in reason
+    assert all(k in reason for k in VECTOR_KINDS)
+    with pytest.raises(ValueError, match='custom_position'):
+        BatchRunner(cfg, [Perturbation()])
+
+    class Impostor(PositionController):  # a kind name of the table on another class
+        kind = 'position'
+
+    cfg.controllers['position_controller'] = Impostor(core.robot, core.limits, core.kp, core.kd,
+                                                      core.period)
+    assert 'position' in unsupported(cfg)
+    figure_eight = load_scenario('figure_eight', '1', str(config))
+    assert 'FigureEight' in unsupported(figure_eight)

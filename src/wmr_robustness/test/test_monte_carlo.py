@@ -1,0 +1,124 @@
+"""scripts/monte_carlo.sh against a cluster of separate processes on localhost -- a ``dask
+scheduler`` and two ``dask worker`` -- and again on a LocalCluster: the same files bit for bit,
+one row per run whose inputs are the study's samples, and a summary that counts what the rows say.
+A small study on a short polyline keeps it fast."""
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from wmr_analysis.perturbation import FIELDS
+from wmr_robustness.study import load_study
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / 'config'
+SCRIPT = ROOT / 'scripts' / 'monte_carlo.sh'
+BIN = Path(sys.executable).parent
+
+
+def small_config(tmp: Path) -> Path:
+    config = tmp / 'config'
+    shutil.copytree(CONFIG, config)
+    traj = yaml.safe_load((config / 'trajectory.yaml').read_text())
+    traj['/**/trajectory_generator']['ros__parameters']['polyline']['waypoints'] = [
+        0.0, 0.0, 0.6, 0.0, 0.6, 0.4]
+    (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
+    study = yaml.safe_load((config / 'studies' / 'robustness.yaml').read_text())
+    study.update(trajectories=['polyline'], samples=6, batch_size=2)
+    (config / 'studies' / 'small.yaml').write_text(yaml.safe_dump(study))
+    return config
+
+
+def start(args, log: Path):
+    return subprocess.Popen(args, stdout=log.open('w'), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A scheduler and two single-threaded workers, each its own process; the address."""
+    info = tmp_path / 'scheduler.json'
+    procs = [start([str(BIN / 'dask'), 'scheduler', '--host', '127.0.0.1', '--port', '0',
+                    '--no-dashboard', '--scheduler-file', str(info)], tmp_path / 'scheduler.log')]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists() or not info.read_text().strip():
+            assert time.monotonic() < deadline, (tmp_path / 'scheduler.log').read_text()
+            time.sleep(0.2)
+        time.sleep(0.2)
+        address = json.loads(info.read_text())['address']
+        for i in range(2):
+            procs.append(start([str(BIN / 'dask'), 'worker', address, '--nthreads', '1',
+                                '--nworkers', '1', '--no-dashboard', '--name', f'w{i}'],
+                               tmp_path / f'worker{i}.log'))
+        from distributed import Client
+        with Client(address, timeout='30s') as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def run(args, env_root: Path):
+    env = dict(os.environ, WMR_ROOT=str(ROOT))
+    return subprocess.run([str(SCRIPT)] + args, capture_output=True, text=True, timeout=600,
+                          env=env)
+
+
+def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp_path, cluster):
+    config = small_config(tmp_path)
+    study_file = config / 'studies' / 'small.yaml'
+    first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
+                 '--scheduler', cluster], ROOT)
+    assert first.returncode == 0, first.stderr
+    assert 'on 2 worker(s)' in first.stderr and '12/12 runs' in first.stderr
+    assert 'left' in first.stderr  # the progress line: runs done and the time left
+    again = run(['--study', str(study_file), '--out', str(tmp_path / 'b'), '--config', str(config),
+                 '--workers', '1'], ROOT)
+    assert again.returncode == 0, again.stderr
+    for name in ('runs.csv', 'summary.json'):
+        assert (tmp_path / 'a' / name).read_bytes() == (tmp_path / 'b' / name).read_bytes(), name
+    for name in ('distributions.png', 'overshoot_drivers.png'):
+        assert (tmp_path / 'a' / name).stat().st_size > 1000
+
+    study = load_study(str(study_file))
+    with open(tmp_path / 'a' / 'runs.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [(r['scheme'], int(r['sample'])) for r in rows] == [
+        (s, i) for s in ('1', '2') for i in range(6)]
+    for row in rows:  # the inputs of each row are the study's sample
+        p = study.sample(int(row['sample']))
+        for name in FIELDS:
+            assert float(row[name]) == getattr(p, name), name
+    summary = json.loads((tmp_path / 'a' / 'summary.json').read_text())
+    assert summary['study']['samples'] == 6 and summary['study']['seed'] == study.seed
+    for entry in summary['results']:
+        mine = [r for r in rows if r['scheme'] == entry['scheme']]
+        assert entry['runs'] == 6
+        assert entry['completed'] == sum(r['completed'] == 'true' for r in mine)
+        worst = max(float(r['max_corner_overshoot_m']) for r in mine)
+        assert entry['worst_overshoot_m']['max'] == worst
+        assert entry['mlf_violations']['switches'] == sum(int(r['mlf_violations']) for r in mine)
+    assert '| polyline | 1 | 6 |' in first.stdout
+
+
+def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
+    config = small_config(tmp_path)
+    result = run(['--study', str(config / 'studies' / 'small.yaml'), '--out', str(tmp_path / 'o'),
+                  '--config', str(config), '--scheduler', 'tcp://127.0.0.1:9'], ROOT)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith('monte_carlo: error: cannot reach')
