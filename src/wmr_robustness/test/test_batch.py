@@ -31,6 +31,9 @@ def short_config(tmp: Path) -> Path:
     traj = yaml.safe_load((config / 'trajectory.yaml').read_text())
     traj['/**/trajectory_generator']['ros__parameters']['polyline']['waypoints'] = WAYPOINTS
     (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
+    scenario = yaml.safe_load((config / 'scenario.yaml').read_text())
+    scenario['/**']['ros__parameters']['scenario']['settle_time'] = 3.0  # a failed run ends soon
+    (config / 'scenario.yaml').write_text(yaml.safe_dump(scenario))
     return config
 
 
