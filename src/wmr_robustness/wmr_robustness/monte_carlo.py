@@ -1,6 +1,7 @@
 """The Monte Carlo driver: a robustness study split into batches and run on dask.distributed.
 
-``scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--scheduler ADDRESS] [--workers N]``
+``scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--trajectory NAME] [--scheduler ADDRESS]
+[--workers N]``
 
 Every (trajectory, scheme) pair of the study is split into batches of ``batch_size`` consecutive
 samples; each batch is one Dask task that draws its samples from the study's seed
@@ -306,6 +307,8 @@ def main(argv=None) -> int:
     parser.add_argument('--out', required=True, help='output directory')
     parser.add_argument('--samples', type=int, default=None,
                         help="samples per scheme and trajectory (overrides the study's)")
+    parser.add_argument('--trajectory', action='append', default=None, metavar='NAME',
+                        help="run only this trajectory of the study's (repeatable)")
     parser.add_argument('--scheduler', default=None, metavar='ADDRESS',
                         help='an existing Dask scheduler (tcp://HOST:PORT); default: a LocalCluster')
     parser.add_argument('--workers', type=int, default=None,
@@ -322,11 +325,16 @@ def main(argv=None) -> int:
         study = load_study(args.study, config_dir)
     except StudyError as exc:
         return fail(str(exc))
-    if args.samples is not None:
-        if args.samples < 1:
-            return fail(f'--samples must be >= 1 (got {args.samples})')
-        study = Study(study.path, study.schemes, study.trajectories, args.samples, study.seed,
-                      study.batch_size, study.limit_tolerance, study.distributions)
+    if args.samples is not None and args.samples < 1:
+        return fail(f'--samples must be >= 1 (got {args.samples})')
+    for name in args.trajectory or ():
+        if name not in study.trajectories:
+            return fail(f"--trajectory {name}: not one of the study's trajectories "
+                        f"({', '.join(study.trajectories)})")
+    study = Study(study.path, study.schemes,
+                  tuple(t for t in study.trajectories if t in (args.trajectory or study.trajectories)),
+                  args.samples or study.samples, study.seed, study.batch_size,
+                  study.limit_tolerance, study.distributions)
     if args.workers is not None and args.workers < 1:
         return fail(f'--workers must be >= 1 (got {args.workers})')
     try:
