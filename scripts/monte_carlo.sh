@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # A robustness study on dask.distributed (docs/results.md, "Robustness"; README.md):
-#   scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--scheduler ADDRESS] [--workers N]
+#   scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--trajectory NAME] [--scheduler ADDRESS]
+#                          [--workers N] [--config DIR]
 # writes DIR/runs.csv (one row per run), DIR/summary.json and the figures. Without --scheduler the
 # batches run on a LocalCluster of --workers processes (default: one per core).
 set -euo pipefail

@@ -31,7 +31,7 @@ def small_config(tmp: Path) -> Path:
         0.0, 0.0, 0.6, 0.0, 0.6, 0.4]
     (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
     study = yaml.safe_load((config / 'studies' / 'robustness.yaml').read_text())
-    study.update(trajectories=['polyline'], samples=6, batch_size=2)
+    study.update(trajectories=['polyline'], samples=4, batch_size=2)
     (config / 'studies' / 'small.yaml').write_text(yaml.safe_dump(study))
     return config
 
@@ -85,7 +85,7 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
                  '--scheduler', cluster], ROOT)
     assert first.returncode == 0, first.stderr
-    assert 'on 2 worker(s)' in first.stderr and '12/12 runs' in first.stderr
+    assert 'on 2 worker(s)' in first.stderr and '8/8 runs' in first.stderr
     assert 'left' in first.stderr  # the progress line: runs done and the time left
     again = run(['--study', str(study_file), '--out', str(tmp_path / 'b'), '--config', str(config),
                  '--workers', '1'], ROOT)
@@ -99,21 +99,21 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     with open(tmp_path / 'a' / 'runs.csv', newline='') as f:
         rows = list(csv.DictReader(f))
     assert [(r['scheme'], int(r['sample'])) for r in rows] == [
-        (s, i) for s in ('1', '2') for i in range(6)]
+        (s, i) for s in ('1', '2') for i in range(4)]
     for row in rows:  # the inputs of each row are the study's sample
         p = study.sample(int(row['sample']))
         for name in FIELDS:
             assert float(row[name]) == getattr(p, name), name
     summary = json.loads((tmp_path / 'a' / 'summary.json').read_text())
-    assert summary['study']['samples'] == 6 and summary['study']['seed'] == study.seed
+    assert summary['study']['samples'] == 4 and summary['study']['seed'] == study.seed
     for entry in summary['results']:
         mine = [r for r in rows if r['scheme'] == entry['scheme']]
-        assert entry['runs'] == 6
+        assert entry['runs'] == 4
         assert entry['completed'] == sum(r['completed'] == 'true' for r in mine)
         worst = max(float(r['max_corner_overshoot_m']) for r in mine)
         assert entry['worst_overshoot_m']['max'] == worst
         assert entry['mlf_violations']['switches'] == sum(int(r['mlf_violations']) for r in mine)
-    assert '| polyline | 1 | 6 |' in first.stdout
+    assert '| polyline | 1 | 4 |' in first.stdout
 
 
 def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):

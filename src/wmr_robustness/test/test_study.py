@@ -105,3 +105,9 @@ def test_the_command_refuses_a_bad_study_with_one_line_and_status_2(tmp_path, ca
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert main(['--study', str(tmp_path / 'missing.yaml'), '--out', str(tmp_path / 'o')]) == 2
     assert 'cannot read' in capsys.readouterr().err
+
+
+def test_the_command_refuses_a_trajectory_outside_the_study(capsys):
+    assert main(['--study', str(STUDY), '--out', 'unused', '--trajectory', 'circle']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--trajectory circle' in err[0]
