@@ -58,6 +58,10 @@ LIMIT_FIGURES = {'max_speed': ('max_speed_mps', 'max_speed'),
                  'max_angular_accel': ('max_angular_accel_radps2', 'max_angular_accel')}
 
 
+class BatchError(RuntimeError):
+    """A batch failed on every try."""
+
+
 def run_batch(cfg, study: Study, start: int, stop: int) -> list[dict]:
     """The rows of samples ``start`` to ``stop - 1`` of ``study`` run on scenario ``cfg`` (one Dask
     task)."""
@@ -254,7 +258,11 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
     progress = Progress(sum(futures.values()))
     rows = []
     for future in as_completed(list(futures)):
-        rows.extend(future.result())
+        try:
+            rows.extend(future.result())
+        except Exception as exc:  # the task failed RETRIES + 1 times
+            raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
+                             f'{type(exc).__name__}: {exc}') from None
         progress.update(futures[future])
     rows.sort(key=lambda r: (study.trajectories.index(r['trajectory']),
                              study.schemes.index(r['scheme']), r['sample']))
@@ -367,7 +375,11 @@ def main(argv=None) -> int:
               f'x {len(study.trajectories)} trajectories) in batches of {study.batch_size} on '
               f'{workers} worker(s) at {client.scheduler.address}', file=sys.stderr)
         started = time.perf_counter()
-        summary = run_study(study, args.out, config_dir, client)
+        try:
+            summary = run_study(study, args.out, config_dir, client)
+        except BatchError as exc:
+            print(f'monte_carlo: error: {exc}', file=sys.stderr)
+            return 1
         wall = time.perf_counter() - started
         client.close()
     finally:
