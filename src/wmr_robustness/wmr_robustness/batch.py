@@ -26,7 +26,7 @@ and 2x2 algebra against ``math`` and LAPACK): ``test_batch.py`` checks every ste
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Sequence
 
