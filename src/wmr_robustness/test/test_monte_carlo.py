@@ -61,7 +61,7 @@ def cluster(tmp_path):
         from distributed import Client
         with Client(address, timeout='30s') as client:
             client.wait_for_workers(2, timeout=120)
-        yield address
+        yield address, procs[1:]
     finally:
         for proc in reversed(procs):
             proc.terminate()
@@ -80,6 +80,7 @@ def run(args, env_root: Path):
 
 
 def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp_path, cluster):
+    cluster, _ = cluster
     config = small_config(tmp_path)
     study_file = config / 'studies' / 'small.yaml'
     first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
@@ -114,6 +115,44 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
         assert entry['worst_overshoot_m']['max'] == worst
         assert entry['mlf_violations']['switches'] == sum(int(r['mlf_violations']) for r in mine)
     assert '| polyline | 1 | 4 |' in first.stdout
+
+
+def test_the_batches_of_a_worker_killed_mid_study_are_run_on_the_other(tmp_path, cluster):
+    """One batch per run: once the first has come back, the first worker (its nanny and its
+    process) is killed; the study completes on the other, with the rows the batch runner gives
+    in this process."""
+    import signal
+    from wmr_analysis.scenario import load_scenario
+    from wmr_robustness.monte_carlo import run_batch
+    address, workers = cluster
+    config = small_config(tmp_path)
+    study_file = config / 'studies' / 'small.yaml'
+    data = yaml.safe_load(study_file.read_text())
+    data.update(batch_size=1, schemes=['1'])
+    study_file.write_text(yaml.safe_dump(data))
+    proc = subprocess.Popen([str(SCRIPT), '--study', str(study_file), '--out', str(tmp_path / 'k'),
+                             '--config', str(config), '--scheduler', address],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, WMR_ROOT=str(ROOT)))
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if '1/4 runs' in line:
+            os.killpg(workers[0].pid, signal.SIGKILL)
+            break
+    rest, _ = proc.communicate(timeout=600)
+    assert proc.returncode == 0, ''.join(lines)
+    assert workers[0].poll() is not None  # it was killed while the study ran
+    study = load_study(str(study_file))
+    cfg = load_scenario('polyline', '1', str(config))
+    with open(tmp_path / 'k' / 'runs.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r['sample']) for r in rows] == [0, 1, 2, 3]
+    for row in rows:
+        i = int(row['sample'])
+        expected = run_batch(cfg, study, i, i + 1)[0]
+        assert float(row['max_corner_overshoot_m']) == expected['max_corner_overshoot_m']
+        assert float(row['rms_path_error_m']) == expected['rms_path_error_m']
 
 
 def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
