@@ -25,7 +25,7 @@ PACKAGE_XMLS = sorted(SRC.glob('*/package.xml'))
 
 # Imported top-level module -> rosdep key, for the libraries that are not ROS packages; None for
 # a library without a key (rosdep's lists have mcap-ros2-support but not mcap itself:
-# requirements.txt installs it).
+# requirements.txt installs it; likewise dask and distributed, pinned together there).
 NON_ROS_KEYS = {
     'numpy': 'python3-numpy',
     'scipy': 'python3-scipy',
@@ -34,6 +34,8 @@ NON_ROS_KEYS = {
     'mcap': None,
     'foxglove': None,
     'websockets': 'python3-websockets',
+    'dask': None,
+    'distributed': None,
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 
