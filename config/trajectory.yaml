@@ -14,3 +14,6 @@
     figure_eight:
       radius: 2.0              # m, each lobe
       laps: 1.0
+    rate_change: 3.0           # 1/s: a rate reset (corner_rate, full_rate) ramps the progress rate
+                               # at this slope; at 1 m/s, the reference brakes / speeds up at 3 m/s^2
+                               # along the path (docs/architecture.md, "The reference rate at a corner")

@@ -9,6 +9,7 @@
 
   <exec_depend>wmr_common</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
+  <exec_depend>wmr_trajectory</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

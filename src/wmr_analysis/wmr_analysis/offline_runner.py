@@ -26,7 +26,7 @@ from wmr_common.protocol import ReferenceProgress, run_complete
 from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, odom_fields
 from wmr_supervisor.automaton import Supervisor
-from wmr_supervisor.signals import SignalComputer
+from wmr_supervisor.signals import CornerSignals, SignalComputer
 from wmr_trajectory.trajectories import reference_at
 
 from .metrics import RunData, compute_metrics
@@ -49,13 +49,15 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     traj = cfg.trajectory
     automaton = cfg.automaton
     lyapunov_by_mode = {name: cfg.controllers[mode.controller] for name, mode in automaton.modes.items()}
-    signals = SignalComputer(robot.d, period, lyapunov_by_mode)
+    alpha = cfg.limits.max_angular_accel
+    corners = CornerSignals.for_automaton(automaton, traj, alpha)
+    signals = SignalComputer(robot.d, period, lyapunov_by_mode, corners)
     supervisor = Supervisor(automaton, *cfg.mlf_tolerances, period)
     tol = cfg.scenario.goal_tolerance
     goal = traj.goal
 
     state = np.array(cfg.plant.initial, dtype=float)
-    progress = ReferenceProgress()
+    progress = ReferenceProgress(rate_change=cfg.rate_change)
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
     lyap = {name: [] for name in automaton.modes}
@@ -64,12 +66,14 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     while max_steps is None or k < max_steps:
         stamp = k * period_ns * 1e-9
         m = Measurement.as_received(stamp, odom_fields(robot, state))
-        ref = as_received(reference_at(traj, stamp, progress.progress, progress.held))
+        ref = as_received(reference_at(traj, stamp, progress.progress, progress.held, progress.rate,
+                                       progress.rate_dot, progress.corner_rate, alpha))
         for core in cfg.controllers.values():  # every controller follows /wheel_states
             core.observe(stamp, state[OMEGA_R], state[OMEGA_L], applied)
         controller = cfg.controllers[automaton.modes[supervisor.mode].controller]
         tau = controller.torques(m, ref)
-        decision = supervisor.step(stamp, signals.compute(m, ref, progress.held))
+        decision = supervisor.step(stamp, signals.compute(m, ref, progress.held,
+                                                          progress.corner_rate))
         progress.apply_resets(decision.resets)
         rows.append((stamp, m.x, m.y, m.yaw, m.v, m.omega, ref.x, ref.y, ref.progress, tau[0], tau[1]))
         states.append(state)

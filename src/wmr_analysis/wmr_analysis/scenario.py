@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from wmr_common.params import SHARED_FILES, default_config_dir, load_parameter_files, validate
-from wmr_common.protocol import RESETS
+from wmr_common.protocol import KNOWN_RESETS
 from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
 from wmr_controllers.controllers import TrackingController, controller_values, make_controller
 from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
@@ -43,6 +43,7 @@ class ScenarioConfig:
     mlf_tolerances: tuple[float, float]
     controllers: dict[str, TrackingController]  # controller node name -> core
     files: dict[str, list[str]]
+    rate_change: float = 3.0  # the generator's rate_change (config/trajectory.yaml)
 
 
 def node_files(config_dir: str, node: str, scheme: str, extra: Sequence[str] = ()) -> list[str]:
@@ -81,7 +82,8 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
 
     raw = load_parameter_files(files['supervisor'], 'supervisor')
     sup_values = validate(tuple(supervisor_schema(raw)) + SHARED, raw, 'supervisor', SHARED_NAMES)
-    automaton = load_automaton(sup_values, signal_names(sup_values['automaton.modes'] or []), RESETS)
+    automaton = load_automaton(sup_values, signal_names(sup_values['automaton.modes'] or []),
+                               KNOWN_RESETS)
 
     controllers = {}
     for name in automaton.controllers:
@@ -90,4 +92,4 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
             controller_values(load_parameter_files(files[name], name), name))
     return ScenarioConfig(trajectory, scheme, plant.period, robot, limits, scenario, plant, traj,
                           automaton, (sup_values['mlf.abs_tolerance'], sup_values['mlf.rel_tolerance']),
-                          controllers, files)
+                          controllers, files, traj_values['rate_change'])

@@ -6,9 +6,13 @@ The offline runner and the nodes of the graph call these functions, so a rule ha
 * :class:`ReferenceProgress` -- the reference progress and the time it has been held: the trajectory
   generator keeps one per run (its ``/reference``), the offline runner one, the scenario monitor one
   (from the ``reference_held`` of every ``/supervisor/state``);
-* :data:`RESET_HOLD` and :func:`resets_hold` -- what each reset of an automaton edge does to the
-  reference (the supervisor calls the generator's ``hold`` service with it; the offline runner
-  applies it directly);
+* :data:`RESET_HOLD` and :func:`resets_hold` -- what each hold reset of an automaton edge does to
+  the reference (the supervisor calls the generator's ``hold`` service with it; the offline runner
+  applies it directly); :func:`parse_rate_reset` and :func:`resets_corner_rate` -- what each rate
+  reset does (``corner_rate <r>``: the progress rate ramps to r and the reference turns its
+  heading ahead of each corner; ``full_rate``: back to rate 1 and the path's own heading; the
+  supervisor sets the generator's ``corner_rate`` parameter with it); :data:`KNOWN_RESETS`, every
+  reset an edge may name;
 * :func:`reference_finished` -- when the reference has reached the end of the trajectory;
 * :func:`run_complete` and :func:`run_failed` -- when a run is complete, and when it can no longer
   be (the monitor's verdict, the offline runner's stop, the metrics' completion).
@@ -18,12 +22,19 @@ where the cores compare them.
 """
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, Iterator
 
 # What each reset of an automaton edge asks of the reference: hold (True) or release (False).
 RESET_HOLD = {'hold_reference': True, 'release_reference': False}
-RESETS = tuple(RESET_HOLD)
+# The rate resets: ``corner_rate <r>`` (0 < r <= 1) and ``full_rate`` (docs/architecture.md,
+# "The reference rate at a corner").
+CORNER_RATE = 'corner_rate'
+FULL_RATE = 'full_rate'
+RESETS = tuple(RESET_HOLD) + (FULL_RATE,)
+_CORNER_RATE = re.compile(r'\s*corner_rate\s+([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*\Z')
 
 # A progress within this many seconds of the trajectory's duration counts as the end. Progress is
 # a whole number of nanoseconds, so any tolerance below 1 ns and above the rounding of its
@@ -35,18 +46,69 @@ class ResetError(ValueError):
     """An automaton edge names a reset that no role can carry out."""
 
 
-def resets_hold(resets: Iterable[str], held: bool) -> bool:
-    """Whether the reference is held after an edge's ``resets`` (in order) starting from ``held``.
+def parse_rate_reset(reset: str) -> tuple[bool, float | None]:
+    """Whether ``reset`` is a rate reset, and the corner rate it sets: ``corner_rate <r>`` gives
+    (True, r), ``full_rate`` (True, None), a hold reset (False, None).
 
-    Raises ResetError for a reset not in :data:`RESETS` (the automaton's loader refuses such an
-    edge before a run starts; this guards every other caller).
+    Raises ResetError for any other text, and for a corner rate that is not a number in (0, 1].
+    """
+    if reset in RESET_HOLD:
+        return False, None
+    if reset == FULL_RATE:
+        return True, None
+    match = _CORNER_RATE.match(reset) if isinstance(reset, str) else None
+    if match is None:
+        raise ResetError(f"unknown reset {reset!r} (known: {', '.join(KNOWN_RESETS)})")
+    rate = float(match.group(1))
+    if not (math.isfinite(rate) and 0.0 < rate <= 1.0):
+        raise ResetError(f'{reset!r}: the corner rate must be in (0, 1] (got {rate!r})')
+    return True, rate
+
+
+class _ResetVocabulary:
+    """Every reset an automaton edge may name (a collection: ``reset in KNOWN_RESETS``); iterating
+    gives the forms, ``corner_rate <r>`` standing for any rate r in (0, 1]."""
+
+    def __contains__(self, reset) -> bool:
+        try:
+            parse_rate_reset(reset)
+        except ResetError:
+            return False
+        return True
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(RESETS + (f'{CORNER_RATE} <r>',))
+
+    def __len__(self) -> int:
+        return len(RESETS) + 1
+
+
+KNOWN_RESETS = _ResetVocabulary()
+
+
+def resets_hold(resets: Iterable[str], held: bool) -> bool:
+    """Whether the reference is held after an edge's ``resets`` (in order) starting from ``held``;
+    rate resets leave it as it is.
+
+    Raises ResetError for a reset not in :data:`KNOWN_RESETS` (the automaton's loader refuses
+    such an edge before a run starts; this guards every other caller).
     """
     for reset in resets:
-        try:
+        if reset in RESET_HOLD:
             held = RESET_HOLD[reset]
-        except KeyError:
-            raise ResetError(f"unknown reset {reset!r} (known: {', '.join(RESETS)})") from None
+        else:
+            parse_rate_reset(reset)
     return held
+
+
+def resets_corner_rate(resets: Iterable[str], corner_rate: float | None) -> float | None:
+    """The corner rate after an edge's ``resets`` (in order) starting from ``corner_rate`` (None:
+    full rate); hold resets leave it as it is. Raises ResetError like :func:`resets_hold`."""
+    for reset in resets:
+        is_rate, rate = parse_rate_reset(reset)
+        if is_rate:
+            corner_rate = rate
+    return corner_rate
 
 
 def reference_finished(progress, duration: float):
@@ -79,12 +141,33 @@ class ReferenceProgress:
     held; ``held_ns`` is all the time held so far, ``hold_ns`` the length of the current hold (0
     while running). A hold or release takes effect from the next advance: a reset decided at step k
     holds the progress from step k + 1 on (docs/architecture.md, lockstep).
+
+    The progress advances at ``rate`` progress seconds per second (1 unless a rate reset changed
+    it). ``corner_rate`` (None, or r in (0, 1]) is set by the rate resets; the rate moves towards
+    its target (r, or 1 when ``corner_rate`` is None) linearly, by ``rate_change`` per second, and
+    the progress integrates it exactly (to the nanosecond). ``rate_dot`` is the rate's slope over
+    the coming step. At rate 1 with no ramp the progress advances by exactly the elapsed time, as
+    it always did.
     """
 
     progress_ns: int = 0
     held: bool = False
     held_ns: int = 0
     hold_ns: int = 0
+    corner_rate: float | None = None
+    rate: float = 1.0
+    rate_change: float = 3.0
+
+    @property
+    def target_rate(self) -> float:
+        """The rate the progress moves towards: ``corner_rate``, or 1."""
+        return 1.0 if self.corner_rate is None else self.corner_rate
+
+    @property
+    def rate_dot(self) -> float:
+        """The rate's slope [1/s] over the coming step: +-``rate_change`` while it ramps, else 0."""
+        gap = self.target_rate - self.rate
+        return 0.0 if gap == 0.0 else math.copysign(self.rate_change, gap)
 
     @property
     def progress(self) -> float:
@@ -92,12 +175,27 @@ class ReferenceProgress:
         return self.progress_ns * 1e-9
 
     def advance(self, elapsed_ns: int) -> None:
-        """Simulated time moved on by ``elapsed_ns`` (>= 0): the progress follows unless held."""
+        """Simulated time moved on by ``elapsed_ns`` (>= 0): the progress follows at the rate
+        unless held; the rate ramps towards its target meanwhile."""
+        rate, target = self.rate, self.target_rate
+        if rate == target:
+            covered = elapsed_ns if rate == 1.0 else round(rate * elapsed_ns)
+        else:  # the ramp until it reaches the target, then the target rate: the exact integral
+            dt = elapsed_ns * 1e-9
+            to_target = abs(target - rate) / self.rate_change
+            if to_target <= dt:
+                covered_s = 0.5 * (rate + target) * to_target + target * (dt - to_target)
+                end = target
+            else:
+                end = rate + self.rate_dot * dt
+                covered_s = 0.5 * (rate + end) * dt
+            covered = round(covered_s * 1e9)
+            self.rate = end
         if self.held:
             self.held_ns += elapsed_ns
             self.hold_ns += elapsed_ns
         else:
-            self.progress_ns += elapsed_ns
+            self.progress_ns += covered
             self.hold_ns = 0
 
     def set_held(self, held: bool) -> bool:
@@ -107,9 +205,22 @@ class ReferenceProgress:
         self.held = held
         return changed
 
+    def set_corner_rate(self, corner_rate: float | None) -> bool:
+        """Set the corner rate (None: full rate) from the next advance; whether that changed it.
+        Raises ValueError for a rate outside (0, 1]."""
+        if corner_rate is not None and not (math.isfinite(corner_rate) and 0.0 < corner_rate <= 1.0):
+            raise ValueError(f'the corner rate must be in (0, 1] or None (got {corner_rate!r})')
+        changed = corner_rate != self.corner_rate
+        self.corner_rate = corner_rate
+        return changed
+
     def apply_resets(self, resets: Iterable[str]) -> bool:
-        """Carry out an edge's resets (:func:`resets_hold`); whether the hold state changed."""
-        return self.set_held(resets_hold(resets, self.held))
+        """Carry out an edge's resets (:func:`resets_hold`, :func:`resets_corner_rate`); whether
+        the hold state or the corner rate changed."""
+        resets = list(resets)
+        held = self.set_held(resets_hold(resets, self.held))
+        rate = self.set_corner_rate(resets_corner_rate(resets, self.corner_rate))
+        return held or rate
 
     def failed(self, stamp: float, duration: float, settle_time: float) -> bool:
         """:func:`run_failed` at ``stamp`` with the hold times of this progress."""

@@ -293,7 +293,8 @@ def load_automaton(values: Mapping[str, Any], signals: Collection[str], resets: 
     values : ``validate(supervisor_schema(raw), raw)``.
     signals : the signal names the caller computes each step. ``V``, ``time_in_mode``, ``mlf`` and
         ``V.<mode>`` for every mode are always known.
-    resets : the reset action names the caller can carry out.
+    resets : the reset action names the caller can carry out (any collection: membership is
+        what is checked, so ``wmr_common.protocol.KNOWN_RESETS`` admits ``corner_rate <r>``).
     node : the node name, for error messages.
 
     Raises
@@ -320,7 +321,7 @@ def load_automaton(values: Mapping[str, Any], signals: Collection[str], resets: 
         raise ConfigError('automaton.initial_mode', f'{initial!r} is not one of the modes '
                           f"({', '.join(mode_names)})", node)
     known_signals = frozenset(signals) | set(CORE_SIGNALS) | {f'V.{m}' for m in mode_names}
-    known_resets = frozenset(resets)
+    known_resets = resets if hasattr(resets, '__contains__') else frozenset(resets)
     edges = []
     for name in edge_names:
         ends = []
@@ -355,7 +356,8 @@ def load_automaton(values: Mapping[str, Any], signals: Collection[str], resets: 
                                   f"{', '.join(sorted(known_resets)) or 'none'})", node)
         priority = values.get(_edge_key(name, 'priority'), 0)
         edges.append(Edge(name, ends[0], ends[1], int(priority), tuple(guard), reset))
-    return Automaton(modes, initial, tuple(edges), known_signals, known_resets)
+    return Automaton(modes, initial, tuple(edges), known_signals,
+                     frozenset(r for edge in edges for r in edge.reset) | frozenset(resets))
 
 
 @dataclass(frozen=True)

@@ -10,38 +10,111 @@ the reference (no rclpy). The supervisor node and the offline runner both use th
 | speed | abs(v), forward speed of P_o | m/s |
 | position_error | distance of P_c from the reference point | m |
 | reference_held | 1 while the reference is held (reset hold_reference), else 0 | - |
+| time_to_turn | time until the reference's turn window at the next corner begins (below) | s |
+| time_past_turn | time since the turn window of the last corner passed ended (below) | s |
 | V.<mode> | the Lyapunov function of each mode's controller | - |
 
 The automaton core adds ``V`` (the active mode's V), ``time_in_mode`` and ``mlf``.
+
+The two corner signals read what the reference tells in advance: its corners (progress p_c and
+headings, ``Trajectory.corners``). At corner rate r* (the rate of the automaton's ``corner_rate``
+reset) the reference's heading turns over the progress window [p_c - r* h_c, p_c + r* h_c]
+(``Trajectory.turn_heading``), h_c = ``turn_half_time(turn of c, alpha)``, alpha the
+angular-acceleration limit. With p the reference progress and r the rate the progress runs at now
+(r* once a ``corner_rate`` reset is in force, 1 before and after a ``full_rate``)::
+
+    time_to_turn   = (p_c - r* h_c - p) / r    c: the first corner whose window ends after p
+    time_past_turn = (p - p_c - r* h_c) / r    c: the last corner whose window began at or before p
+
+So ``time_to_turn <= 0`` holds from the window's first step and ``time_past_turn >= 0`` from its
+last. Both are NaN where there is no such corner (every predicate on NaN is false). An automaton
+that reads them needs the trajectory (:class:`CornerSignals`) and names one corner rate.
 """
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from typing import Mapping
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
+from wmr_common.protocol import parse_rate_reset, resets_corner_rate
+from wmr_trajectory.trajectories import turn_half_time
 
 BASE_SIGNALS = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
                 'speed', 'position_error', 'reference_held')
+CORNER_SIGNALS = ('time_to_turn', 'time_past_turn')
 
 
 def signal_names(modes) -> tuple[str, ...]:
     """Every signal a guard may use for an automaton with these modes (before the core's own)."""
-    return BASE_SIGNALS + tuple(f'V.{mode}' for mode in modes) + ('V', 'time_in_mode', 'mlf')
+    return (BASE_SIGNALS + CORNER_SIGNALS + tuple(f'V.{mode}' for mode in modes)
+            + ('V', 'time_in_mode', 'mlf'))
+
+
+def uses_corner_signals(automaton) -> bool:
+    """Whether a guard of ``automaton`` reads a corner signal (then the signals need the
+    trajectory)."""
+    return any(edge.signals & set(CORNER_SIGNALS) for edge in automaton.edges)
+
+
+class CornerSignals:
+    """``time_to_turn`` and ``time_past_turn`` from the trajectory's corners (module docstring).
+
+    ``trajectory``: a ``wmr_trajectory.trajectories.Trajectory``; ``alpha``: the
+    angular-acceleration limit [rad/s^2]; ``corner_rate``: r*, in (0, 1]."""
+
+    def __init__(self, trajectory, alpha: float, corner_rate: float):
+        self.trajectory = trajectory
+        self.alpha = float(alpha)
+        self.corner_rate = float(corner_rate)
+        corners = trajectory.corners()
+        half = [self.corner_rate * turn_half_time(c.turn, self.alpha) for c in corners]
+        self._starts = [c.progress - h for c, h in zip(corners, half)]
+        self._ends = [c.progress + h for c, h in zip(corners, half)]
+
+    @classmethod
+    def for_automaton(cls, automaton, trajectory, alpha: float) -> 'CornerSignals | None':
+        """The corner signals of ``automaton`` (None if no guard reads them), at the one corner
+        rate its resets set. Raises ValueError when the guards read them and the resets set no
+        corner rate or more than one."""
+        if not uses_corner_signals(automaton):
+            return None
+        rates = {resets_corner_rate([reset], None) for edge in automaton.edges
+                 for reset in edge.reset if parse_rate_reset(reset)[0]} - {None}
+        if len(rates) != 1:
+            raise ValueError('an automaton whose guards read time_to_turn or time_past_turn needs '
+                             f'exactly one corner_rate reset value (got {sorted(rates) or "none"})')
+        return cls(trajectory, alpha, rates.pop())
+
+    def compute(self, progress: float, corner_rate: float | None) -> dict[str, float]:
+        """The two signals at reference ``progress`` [s], the rate resets having set
+        ``corner_rate`` (None: the full rate)."""
+        rate = 1.0 if corner_rate is None else corner_rate
+        i = bisect_right(self._starts, progress)  # windows begun: 0 .. i-1
+        j = bisect_right(self._ends, progress)    # windows ended: 0 .. j-1
+        return {
+            'time_to_turn': (self._starts[j] - progress) / rate if j < len(self._starts)
+            else math.nan,
+            'time_past_turn': (progress - self._ends[i - 1]) / rate if i > 0 else math.nan,
+        }
 
 
 class SignalComputer:
     """Computes the signals of one step; keeps the previous reference heading for its rate."""
 
-    def __init__(self, d: float, period: float, lyapunov_by_mode: Mapping[str, object]):
+    def __init__(self, d: float, period: float, lyapunov_by_mode: Mapping[str, object],
+                 corners: CornerSignals | None = None):
         """``lyapunov_by_mode``: mode name -> an object with ``lyapunov(measurement, reference)``
-        (the mode's controller core)."""
+        (the mode's controller core); ``corners``: the corner signals, or None (an automaton
+        that reads none of them: they are then not computed)."""
         self.d = d
         self.period = period
         self.lyapunov_by_mode = dict(lyapunov_by_mode)
+        self.corners = corners
         self._previous_yaw: float | None = None
 
-    def compute(self, m: Measurement, ref: Reference, held: bool) -> dict[str, float]:
+    def compute(self, m: Measurement, ref: Reference, held: bool,
+                corner_rate: float | None = None) -> dict[str, float]:
         heading_error = wrap_angle(ref.yaw - m.yaw)
         rate = abs(ref.yaw_rate)
         if self._previous_yaw is not None:
@@ -57,6 +130,8 @@ class SignalComputer:
             'position_error': math.hypot(px - ref.x, py - ref.y),
             'reference_held': 1.0 if held else 0.0,
         }
+        if self.corners is not None:
+            signals.update(self.corners.compute(ref.progress, corner_rate))
         for mode, controller in self.lyapunov_by_mode.items():
             signals[f'V.{mode}'] = controller.lyapunov(m, ref)
         return signals

@@ -69,6 +69,10 @@ TRAJECTORY_SCHEMA = (
           low=0.0, low_open=True),
     Param('figure_eight.laps', DOUBLE, 1.0, 'number of laps of the figure-eight (may be '
           'fractional)', 'laps', low=0.0, low_open=True),
+    Param('rate_change', DOUBLE, 3.0, 'how fast the progress rate moves to the rate a rate reset '
+          'sets (corner_rate, full_rate): progress seconds per second, per second; times the '
+          'speed, the reference\'s acceleration along the path while its rate ramps', '1/s',
+          low=0.0, low_open=True),
 )
 
 
@@ -143,9 +147,53 @@ class Trajectory(ABC):
         i = bisect_right(self._corner_progress, progress)
         return self._corners[i] if i < len(self._corners) else None
 
+    def last_corner(self, progress: float) -> Corner | None:
+        """The last corner reached at or before ``progress`` [s], or None."""
+        i = bisect_right(self._corner_progress, progress)
+        return self._corners[i - 1] if i > 0 else None
+
+    def turn_heading(self, progress: float, corner_rate: float,
+                     alpha: float) -> tuple[float, float, float] | None:
+        """The heading of the reference turning ahead of a corner (``corner_rate`` r > 0, angular
+        acceleration ``alpha`` > 0), or None outside every corner's turn window.
+
+        The turn of corner c (heading change D = ``c.turn``) takes 2 h seconds at rate r,
+        h = :func:`turn_half_time` (D, alpha): it spans the progress window
+        [c.progress - r h, c.progress + r h], centred on the corner. With tau = (p - c.progress + r h)
+        / r the time into the turn, the heading accelerates at alpha for h, then brakes at alpha:
+        phi = heading_before + sgn(D) alpha tau^2 / 2 (tau <= h), heading_after - sgn(D) alpha
+        (2h - tau)^2 / 2 (tau > h). Returned: (phi wrapped, dphi/dp, d2phi/dp2), derivatives along
+        the progress (at rate r they are the time derivatives divided by r and r^2).
+        """
+        for corner in (self.last_corner(progress), self.next_corner(progress)):
+            if corner is None:
+                continue
+            h = turn_half_time(corner.turn, alpha)
+            start = corner.progress - corner_rate * h
+            if not start <= progress <= corner.progress + corner_rate * h:
+                continue
+            tau = (progress - start) / corner_rate
+            sign = 1.0 if corner.turn >= 0.0 else -1.0
+            if tau <= h:
+                yaw = corner.heading_before + sign * 0.5 * alpha * tau * tau
+                rate, accel = sign * alpha * tau, sign * alpha
+            else:
+                rest = 2.0 * h - tau
+                yaw = corner.heading_after - sign * 0.5 * alpha * rest * rest
+                rate, accel = sign * alpha * rest, -sign * alpha
+            return wrap_angle(yaw), rate / corner_rate, accel / (corner_rate * corner_rate)
+        return None
+
     def __repr__(self) -> str:
         return (f'{type(self).__name__}(name={self.name!r}, length={self.length:g} m, '
                 f'duration={self.duration:g} s, corners={len(self._corners)})')
+
+
+def turn_half_time(turn: float, alpha: float) -> float:
+    """Half the time [s] of the fastest turn by ``turn`` [rad] from rest to rest under the angular
+    acceleration ``alpha`` [rad/s^2]: accelerate for h, brake for h, h = sqrt(|turn| / alpha)
+    (the 90-degree turn under 3 rad/s^2: h = 0.7236 s)."""
+    return math.sqrt(abs(turn) / alpha)
 
 
 def _check_positive(value: float, what: str) -> float:
@@ -477,16 +525,35 @@ def make_trajectory(values: Mapping[str, Any]) -> Trajectory:
     return FigureEight(v['figure_eight.radius'], v['figure_eight.laps'], speed, 'figure_eight')
 
 
-def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False) -> Reference:
+def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False,
+                 rate: float = 1.0, rate_dot: float = 0.0, corner_rate: float | None = None,
+                 alpha: float | None = None) -> Reference:
     """The :class:`~wmr_common.conventions.Reference` at time ``stamp`` [s] for ``progress`` [s]:
     every field from ``traj.sample(progress)``; ``finished`` once progress has reached the end
     (:func:`wmr_common.protocol.reference_finished`, the rule every role applies).
 
     While the reference is ``held`` its progress does not advance with time, so its time
     derivatives are zero: the pose (and heading) of ``progress`` with zero velocity, heading rate
-    and acceleration."""
+    and acceleration.
+
+    With a ``corner_rate`` (a rate reset, ``wmr_common.protocol``) the heading within a corner's
+    turn window is :meth:`Trajectory.turn_heading` (``alpha``: the angular-acceleration limit),
+    and the progress runs at ``rate`` with slope ``rate_dot`` [1/s]: the time derivatives are
+    those along the progress scaled by the chain rule, velocity v' r, acceleration a' r^2 + v' r_dot
+    (likewise the heading's). At rate 1 without a corner rate the sample is the trajectory's own,
+    as for every other scheme."""
     s = traj.sample(progress)
     finished = reference_finished(progress, traj.duration)
     if held:
         s = Sample.at_rest(s.x, s.y, s.yaw)
+    elif corner_rate is not None or rate != 1.0 or rate_dot != 0.0:
+        yaw, yaw_rate, yaw_accel = s.yaw, s.yaw_rate, s.yaw_accel
+        turning = None if corner_rate is None or finished else \
+            traj.turn_heading(progress, corner_rate, alpha)
+        if turning is not None:
+            yaw, yaw_rate, yaw_accel = turning
+        r2 = rate * rate
+        s = Sample(s.x, s.y, yaw, s.vx * rate, s.vy * rate, yaw_rate * rate,
+                   s.ax * r2 + s.vx * rate_dot, s.ay * r2 + s.vy * rate_dot,
+                   yaw_accel * r2 + yaw_rate * rate_dot)
     return Reference.from_sample(s, stamp=stamp, progress=progress, finished=finished)
