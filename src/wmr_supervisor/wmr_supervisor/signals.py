@@ -57,6 +57,20 @@ def uses_corner_signals(automaton) -> bool:
     return any(edge.signals & set(CORNER_SIGNALS) for edge in automaton.edges)
 
 
+def corner_rate_of(automaton) -> float | None:
+    """r*, the one corner rate the resets of ``automaton`` set, if its guards read a corner
+    signal; None if they read none. Raises ValueError when they do and the resets set no corner
+    rate or more than one."""
+    if not uses_corner_signals(automaton):
+        return None
+    rates = {resets_corner_rate([reset], None) for edge in automaton.edges
+             for reset in edge.reset if parse_rate_reset(reset)[0]} - {None}
+    if len(rates) != 1:
+        raise ValueError('guards that read time_to_turn or time_past_turn need exactly one '
+                         f'corner_rate reset value (got {sorted(rates) or "none"})')
+    return rates.pop()
+
+
 class CornerSignals:
     """``time_to_turn`` and ``time_past_turn`` from the trajectory's corners (module docstring).
 
@@ -74,17 +88,10 @@ class CornerSignals:
 
     @classmethod
     def for_automaton(cls, automaton, trajectory, alpha: float) -> 'CornerSignals | None':
-        """The corner signals of ``automaton`` (None if no guard reads them), at the one corner
-        rate its resets set. Raises ValueError when the guards read them and the resets set no
-        corner rate or more than one."""
-        if not uses_corner_signals(automaton):
-            return None
-        rates = {resets_corner_rate([reset], None) for edge in automaton.edges
-                 for reset in edge.reset if parse_rate_reset(reset)[0]} - {None}
-        if len(rates) != 1:
-            raise ValueError('an automaton whose guards read time_to_turn or time_past_turn needs '
-                             f'exactly one corner_rate reset value (got {sorted(rates) or "none"})')
-        return cls(trajectory, alpha, rates.pop())
+        """The corner signals of ``automaton`` (None if no guard reads them), at the corner rate
+        its resets set (:func:`corner_rate_of`)."""
+        rate = corner_rate_of(automaton)
+        return None if rate is None else cls(trajectory, alpha, rate)
 
     def compute(self, progress: float, corner_rate: float | None) -> dict[str, float]:
         """The two signals at reference ``progress`` [s], the rate resets having set

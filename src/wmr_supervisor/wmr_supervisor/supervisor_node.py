@@ -6,8 +6,10 @@ Start-up (a coroutine driven by the futures it awaits; nothing blocks the execut
 1. for every controller the modes name, read ``kind`` and that kind's parameters from that node
    (``<controller>/get_parameters``) and build a local controller core from the controller
    registry, used only to evaluate the Lyapunov functions ``V.<mode>`` -- the gains have one home;
-2. wait for every ``/<controller>/enable`` service and, when an edge carries a reset, for
-   ``/trajectory_generator/hold``;
+   when a guard reads a corner signal, read the trajectory's parameters from the generator
+   (``trajectory_generator/get_parameters``) and build the trajectory core for its corners;
+2. wait for every ``/<controller>/enable`` service and, when an edge carries a hold reset, for
+   ``/trajectory_generator/hold``, a rate reset, for ``/trajectory_generator/set_parameters``;
 3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
 
 Each wait and each call is allowed ``service_timeout`` s of wall time. Only then are steps
@@ -28,7 +30,8 @@ from typing import Awaitable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException
@@ -43,16 +46,19 @@ from wmr_common.codec import (SupervisorState, decode_odom, decode_reference,
                               encode_supervisor_state, leading_stamp_ns)
 from wmr_common.node_support import STEP_QOS, declare_schema, given_parameters, run_node
 from wmr_common.params import ConfigError
-from wmr_common.protocol import RESET_HOLD, RESETS
+from wmr_common.protocol import KNOWN_RESETS, RESET_HOLD, parse_rate_reset
 from wmr_common.shared import SHARED
 from wmr_controllers.controllers import controller_schema, controller_values, make_controller
 
 from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
-from .signals import SignalComputer, signal_names
+from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, make_trajectory
+
+from .signals import CornerSignals, SignalComputer, corner_rate_of, signal_names
 
 # Exit status after a fault (a start-up that could not complete, or a fault during the run).
 EXIT_FAULT = 1
 HOLD_SERVICE = 'trajectory_generator/hold'
+GENERATOR = 'trajectory_generator'
 _POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service, and
                     # the period of the timer that ends waits whose time is up
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
@@ -127,7 +133,13 @@ class SupervisorNode(Node):
         values = declare_schema(self, supervisor_schema(given_parameters(self), name) + SHARED)
         self._shared = {p.name: values[p.name] for p in SHARED}
         signals = signal_names(values['automaton.modes'])
-        self.automaton = load_automaton(values, signals, RESETS, name)
+        self.automaton = load_automaton(values, signals, KNOWN_RESETS, name)
+        try:
+            self._scheme_corner_rate = corner_rate_of(self.automaton)
+        except ValueError as exc:
+            raise ConfigError('automaton.edges', str(exc), name) from None
+        self._corner_rate: float | None = None  # set by the rate resets carried out
+        self._corners: CornerSignals | None = None
         self._period = values['control_period']
         self.supervisor = Supervisor(self.automaton, values['mlf.abs_tolerance'],
                                      values['mlf.rel_tolerance'], self._period)
@@ -165,8 +177,15 @@ class SupervisorNode(Node):
                 raise ConfigError(f'automaton.mode.{mode.name}.controller',
                                   f'{controller!r} is not a valid node name ({reason})',
                                   name) from None
-        uses_generator = any(edge.reset for edge in self.automaton.edges)
-        self._hold = self.create_client(SetBool, HOLD_SERVICE) if uses_generator else None
+        resets = [reset for edge in self.automaton.edges for reset in edge.reset]
+        uses_hold = any(reset in RESET_HOLD for reset in resets)
+        uses_rate = any(reset not in RESET_HOLD for reset in resets)
+        self._hold = self.create_client(SetBool, HOLD_SERVICE) if uses_hold else None
+        self._rate = self.create_client(SetParameters, f'{GENERATOR}/set_parameters') \
+            if uses_rate else None
+        self._generator_parameters = self.create_client(
+            GetParameters, f'{GENERATOR}/get_parameters') \
+            if self._scheme_corner_rate is not None else None
         # /supervisor/state gets its publisher when the start-up is over: the plant starts the first
         # step's timeout only once that topic has a publisher.
         self._state_publisher = None
@@ -232,7 +251,7 @@ class SupervisorNode(Node):
         self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self._signals = SignalComputer(self._d, self._period, {
             name: self._cores.get(mode.controller, _Unavailable())
-            for name, mode in self.automaton.modes.items()})
+            for name, mode in self.automaton.modes.items()}, self._corners)
         if reason is not None:
             self._fault(f'start-up: {reason}')
             if self._exit_on_startup_failure:
@@ -258,11 +277,16 @@ class SupervisorNode(Node):
             reason = await self._read_controller(controller)
             if reason is not None:
                 return reason
+        if self._generator_parameters is not None:
+            reason = await self._read_trajectory()
+            if reason is not None:
+                return reason
         for controller, client in self._enable.items():
             if not await self._wait_for_service(client):
                 return self._absent(self._named(controller), client)
-        if self._hold is not None and not await self._wait_for_service(self._hold):
-            return self._absent('the trajectory generator', self._hold)
+        for client in (self._hold, self._rate):
+            if client is not None and not await self._wait_for_service(client):
+                return self._absent('the trajectory generator', client)
         initial = self.automaton.modes[self.automaton.initial_mode].controller
         for controller in self._enable:
             if controller != initial:
@@ -294,6 +318,23 @@ class SupervisorNode(Node):
         self._cores[controller] = make_controller(values)
         return None
 
+    async def _read_trajectory(self) -> str | None:
+        """Read the trajectory's parameters from the generator and build its core, for the corner
+        signals (the trajectory has one home: the generator's parameters)."""
+        client = self._generator_parameters
+        if not await self._wait_for_service(client):
+            return self._absent('the trajectory generator', client)
+        got, reason = await self._get(client, GENERATOR, [p.name for p in TRAJECTORY_SCHEMA])
+        if reason is not None:
+            return reason
+        try:
+            trajectory = make_trajectory(got)
+        except (ConfigError, ValueError) as exc:
+            return f'trajectory of {GENERATOR}: {exc}'
+        self._corners = CornerSignals(trajectory, self._shared['limits.max_angular_accel'],
+                                      self._scheme_corner_rate)
+        return None
+
     async def _get(self, client, controller: str, names: list[str]):
         """The values of parameters ``names`` of ``controller`` (by name), and the reason it failed
         or None."""
@@ -318,7 +359,8 @@ class SupervisorNode(Node):
             for stale in [s for s in pending if s < ns]:
                 del pending[stale]
         measurement = decode_odom(odom)
-        signals = self._signals.compute(measurement, decode_reference(reference), self._held)
+        signals = self._signals.compute(measurement, decode_reference(reference), self._held,
+                                        self._corner_rate)
         if not self.supervisor.faulted:
             active = self.automaton.modes[self.supervisor.mode].controller
             if not self._enable[active].service_is_ready():
@@ -348,11 +390,38 @@ class SupervisorNode(Node):
             if reason is not None:
                 return reason
         for reset in decision.resets:
+            if reset not in RESET_HOLD:
+                reason = await self._set_corner_rate(reset)
+                if reason is not None:
+                    return reason
+                continue
             hold = RESET_HOLD[reset]
             reason = await self._set(self._hold, hold, f'{reset}: hold({_flag(hold)})')
             if reason is not None:
                 return reason
             self._held = hold
+        return None
+
+    async def _set_corner_rate(self, reset: str) -> str | None:
+        """A rate reset: the generator's ``corner_rate`` parameter (0: full rate); the reason it
+        failed, or None."""
+        _, rate = parse_rate_reset(reset)
+        value = 0.0 if rate is None else rate
+        what = f'{reset}: {GENERATOR} corner_rate := {value:g}'
+        client = self._rate
+        if not client.service_is_ready():
+            return f'{what}: service {self._service(client)} is not available'
+        request = SetParameters.Request(parameters=[Parameter(
+            name='corner_rate', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=value))])
+        future = client.call_async(request)
+        if not await self._wait_for(future, self._timeout):
+            client.remove_pending_request(future)
+            return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
+        result = future.result().results[0]
+        if not result.successful:
+            return f'{what}: refused ({result.reason})'
+        self._corner_rate = rate
         return None
 
     def _state(self, ns: int, decision: Decision) -> DiagnosticArray:

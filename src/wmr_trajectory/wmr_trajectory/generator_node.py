@@ -17,6 +17,11 @@ of the reference (docs/architecture.md).
   ``release`` when ``~/hold`` changes the state, ``end`` once the progress reaches the duration.
 * ``~/hold`` (std_srvs/SetBool): true holds the progress, false releases it; idempotent, always
   successful, the answer's message says the state.
+* parameter ``corner_rate`` (set at run time with ``~/set_parameters``; the supervisor's rate
+  resets): 0 runs the reference at its full rate with the path's own heading; r in (0, 1] ramps
+  the progress rate to r (by ``rate_change`` per second) and turns the reference's heading ahead
+  of each corner (``reference_at``, ``wmr_common.protocol.ReferenceProgress``), from the next
+  advance on, like a hold; a ``rate`` event says so on ``/reference_events``.
 """
 from __future__ import annotations
 
@@ -25,6 +30,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool
@@ -67,7 +73,8 @@ class TrajectoryGeneratorNode(Node):
         self._corners = self.trajectory.corners()
         self._next_corner = 0           # index into _corners of the next corner to announce
         self._ended = False
-        self.progress = ReferenceProgress()
+        self.progress = ReferenceProgress(rate_change=values['rate_change'])
+        self._alpha = values['limits.max_angular_accel']
         self._step_ns = None            # stamp of the newest reference published [ns]
         self.published = 0              # /reference messages
 
@@ -82,6 +89,12 @@ class TrajectoryGeneratorNode(Node):
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
                                  STEP_QOS, raw=True)
         self.create_service(SetBool, '~/hold', self._on_hold)
+        self.declare_parameter('corner_rate', 0.0, ParameterDescriptor(
+            name='corner_rate', description='set at run time by the rate resets: 0 = full rate, '
+            'the path\'s own heading; r in (0, 1] = the progress rate ramps to r and the heading '
+            'turns ahead of each corner', floating_point_range=[FloatingPointRange(
+                from_value=0.0, to_value=1.0)]))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._msg = new_reference_message()
 
@@ -130,7 +143,9 @@ class TrajectoryGeneratorNode(Node):
         self.progress.advance(t_ns - (self._step_ns if self._step_ns is not None else 0))
         self._step_ns = t_ns
         progress = self.progress.progress
-        ref = reference_at(self.trajectory, t_ns * 1e-9, progress, self.progress.held)
+        p = self.progress
+        ref = reference_at(self.trajectory, t_ns * 1e-9, progress, p.held, p.rate, p.rate_dot,
+                           p.corner_rate, self._alpha)
         self._reference_pub.publish(encode_reference(t_ns, self.progress.progress_ns, ref, self._msg))
         self.published += 1
 
@@ -177,6 +192,27 @@ class TrajectoryGeneratorNode(Node):
         response.message = (f'reference {state} at progress {progress:.9f} s'
                             + ('' if changed else ' (unchanged)'))
         return response
+
+
+    # --- corner_rate ------------------------------------------------------------------------------
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """``corner_rate`` from the supervisor's rate resets (0: full rate), from the next advance."""
+        for parameter in parameters:
+            if parameter.name != 'corner_rate':
+                continue
+            value = parameter.value
+            rate = None if value == 0.0 else float(value)
+            progress = self.progress.progress
+            try:
+                changed = self.progress.set_corner_rate(rate)
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            if changed:
+                self._publish_events([event_status(
+                    'rate', f'corner rate {value:g} at progress {progress:.3f} s',
+                    {'corner_rate': float(value), 'progress': progress,
+                     'stamp': (self._step_ns or 0) * 1e-9})])
+        return SetParametersResult(successful=True)
 
 
 def main(args=None):
