@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from wmr_common.protocol import (RESETS, ReferenceProgress, ResetError, reference_finished,
+from wmr_common.protocol import (KNOWN_RESETS, RESETS, ReferenceProgress, ResetError,
+                                 parse_rate_reset, reference_finished, resets_corner_rate,
                                  resets_hold, run_complete, run_failed)
 
 MS = 1_000_000  # ns
@@ -28,7 +29,7 @@ def test_progress_follows_time_until_held_and_counts_the_hold():
 
 
 def test_resets_in_order_and_unknown_ones_refused():
-    assert RESETS == ('hold_reference', 'release_reference')
+    assert RESETS == ('hold_reference', 'release_reference', 'full_rate')
     assert resets_hold(['hold_reference'], False) is True
     assert resets_hold(['release_reference'], True) is False
     assert resets_hold(['hold_reference', 'release_reference'], False) is False  # the last wins
@@ -70,3 +71,44 @@ def test_a_run_fails_after_the_settle_time_or_a_hold_longer_than_it():
     for _ in range(20_001):
         p.advance(MS)
     assert p.failed(20.001, 24.0, 20.0) and not ReferenceProgress().failed(20.001, 24.0, 20.0)
+
+
+def test_rate_resets_are_parsed_and_bad_rates_refused():
+    assert parse_rate_reset('corner_rate 0.5') == (True, 0.5)
+    assert parse_rate_reset('corner_rate 1') == (True, 1.0)
+    assert parse_rate_reset('full_rate') == (True, None)
+    assert parse_rate_reset('hold_reference') == (False, None)
+    for bad in ('corner_rate', 'corner_rate 0', 'corner_rate 1.5', 'corner_rate -0.5',
+                'corner_rate fast', 'corner_rate 0.5 0.5'):
+        with pytest.raises(ResetError):
+            parse_rate_reset(bad)
+        assert bad not in KNOWN_RESETS
+    assert 'corner_rate 0.25' in KNOWN_RESETS and 'full_rate' in KNOWN_RESETS
+    assert resets_corner_rate(['corner_rate 0.5', 'hold_reference'], None) == 0.5
+    assert resets_corner_rate(['corner_rate 0.5', 'full_rate'], None) is None  # the last wins
+    assert resets_corner_rate([], 0.3) == 0.3
+    assert resets_hold(['corner_rate 0.5'], True) is True   # a rate reset leaves the hold
+
+
+def test_a_corner_rate_ramps_the_progress_rate_and_the_progress_integrates_it():
+    """rate_change 3/s from 1 to 0.5: the ramp lasts 1/6 s and covers (1 + 0.5) / 2 / 6 = 0.125 s
+    of progress; each 1 ms step after it covers 0.5 ms."""
+    p = ReferenceProgress(rate_change=3.0)
+    p.advance(MS)
+    assert (p.rate, p.rate_dot, p.progress_ns) == (1.0, 0.0, MS)
+    assert p.apply_resets(['corner_rate 0.5'])       # decided at step 1: from step 2 on
+    assert p.progress_ns == MS and p.rate == 1.0 and p.rate_dot == -3.0
+    p.advance(MS)                                    # rate 1 -> 0.997: 0.9985 ms covered
+    assert p.progress_ns == 2 * MS - 1_500 and p.rate == pytest.approx(0.997, abs=1e-12)
+    for _ in range(999):                             # 1 s after the reset
+        p.advance(MS)
+    assert p.rate == 0.5 and p.rate_dot == 0.0
+    assert p.progress == pytest.approx(0.001 + 0.125 + 0.5 * (1.0 - 1.0 / 6.0), abs=2e-9)
+    assert p.apply_resets(['full_rate']) and p.rate_dot == 3.0
+    for _ in range(1000):
+        p.advance(MS)
+    assert p.rate == 1.0 and p.corner_rate is None
+    before = p.progress_ns
+    p.advance(MS)
+    assert p.progress_ns - before == MS              # back at rate 1: the exact step again
+    assert not p.apply_resets(['full_rate'])          # nothing changes

@@ -501,3 +501,39 @@ def test_the_core_does_not_import_rclpy():
     code = ('import sys, wmr_trajectory.trajectories, wmr_trajectory.geometry; '
             'sys.exit(1 if "rclpy" in sys.modules else 0)')
     assert subprocess.run([sys.executable, '-c', code], check=False).returncode == 0
+
+
+def test_turn_heading_accelerates_then_brakes_at_alpha_over_a_window_centred_on_the_corner():
+    """Corner at progress 2 (+x to +y, +pi/2), alpha 3 rad/s^2: h = sqrt((pi/2) / 3) s; at rate
+    0.5 the window is [2 - 0.5 h, 2 + 0.5 h] of progress."""
+    from wmr_trajectory.trajectories import reference_at, turn_half_time
+    traj = Polyline([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (4.0, 2.0)], 1.0)
+    h = math.sqrt(math.pi / 6.0)
+    assert turn_half_time(math.pi / 2, 3.0) == pytest.approx(h, rel=1e-15)
+    r = 0.5
+    start, end = 2.0 - r * h, 2.0 + r * h
+    assert traj.turn_heading(start - 1e-6, r, 3.0) is None
+    assert traj.turn_heading(end + 1e-6, r, 3.0) is None
+    yaw, rate, accel = traj.turn_heading(start, r, 3.0)
+    assert (yaw, rate) == (pytest.approx(0.0, abs=1e-12), pytest.approx(0.0, abs=1e-12))
+    yaw, rate, accel = traj.turn_heading(2.0, r, 3.0)      # the corner: half the turn, fastest
+    assert yaw == pytest.approx(math.pi / 4, abs=1e-12)
+    assert rate == pytest.approx(3.0 * h / r, rel=1e-12)    # d phi / d progress = phi' / r
+    tau = 0.25 * h                                          # braking, a quarter h before the end
+    yaw, rate, accel = traj.turn_heading(end - r * tau, r, 3.0)
+    assert yaw == pytest.approx(math.pi / 2 - 1.5 * tau ** 2, abs=1e-12)
+    assert (rate, accel) == (pytest.approx(3.0 * tau / r), pytest.approx(-3.0 / r ** 2))
+    # the right turn at (2, 2): +pi/2 back to 0, mirrored
+    yaw, rate, accel = traj.turn_heading(4.0 - r * h + r * tau, r, 3.0)
+    assert yaw == pytest.approx(math.pi / 2 - 1.5 * tau ** 2, abs=1e-12)
+    assert (rate, accel) == (pytest.approx(-3.0 * tau / r), pytest.approx(-3.0 / r ** 2))
+    # the reference at rate r: speed r, the heading's time derivatives those of the turn
+    ref = reference_at(traj, 0.0, 2.0 - 0.1 * r, rate=r, corner_rate=r, alpha=3.0)
+    assert (ref.vx, ref.vy) == (pytest.approx(r), pytest.approx(0.0))
+    assert ref.yaw_rate == pytest.approx(3.0 * (h - 0.1)) and ref.yaw_accel == pytest.approx(3.0)
+    # while the rate ramps at -3/s the acceleration along the path is -3 m/s^2 (speed 1 m/s)
+    ref = reference_at(traj, 0.0, 1.0, rate=0.8, rate_dot=-3.0, corner_rate=r, alpha=3.0)
+    assert (ref.vx, ref.ax, ref.yaw) == (pytest.approx(0.8), pytest.approx(-3.0), 0.0)
+    # without a corner rate the reference is the trajectory's own, field for field
+    assert reference_at(traj, 0.0, 2.0) == reference_at(traj, 0.0, 2.0, rate=1.0, rate_dot=0.0)
+    assert reference_at(traj, 0.0, 2.0).yaw == pytest.approx(math.pi / 2)
