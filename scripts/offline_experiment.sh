@@ -1,13 +1,45 @@
 #!/usr/bin/env bash
-# The paper's comparison offline (the cores composed in one loop, no ROS):
+# The paper's comparison offline (the cores composed in one loop, no ROS), and the Pareto front:
 #   scripts/offline_experiment.sh --out DIR [--no-variants] [--scheme NAME ...]
-# writes DIR/results.json, DIR/table.md, DIR/report.md, DIR/summary.json and the PNG figures.
-# --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml on both staircases instead
-# of the default 1 and 2.
+# writes DIR/results.json, DIR/table.md, DIR/report.md, DIR/summary.json and the PNG figures, then
+# DIR/pareto.png, DIR/pareto.md and DIR/pareto.json (wmr_analysis.pareto).
+# The schemes are those of config/experiment.yaml (experiment.schemes; one that has no
+# config/supervisor_NAME.yaml yet is skipped with one line); --scheme NAME (repeatable) runs
+# those instead. Scheme 3's corner-rate sweep (experiment.pareto) runs beside the experiment, on
+# the second core.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ -z "${WMR_ROOT:-}" ]; then
   [ -d "$ROOT/install" ] || bash "$ROOT/scripts/setup.sh"
   set +u; source "$ROOT/scripts/env.sh"; set -u
 fi
-exec python -m wmr_analysis.experiment offline "$@"
+out="" schemes_given=0 help=0
+args=("$@")
+for ((i = 0; i < ${#args[@]}; i++)); do
+  case "${args[i]}" in
+    --out) out="${args[i + 1]:-}" ;;
+    --out=*) out="${args[i]#--out=}" ;;
+    --scheme|--scheme=*) schemes_given=1 ;;
+    -h|--help) help=1 ;;
+  esac
+done
+if [ "$help" = 1 ] || [ -z "$out" ]; then
+  exec python -m wmr_analysis.experiment offline "$@"   # its usage, or its error for a missing --out
+fi
+if [ "$schemes_given" = 0 ]; then
+  schemes=$(python -m wmr_analysis.pareto schemes) || exit 2
+  for scheme in $schemes; do args+=(--scheme "$scheme"); done
+fi
+mkdir -p "$out"
+python -m wmr_analysis.pareto sweep --out "$out" --workers 1 > "$out/pareto_sweep.log" 2>&1 &
+sweep=$!
+status=0
+python -m wmr_analysis.experiment offline "${args[@]}" || status=$?
+if ! wait "$sweep"; then
+  echo "offline_experiment: the Pareto sweep failed ($out/pareto_sweep.log):" >&2
+  tail -n 5 "$out/pareto_sweep.log" >&2
+  exit 1
+fi
+cat "$out/pareto_sweep.log"
+[ "$status" = 0 ] || exit "$status"
+python -m wmr_analysis.pareto front --out "$out"
