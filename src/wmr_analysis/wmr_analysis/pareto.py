@@ -141,15 +141,20 @@ def sweep(config_dir: str, out: str, workers: int = 2, progress=print) -> list[d
         params = _rate_file(out, scheme, edge, resets, rate)
         jobs += [(config_dir, trajectory, scheme, params, rate) for trajectory in TRAJECTORIES]
     results = []
+
+    def report(m):
+        results.append(m)
+        progress(f"[pareto] {m['trajectory']:6s} scheme {scheme} corner_rate {m['corner_rate']:g}: "
+                 f"{'complete at %.2f s' % m['completion_time_s'] if m['completed'] else 'NOT complete'}"
+                 f", worst overshoot {m['max_corner_overshoot_m']:.3f} m", flush=True)
+
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(_run_one, jobs))
+            for m in pool.map(_run_one, jobs):
+                report(m)
     else:
-        results = [_run_one(job) for job in jobs]
-    for m in results:
-        progress(f"[pareto] {m['trajectory']:6s} scheme {scheme} corner_rate {m['corner_rate']:g}: "
-                 f"{m['completion_time_s'] if m['completed'] else 'NOT complete'} s, "
-                 f"overshoot {m['max_corner_overshoot_m']:.3f} m")
+        for job in jobs:
+            report(_run_one(job))
     document = {'scheme': scheme, 'edge': edge, 'own_corner_rate': own, 'runs': results}
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, 'pareto_sweep.json'), 'w', encoding='utf-8') as f:

@@ -58,7 +58,7 @@ def parse_rate_reset(reset: str) -> tuple[bool, float | None]:
         return True, None
     match = _CORNER_RATE.match(reset) if isinstance(reset, str) else None
     if match is None:
-        raise ResetError(f"unknown reset {reset!r} (known: {', '.join(KNOWN_RESETS)})")
+        raise ResetError(f"unknown reset {reset!r} (known: {', '.join(sorted(KNOWN_RESETS))})")
     rate = float(match.group(1))
     if not (math.isfinite(rate) and 0.0 < rate <= 1.0):
         raise ResetError(f'{reset!r}: the corner rate must be in (0, 1] (got {rate!r})')
@@ -78,6 +78,16 @@ class _ResetVocabulary:
 
     def __iter__(self) -> Iterator[str]:
         return iter(RESETS + (f'{CORNER_RATE} <r>',))
+
+    @staticmethod
+    def refusal(reset) -> str:
+        """Why ``reset`` is refused (the message of :func:`parse_rate_reset`)."""
+        try:
+            parse_rate_reset(reset)
+        except ResetError as exc:
+            return str(exc)
+        return ''
+
 
     def __len__(self) -> int:
         return len(RESETS) + 1

@@ -100,3 +100,20 @@ def test_the_mlf_condition_holds_the_end_of_the_second_turn_until_v_comes_down()
     held, _ = drive(traj, 12000, v)
     ends = [k for k, edge, _ in held if edge == 'end_turn']
     assert ends[1] == first_step_at(8.0)
+
+
+def test_a_corner_rate_outside_0_1_is_refused_when_the_automaton_is_loaded():
+    from wmr_common.params import ConfigError
+    raw = load_parameter_files([str(CONFIG / 'supervisor_3.yaml')], 'supervisor')
+    raw['automaton.edge.slow.reset'] = ['corner_rate 1.5']
+    values = validate(supervisor_schema(raw), raw, 'supervisor')
+    with pytest.raises(ConfigError, match=r"automaton.edge.slow.reset.*'corner_rate 1.5': the "
+                       r'corner rate must be in \(0, 1\]'):
+        load_automaton(values, signal_names(values['automaton.modes']), KNOWN_RESETS)
+    # two different corner rates: the corner signals would not know which windows to use
+    raw['automaton.edge.slow.reset'] = ['corner_rate 0.5']
+    raw['automaton.edge.begin_turn.reset'] = ['corner_rate 0.25']
+    values = validate(supervisor_schema(raw), raw, 'supervisor')
+    automaton = load_automaton(values, signal_names(values['automaton.modes']), KNOWN_RESETS)
+    with pytest.raises(ValueError, match='exactly one corner_rate'):
+        corner_rate_of(automaton)

@@ -352,6 +352,8 @@ def load_automaton(values: Mapping[str, Any], signals: Collection[str], resets: 
         reset = tuple(values.get(key) or ())
         for action in reset:
             if action not in known_resets:
+                if hasattr(known_resets, 'refusal'):
+                    raise ConfigError(key, known_resets.refusal(action), node)
                 raise ConfigError(key, f'unknown reset {action!r} (known: '
                                   f"{', '.join(sorted(known_resets)) or 'none'})", node)
         priority = values.get(_edge_key(name, 'priority'), 0)
