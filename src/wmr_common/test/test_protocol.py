@@ -108,6 +108,12 @@ def test_a_corner_rate_ramps_the_progress_rate_and_the_progress_integrates_it():
     for _ in range(1000):
         p.advance(MS)
     assert p.rate == 1.0 and p.corner_rate is None
+    # the time the reference lost: 2.001 s elapsed in all, the progress 0.001 + 0.125 + 0.41667
+    # (slowing) + 0.125 + 0.5 (the ramp back, 1/6 s, then rate 1): the settle deadline moves by it
+    assert p.lost_ns * 1e-9 == pytest.approx(2.001 - p.progress, abs=1e-12)
+    assert p.lost_ns * 1e-9 == pytest.approx(2.001 - (0.001 + 0.125 + 0.5 * 5 / 6 + 0.125 + 5 / 6),
+                                             abs=2e-9)
+    assert p.held_ns == 0
     before = p.progress_ns
     p.advance(MS)
     assert p.progress_ns - before == MS              # back at rate 1: the exact step again

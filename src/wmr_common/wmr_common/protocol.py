@@ -155,15 +155,18 @@ class ReferenceProgress:
     The progress advances at ``rate`` progress seconds per second (1 unless a rate reset changed
     it). ``corner_rate`` (None, or r in (0, 1]) is set by the rate resets; the rate moves towards
     its target (r, or 1 when ``corner_rate`` is None) linearly, by ``rate_change`` per second, and
-    the progress integrates it exactly (to the nanosecond). ``rate_dot`` is the rate's slope over
-    the coming step. At rate 1 with no ramp the progress advances by exactly the elapsed time, as
-    it always did.
+    the progress integrates it (each step's share rounded to the nanosecond). ``rate_dot`` is the
+    rate's slope over the coming step. At rate 1 with no ramp the progress advances by exactly the
+    elapsed time, as it always did. ``lost_ns`` is the time the reference has lost on the clock,
+    held or slowed (elapsed time minus progress): without rate resets it equals ``held_ns``; the
+    scenario monitor measures the same (simulated time minus progress) for the settle deadline.
     """
 
     progress_ns: int = 0
     held: bool = False
     held_ns: int = 0
     hold_ns: int = 0
+    lost_ns: int = 0
     corner_rate: float | None = None
     rate: float = 1.0
     rate_change: float = 3.0
@@ -204,9 +207,11 @@ class ReferenceProgress:
         if self.held:
             self.held_ns += elapsed_ns
             self.hold_ns += elapsed_ns
+            self.lost_ns += elapsed_ns
         else:
             self.progress_ns += covered
             self.hold_ns = 0
+            self.lost_ns += elapsed_ns - covered
 
     def set_held(self, held: bool) -> bool:
         """Hold (True) or release (False) the progress from the next advance; whether that changed
@@ -233,5 +238,6 @@ class ReferenceProgress:
         return held or rate
 
     def failed(self, stamp: float, duration: float, settle_time: float) -> bool:
-        """:func:`run_failed` at ``stamp`` with the hold times of this progress."""
-        return run_failed(stamp, duration, self.held_ns * 1e-9, self.hold_ns * 1e-9, settle_time)
+        """:func:`run_failed` at ``stamp`` with the time this progress lost (held or slowed: the
+        reference ends that much after its duration) and its current hold."""
+        return run_failed(stamp, duration, self.lost_ns * 1e-9, self.hold_ns * 1e-9, settle_time)
