@@ -50,9 +50,9 @@ from wmr_common.protocol import KNOWN_RESETS, RESET_HOLD, parse_rate_reset
 from wmr_common.shared import SHARED
 from wmr_controllers.controllers import controller_schema, controller_values, make_controller
 
-from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, make_trajectory
 
+from .automaton import Decision, Supervisor, TransitionRecord, load_automaton, supervisor_schema
 from .signals import CornerSignals, SignalComputer, corner_rate_of, signal_names
 
 # Exit status after a fault (a start-up that could not complete, or a fault during the run).
@@ -324,7 +324,8 @@ class SupervisorNode(Node):
         client = self._generator_parameters
         if not await self._wait_for_service(client):
             return self._absent('the trajectory generator', client)
-        got, reason = await self._get(client, GENERATOR, [p.name for p in TRAJECTORY_SCHEMA])
+        got, reason = await self._get(client, GENERATOR, [p.name for p in TRAJECTORY_SCHEMA],
+                                      'trajectory generator')
         if reason is not None:
             return reason
         try:
@@ -335,19 +336,19 @@ class SupervisorNode(Node):
                                       self._scheme_corner_rate)
         return None
 
-    async def _get(self, client, controller: str, names: list[str]):
-        """The values of parameters ``names`` of ``controller`` (by name), and the reason it failed
-        or None."""
+    async def _get(self, client, controller: str, names: list[str], role: str = 'controller'):
+        """The values of parameters ``names`` of node ``controller`` (by name; ``role`` names it
+        in messages), and the reason it failed or None."""
         future = client.call_async(GetParameters.Request(names=names))
         if not await self._wait_for(future, self._timeout):
             client.remove_pending_request(future)
-            return None, (f'controller {controller!r}: no answer from {self._service(client)} '
+            return None, (f'{role} {controller!r}: no answer from {self._service(client)} '
                           f'within {self._timeout:g} s')
         got = {name: parameter_value_to_python(value)
                for name, value in zip(names, future.result().values)}
         missing = [name for name in names if got.get(name) is None]
         if missing:
-            return None, f"controller {controller!r} has no parameter {', '.join(missing)}"
+            return None, f"{role} {controller!r} has no parameter {', '.join(missing)}"
         return got, None
 
     # --- one step --------------------------------------------------------------------------------
