@@ -69,3 +69,14 @@ def test_the_sweep_is_read_from_the_experiment_file():
     assert experiment['schemes'][:3] == ['1', '2', '3']
     assert experiment['pareto_scheme'] == '3' and experiment['pareto_edge'] == 'slow'
     assert all(0.0 < r <= 1.0 for r in experiment['corner_rates'])
+
+
+def test_without_the_swept_schemes_file_the_sweep_is_skipped_with_one_line(tmp_path, capsys):
+    from wmr_analysis.pareto import sweep
+    config = tmp_path / 'config'
+    shutil.copytree(CONFIG, config)
+    (config / 'supervisor_3.yaml').unlink()
+    assert sweep(str(config), str(tmp_path / 'out')) == []
+    assert capsys.readouterr().out.splitlines() == [
+        '[pareto] skipping the sweep: no config/supervisor_3.yaml']
+    assert (tmp_path / 'out' / 'pareto_sweep.json').exists()

@@ -131,8 +131,15 @@ def _run_one(job: tuple[str, str, str, str, float]) -> dict:
 def sweep(config_dir: str, out: str, workers: int = 2, progress=print) -> list[dict]:
     """Run the swept scheme at each corner rate of the sweep but its own, on both staircases;
     the metrics of every run (each with ``corner_rate``), written to ``out/pareto_sweep.json``."""
+    from wmr_supervisor.schemes import scheme_names
     experiment = load_experiment(config_dir)
     scheme, edge = experiment['pareto_scheme'], experiment['pareto_edge']
+    os.makedirs(out, exist_ok=True)
+    if scheme not in scheme_names(config_dir):
+        progress(f'[pareto] skipping the sweep: no config/supervisor_{scheme}.yaml')
+        with open(os.path.join(out, 'pareto_sweep.json'), 'w', encoding='utf-8') as f:
+            json.dump({'scheme': scheme, 'edge': edge, 'own_corner_rate': None, 'runs': []}, f)
+        return []
     resets, own = _swept_resets(config_dir, scheme, edge)
     jobs = []
     for rate in experiment['corner_rates']:
@@ -156,7 +163,6 @@ def sweep(config_dir: str, out: str, workers: int = 2, progress=print) -> list[d
         for job in jobs:
             report(_run_one(job))
     document = {'scheme': scheme, 'edge': edge, 'own_corner_rate': own, 'runs': results}
-    os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, 'pareto_sweep.json'), 'w', encoding='utf-8') as f:
         json.dump(document, f, indent=2)
     return results
