@@ -12,7 +12,8 @@ import numpy as np
 
 from .metrics import METRIC_KEYS, PAPER, RunData
 
-SCHEME_NAMES = {'1': 'Scheme 1 (hybrid)', '2': 'Scheme 2 (Controller 1 only)'}
+SCHEME_NAMES = {'1': 'Scheme 1 (hybrid)', '2': 'Scheme 2 (Controller 1 only)',
+                '3': 'Scheme 3 (corner rate, turn ahead)'}
 
 
 def results_document(metrics: Iterable[dict]) -> dict:
