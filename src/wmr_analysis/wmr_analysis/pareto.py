@@ -186,7 +186,9 @@ def line_value(a: tuple[float, float], b: tuple[float, float], t: float) -> floa
 def points(results: dict, summary: dict | None, swept: dict | None, limits) -> list[dict]:
     """Every point of the front: the experiment's runs, the sweep's, the variants'. Each a dict
     with trajectory, scheme, label, family (``main``, ``sweep``, or the variant's name),
-    completed, time, overshoot, limits_kept, mlf_held, corner_rate (or None)."""
+    completed, time, overshoot, limits_kept, mlf_held, corner_rate (or None), and for the
+    completed main and sweep runs ``on_front`` (no other such run of the staircase as fast and as
+    accurate and better in one)."""
     rows = []
 
     def add(m: dict, label: str, family: str, rate=None):
@@ -209,7 +211,8 @@ def points(results: dict, summary: dict | None, swept: dict | None, limits) -> l
         for m in (summary or {}).get(variant, []):
             add(m, f"{m['scheme']}, {variant}", variant)
     for traj in TRAJECTORIES:
-        mine = [r for r in rows if r['trajectory'] == traj and r['completed']]
+        mine = [r for r in rows if r['trajectory'] == traj and r['completed']
+                and r['family'] in ('main', 'sweep')]   # the variants are explanations, not rivals
         for r in mine:
             r['on_front'] = not any(
                 o is not r and o['time'] <= r['time'] and o['overshoot'] <= r['overshoot']
