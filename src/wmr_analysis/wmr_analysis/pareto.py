@@ -295,8 +295,9 @@ def plot(rows: Sequence[dict], path: str, swept_scheme: str) -> None:
             ax.plot(r['time'], r['overshoot'], markers.get(r['family'], 'd'),
                     color=colours[r['scheme']], ms=7 if r['family'] == 'main' else 6,
                     mfc='none' if r['family'] not in ('main', 'sweep') else colours[r['scheme']])
-            ax.annotate(r['label'], (r['time'], r['overshoot']), fontsize=7,
-                        xytext=(4, 3), textcoords='offset points')
+            if r['family'] in ('main', 'sweep'):  # a variant: its marker and colour say it
+                ax.annotate(r['label'], (r['time'], r['overshoot']), fontsize=7,
+                            xytext=(4, 3), textcoords='offset points')
         ends = {r['scheme']: r for r in mine if r['family'] == 'main'}
         if '1' in ends and '2' in ends:
             a = (ends['1']['time'], ends['1']['overshoot'])
