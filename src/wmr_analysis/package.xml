@@ -26,6 +26,7 @@
   <exec_depend>python3-websockets</exec_depend>
   <!-- foxglove (the live view's WebSocket server, PyPI foxglove-sdk) has no rosdep key:
        requirements.txt installs it. -->
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -32,7 +32,7 @@ from wmr_common.protocol import ReferenceProgress, run_complete
 from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, Integrator, Model, odom_fields
 from wmr_supervisor.automaton import Supervisor
-from wmr_supervisor.signals import SignalComputer
+from wmr_supervisor.signals import CornerSignals, SignalComputer
 from wmr_trajectory.trajectories import reference_at, reference_path_points
 
 from .metrics import RunData, compute_metrics
@@ -73,12 +73,14 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     for core in controllers.values():  # a path follower reads it before the first step
         if getattr(core, 'needs_path', False):
             core.set_path(path_points)
-    signals = SignalComputer(robot.d, period, lyapunov_by_mode)
+    alpha = cfg.limits.max_angular_accel
+    corners = CornerSignals.for_automaton(automaton, traj, alpha)
+    signals = SignalComputer(robot.d, period, lyapunov_by_mode, corners)
     supervisor = Supervisor(automaton, *cfg.mlf_tolerances, period)
     tol = cfg.scenario.goal_tolerance
     goal = traj.goal
 
-    progress = ReferenceProgress()
+    progress = ReferenceProgress(rate_change=cfg.rate_change)
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
     lyap = {name: [] for name in automaton.modes}
@@ -87,7 +89,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     while max_steps is None or k < max_steps:
         stamp = k * period_ns * 1e-9
         truth = Measurement.as_received(stamp, odom_fields(plant_robot, state))
-        ref = as_received(reference_at(traj, stamp, progress.progress, progress.held))
+        ref = as_received(reference_at(traj, stamp, progress.progress, progress.held, progress.rate,
+                                       progress.rate_dot, progress.corner_rate, alpha))
         omega_r, omega_l = state[OMEGA_R], state[OMEGA_L]
         if noise is None:
             m = truth
@@ -100,7 +103,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
             core.observe(stamp, omega_r, omega_l, applied)
         controller = controllers[automaton.modes[supervisor.mode].controller]
         tau = controller.torques(m, ref)
-        decision = supervisor.step(stamp, signals.compute(m, ref, progress.held))
+        decision = supervisor.step(stamp, signals.compute(m, ref, progress.held,
+                                                          progress.corner_rate))
         progress.apply_resets(decision.resets)
         rows.append((stamp, truth.x, truth.y, truth.yaw, truth.v, truth.omega, ref.x, ref.y,
                      ref.progress, tau[0], tau[1], ref.yaw))
