@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The main job: the paper's experiment on the node graph. Sets the workspace up first, then runs
-# both schemes on both staircases, each as a separate multi-process graph recorded to a bag
+# The main job: the experiment on the node graph. Sets the workspace up first, then runs every
+# scheme of config/experiment.yaml (experiment.schemes: the paper's 1 and 2, Scheme 3 and the Nav2
+# peer) on both staircases, each as a separate multi-process graph recorded to a bag
 # (scripts/run_scenario.sh, run directories DIR/<trajectory>-scheme<NAME>), and writes the report
 # (report.md, results.json, table.md, figures) into the folder it prints:
 #   scripts/experiment.sh [--scheme NAME ...] [--trajectory NAME ...] [--params-file FILE ...] [DIR]
 #                                              (default DIR: runs/<timestamp>)
-# --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml instead of the default 1
-# and 2; --trajectory NAME (repeatable) runs on that trajectory instead of the two staircases;
+# --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml instead of those;
+# --trajectory NAME (repeatable) runs on that trajectory instead of the two staircases;
 # --params-file FILE (repeatable) gives every node of every run a further parameter file.
 # Ctrl-C (SIGINT) or SIGTERM stops the current run's graph within seconds (its bag is closed),
 # writes the report of the runs that completed, says what was kept, and exits 130.

@@ -5,6 +5,9 @@
 # writes DIR/runs.csv (one row per run), DIR/summary.json and the figures. Without --scheduler the
 # batches run on a LocalCluster of --workers processes (default: one per core).
 set -euo pipefail
+# shellcheck disable=SC1091
+source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
+script_help "$@"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ -z "${WMR_ROOT:-}" ]; then
   bash "$ROOT/scripts/setup.sh" >&2

@@ -30,6 +30,7 @@ EXECUTABLES = [
     ('wmr_analysis', 'offline', '--trajectory'),
     ('wmr_analysis', 'analyze', '--json'),
     ('wmr_analysis', 'compare', 'usage'),
+    ('wmr_robustness', 'monte_carlo', '--study'),
 ]
 
 

@@ -1,6 +1,7 @@
-"""The paper's experiment: Scheme 1 and Scheme 2 on the sparse and dense staircases (Fig. 5), with
-the same limits and friction, and a report beside the paper's figures. ``--scheme NAME``
-(repeatable) runs other schemes instead (``wmr_supervisor.schemes``; default: 1 and 2).
+"""The experiment: every scheme of ``config/experiment.yaml`` (the paper's Scheme 1 and Scheme 2,
+Scheme 3 and the Nav2 peer) on the sparse and dense staircases (Fig. 5), with the same limits and
+friction, and a report beside the paper's figures. ``--scheme NAME`` (repeatable) runs other
+schemes instead (``wmr_supervisor.schemes``).
 
 ``python -m wmr_analysis.experiment graph --out DIR`` (the main job, ``scripts/experiment.sh``) runs
 each scenario as a separate multi-process node graph through ``scripts/run_scenario.sh``, recorded
@@ -28,7 +29,7 @@ from .report import comparison_table, print_table, write_report
 from .scenario import default_config_dir, load_scenario
 
 TRAJECTORIES = ('sparse', 'dense')
-SCHEMES = ('1', '2')  # the paper's Scheme 1 and Scheme 2
+SCHEMES = ('1', '2')  # the paper's Scheme 1 and Scheme 2 (config/experiment.yaml lists the default)
 VARIANTS = {
     'unlimited_turn': 'turn on the spot not held to 3 rad/s^2 (Controller 2 only)',
     'paper_controllers': 'controllers as printed: no disturbance compensation',
@@ -278,6 +279,8 @@ def main(argv=None) -> int:
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     off.add_argument('--no-variants', action='store_true', help='only the main runs')
+    off.add_argument('--check', action='store_true',
+                     help='check the arguments and parameter files, run nothing')
     graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
     graph.add_argument('--out', required=True, help='report directory')
     graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
@@ -285,7 +288,7 @@ def main(argv=None) -> int:
     for command in (off, graph):
         command.add_argument('--scheme', action='append', metavar='NAME', dest='schemes',
                              help='a scheme to run on both staircases (config/supervisor_NAME.yaml; '
-                             'repeatable; default: 1 and 2)')
+                             'repeatable; default: experiment.schemes of config/experiment.yaml)')
         command.add_argument('--trajectory', action='append', metavar='NAME', dest='trajectories',
                              help='a trajectory to run every scheme on (config/trajectory.yaml; '
                              'repeatable; default: sparse and dense)')
@@ -294,15 +297,25 @@ def main(argv=None) -> int:
                              'as run_scenario.sh takes it (repeatable)')
     args = parser.parse_args(argv)
     config_dir = args.config or default_config_dir()
-    schemes = tuple(dict.fromkeys(args.schemes)) if args.schemes else SCHEMES
     trajectories = tuple(dict.fromkeys(args.trajectories)) if args.trajectories else TRAJECTORIES
     try:
+        if args.schemes:
+            schemes = tuple(dict.fromkeys(args.schemes))
+        else:  # the schemes of config/experiment.yaml that have their automaton file
+            from .pareto import experiment_schemes
+            present, skipped = experiment_schemes(config_dir)
+            for scheme in skipped:
+                print(f'[experiment] skipping scheme {scheme}: no config/supervisor_{scheme}.yaml',
+                      file=sys.stderr)
+            schemes = tuple(present)
         for path in args.extra:
             if not os.path.isfile(path):
                 raise ConfigError(path, 'no such parameter file')
         for trajectory, scheme in experiment_runs(schemes, trajectories):
             # an unknown scheme or trajectory, or a bad parameter file, is refused before any run
             load_scenario(trajectory, scheme, config_dir, args.extra)
+        if getattr(args, 'check', False):
+            return 0
         if args.mode == 'graph':
             root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
             return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes,
