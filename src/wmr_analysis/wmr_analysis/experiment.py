@@ -21,6 +21,7 @@ import signal
 import sys
 import time
 
+from wmr_common.conventions import format_duration
 from wmr_common.params import ConfigError
 
 from .metrics import METRIC_KEYS, incompletion_reason
@@ -175,9 +176,6 @@ class _Scenario:
         return status
 
 
-def _duration(seconds: float) -> str:
-    seconds = max(0, round(seconds))
-    return f'{seconds // 60} min {seconds % 60:02d} s' if seconds >= 60 else f'{seconds} s'
 
 
 def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES,
@@ -202,8 +200,8 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
             run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
             left = ''
             if simulated > 0:
-                left = (f'; about {_duration(sum(expected[i - 1:]) * wall_so_far / simulated)} '
-                        'left for the whole job')
+                left = sum(expected[i - 1:]) * wall_so_far / simulated
+                left = f'; about {format_duration(left)} left for the whole job'
             print(f'[experiment] run {i}/{len(runs)}: {trajectory}, scheme {scheme} -> {run_dir}'
                   f'{left}', flush=True)
             current = (i, trajectory, scheme, run_dir)

@@ -34,6 +34,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
                               reference_progress_ns, stamp_ns, supervisor_status)
+from wmr_common.conventions import format_duration
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import reference_finished, run_complete, run_failed
 from wmr_common.params import DOUBLE, STRING, Param
@@ -77,9 +78,6 @@ def _say_in_place(text: str):
     _in_place = True
 
 
-def _duration(seconds: float) -> str:
-    seconds = max(0, round(seconds))
-    return f'{seconds // 60} min {seconds % 60:02d} s' if seconds >= 60 else f'{seconds} s'
 
 
 class ScenarioMonitorNode(Node):
@@ -272,13 +270,13 @@ class ScenarioMonitorNode(Node):
         total = f'~{self.duration + self.held:.0f} s' if self.duration is not None else '? s'
         line = (f't={self.t:.1f} s / {total}, mode {self.mode or "-"}, switches {self.switches}')
         now = time.monotonic()
-        line += f', {_duration(now - self._wall_start)} elapsed'
+        line += f', {format_duration(now - self._wall_start)} elapsed'
         if self._first_step is not None and self.duration is not None:
             wall0, t0 = self._first_step
             if self.t > t0 and now > wall0:
                 factor = (self.t - t0) / (now - wall0)
                 left = max(0.0, self.duration + self.held - self.t) / factor
-                line += f', {factor:.2f}x real time, about {_duration(left)} left'
+                line += f', {factor:.2f}x real time, about {format_duration(left)} left'
         return line
 
     def _on_progress_timer(self):

@@ -20,6 +20,12 @@ ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 
 
+def format_duration(seconds: float) -> str:
+    """A wall-time duration as the progress lines print it: '42 s', '3 min 05 s'."""
+    seconds = max(0, round(seconds))
+    return f'{seconds // 60} min {seconds % 60:02d} s' if seconds >= 60 else f'{seconds} s'
+
+
 def wrap_angle(angle: float) -> float:
     """``angle`` mapped into [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
