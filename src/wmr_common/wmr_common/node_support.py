@@ -245,7 +245,7 @@ def node_usage(package: str, executable: str, doc: str | None, schema: Sequence[
 
 def asks_for_help(args: Sequence[str] | None) -> bool:
     """Whether the command line (``args``, default ``sys.argv[1:]``) holds ``-h`` or ``--help``
-    outside the ROS arguments' values."""
+    anywhere, before or after ``--ros-args``."""
     args = list(sys.argv[1:] if args is None else args)
     return any(a in HELP_FLAGS for a in args)
 
