@@ -70,7 +70,7 @@ def test_nav2_peer_graph_equals_offline_step_for_step(tmp_path):
     assert np.all(np.isfinite(graph_v)) and graph_v[0] > 0.0
 
 
-def test_the_shim_turns_a_misaligned_start_on_the_spot_then_hands_over(tmp_path):
+def test_the_shim_turns_a_misaligned_start_on_the_spot_then_hands_over(tmp_path, monkeypatch):
     # The robot starts facing 1.0 rad to the left of a path along +x: the sampled point 0.5 m ahead
     # is 1.0 rad off (> 0.785), so the shim rotates in place (v = 0) until the error is below the
     # disengage threshold 0.3925 rad, then RPP drives off.
@@ -79,16 +79,17 @@ def test_the_shim_turns_a_misaligned_start_on_the_spot_then_hands_over(tmp_path)
         'trajectory_generator': {'ros__parameters': {'polyline': {'waypoints': [0.0, 0.0, 2.0, 0.0]}}},
         'plant': {'ros__parameters': {'initial': {'yaw': 1.0}}}}))
     cfg = load_scenario('polyline', 'nav2_peer', str(CONFIG), [str(extra)])
-    core = cfg.controllers['nav2_peer_controller']
+    # The offline runner runs a copy of each controller: log through the class.
+    cls = type(cfg.controllers['nav2_peer_controller'])
     rotating = []
-    compute = core._compute
+    compute = cls._compute
 
-    def logged(m):
-        twist = compute(m)
-        rotating.append((m.stamp, core.rotating, twist))
+    def logged(self, m):
+        twist = compute(self, m)
+        rotating.append((m.stamp, self.rotating, twist))
         return twist
 
-    core._compute = logged
+    monkeypatch.setattr(cls, '_compute', logged)
     metrics, run = run_metrics(cfg)
     assert metrics['completed']
     assert metrics['max_angular_accel_radps2'] <= 3.0 * 1.02
