@@ -22,7 +22,7 @@ signal.signal(signal.SIGINT, signal.SIG_DFL)
 os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
 fi
 SCRIPTS="$ROOT/scripts"
-STOP_TIMEOUT=3         # s the plant, then the other nodes together, are given to exit after SIGINT,
+STOP_TIMEOUT=3         # s the plant, the supervisor, then the other nodes together, are given to exit after SIGINT,
                        # then SIGKILL (a node stops within 0.1 s of SIGINT: node_support.SPIN_SLICE)
 RECORDER_STOP_TIMEOUT=10  # s the recorder, last, is given to write what it still holds and close
                           # the bag
@@ -249,15 +249,17 @@ stop_group() {  # stop_group TIMEOUT NAME...: SIGINT to each, wait up to TIMEOUT
   done
 }
 
-stop_all() {  # the plant first (no new steps), then the others, the recorder last
+stop_all() {  # the plant first (no new steps), the supervisor (before the controllers whose services
+              # it watches: a controller gone first is a fault to it), the others, the recorder last
   [ "$STOPPING" = 1 ] && return
   STOPPING=1
   [ -n "${grace_pid:-}" ] && kill "$grace_pid" 2>/dev/null  # the timer of --fault-grace
   local name others=() stop_start
   stop_start=$(date +%s%N)
   [ -n "${PID[plant]:-}" ] && stop_group "$STOP_TIMEOUT" plant
+  [ -n "${PID[supervisor]:-}" ] && stop_group "$STOP_TIMEOUT" supervisor
   for name in "${STARTED[@]+"${STARTED[@]}"}"; do
-    case "$name" in plant|recorder) ;; *) others+=("$name") ;; esac
+    case "$name" in plant|supervisor|recorder) ;; *) others+=("$name") ;; esac
   done
   [ ${#others[@]} -gt 0 ] && stop_group "$STOP_TIMEOUT" "${others[@]}"
   [ -n "${PID[recorder]:-}" ] && stop_group "$RECORDER_STOP_TIMEOUT" recorder
