@@ -45,14 +45,13 @@ from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
-from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from wmr_bag.definitions import message_definition, share_lookup
 from wmr_bag.errors import BagReadError
 from wmr_bag.reader import message_class
 from wmr_common.codec import CodecError, decode_odom, leading_stamp_ns
 from wmr_common.conventions import BASE_FRAME, ODOM_FRAME, yaw_to_quaternion
-from wmr_common.node_support import declare_schema, node_usage, run_node
+from wmr_common.node_support import declare_schema, node_usage, resolve_topic_names, run_node
 from wmr_common.params import DOUBLE, INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
 LIVE_VIEW_SCHEMA = (
@@ -136,8 +135,8 @@ class LiveViewNode(Node):
         from foxglove.websocket import Capability
         self._foxglove = foxglove
         values = declare_schema(self, LIVE_VIEW_SCHEMA)
-        self._wanted = self._requested_topics(values['topics'], 'topics')
-        self._latched = self._requested_topics(values['latched_topics'],
+        self._wanted = resolve_topic_names(self, values['topics'], 'topics')
+        self._latched = resolve_topic_names(self, values['latched_topics'],
                                                'latched_topics') or frozenset()
         self._interval = 1.0 / values['max_rate'] if values['max_rate'] > 0 else 0.0
         namespace = self.get_namespace()
@@ -182,20 +181,6 @@ class LiveViewNode(Node):
                                f'{self._tf_topic})')
 
     # configuration
-    def _requested_topics(self, names: list[str], parameter: str) -> Optional[frozenset[str]]:
-        if not names:
-            return None
-        full = set()
-        for name in names:
-            try:
-                expanded = expand_topic_name(name, self.get_name(), self.get_namespace())
-                validate_full_topic_name(expanded)
-            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-                raise ConfigError(parameter, f'{name!r} is not a valid topic name ({exc})',
-                                  self.get_name()) from None
-            full.add(expanded)
-        return frozenset(full)
-
     @property
     def served_topics(self) -> list[str]:
         return list(self._served)

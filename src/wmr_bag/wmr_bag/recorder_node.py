@@ -32,12 +32,11 @@ from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
-from rclpy.validate_full_topic_name import validate_full_topic_name
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from wmr_common.codec import leading_stamp_ns
 from wmr_common.node_support import (EXIT_CONFIG, declare_schema, given_parameters, node_usage,
-                                     run_node)
+                                     resolve_topic_names, run_node)
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
 from .definitions import MessageDefinition, message_definition, share_lookup
@@ -103,7 +102,7 @@ class RecorderNode(Node):
         # builds a message every step, is not started.
         self._use_sim_time = bool(given_parameters(self).get('use_sim_time', True))
         values = declare_schema(self, RECORDER_SCHEMA)
-        self._wanted = self._requested_topics(values['topics'])
+        self._wanted = resolve_topic_names(self, values['topics'], 'topics')
         output = values['output']
         try:
             check_new_bag_directory(output)
@@ -144,20 +143,6 @@ class RecorderNode(Node):
                                f'log times in {clock})')
 
     # configuration
-    def _requested_topics(self, names: list[str]) -> Optional[frozenset[str]]:
-        if not names:
-            return None
-        full = set()
-        for name in names:
-            try:
-                expanded = expand_topic_name(name, self.get_name(), self.get_namespace())
-                validate_full_topic_name(expanded)
-            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-                raise ConfigError('topics', f'{name!r} is not a valid topic name ({exc})',
-                                  self.get_name()) from None
-            full.add(expanded)
-        return frozenset(full)
-
     # state
     @property
     def counts(self) -> dict[str, int]:

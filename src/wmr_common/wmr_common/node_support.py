@@ -215,6 +215,26 @@ def spin(executor, context, stop: StopRequest | None = None) -> None:
         executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
+def resolve_topic_names(node: Node, names: Sequence[str], parameter: str) -> frozenset[str] | None:
+    """The fully qualified names of the topics ``names`` of parameter ``parameter`` (relative ones in
+    ``node``'s namespace), or None for an empty list (every topic); a name that is not a valid
+    topic name is refused (ConfigError naming the parameter)."""
+    from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    if not names:
+        return None
+    full = set()
+    for name in names:
+        try:
+            expanded = expand_topic_name(name, node.get_name(), node.get_namespace())
+            validate_full_topic_name(expanded)
+        except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
+            raise ConfigError(parameter, f'{name!r} is not a valid topic name ({exc})',
+                              node.get_name()) from None
+        full.add(expanded)
+    return frozenset(full)
+
+
 HELP_FLAGS = ('-h', '--help')
 
 
