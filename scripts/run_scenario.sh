@@ -22,8 +22,9 @@ signal.signal(signal.SIGINT, signal.SIG_DFL)
 os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
 fi
 SCRIPTS="$ROOT/scripts"
-STOP_TIMEOUT=3         # s the plant, the supervisor, then the other nodes together, are given to exit after SIGINT,
-                       # then SIGKILL (a node stops within 0.1 s of SIGINT: node_support.SPIN_SLICE)
+STOP_TIMEOUT=5         # s the plant, the supervisor, then the other nodes together, are given to exit after SIGINT,
+                       # then SIGKILL (a node stops within 0.1 s of SIGINT, node_support.SPIN_SLICE, and
+                       # shuts down in about 0.3 s; several seconds on a heavily loaded machine)
 RECORDER_STOP_TIMEOUT=10  # s the recorder, last, is given to write what it still holds and close
                           # the bag
 RECORDER_READY=15      # s the recorder is given to report that it records

@@ -4,6 +4,7 @@ one message and a non-zero status.
 """
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -159,6 +160,8 @@ def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, n
                           'type)', node_name)
 
 
+SLOW_CLEANUP = 2.0    # s (wall) after its spin ended that a node's cleanup may take before it prints
+                      # where each of its threads is (run_node; run_scenario.sh kills it at 5 s)
 SPIN_SLICE = 0.1      # s (wall): longest wait of one spin_once in spin(), so at most this late a
                       # stop request is seen
 
@@ -285,7 +288,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     interpreter's finalisation, which tears down every imported module and took about a second of
     wall time per node on the loaded 2-core machine (so that a graph's nodes did not stop within
     their stop timeout). Nothing is lost by it: every file a node writes (the recorder's bag) is
-    closed in ``after_spin`` or ``destroy_node``, before this point.
+    closed in ``after_spin`` or ``destroy_node``, before this point. A cleanup that has not ended
+    :data:`SLOW_CLEANUP` s after the spin prints the stack of each thread to stderr
+    (``faulthandler``), so that a shutdown that hangs names where.
     """
     if usage is not None and asks_for_help(args if args is None else args[1:]):
         print(usage() if callable(usage) else usage)
@@ -312,6 +317,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         if not (stop or not context.ok()):
             raise
     finally:
+        if exit_process:
+            faulthandler.dump_traceback_later(SLOW_CLEANUP, exit=False, file=sys.__stderr__)
         # The executor's guard conditions go before the context does (left to the garbage
         # collector, their destruction can fail after the shutdown and print a traceback).
         executor.shutdown(timeout_sec=0.0)
@@ -322,6 +329,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         rclpy.try_shutdown()
         context.destroy()
     if exit_process:
+        faulthandler.cancel_dump_traceback_later()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
