@@ -33,7 +33,8 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
-                              reference_progress_ns, stamp_ns, supervisor_status)
+                              leading_stamp_ns, reference_progress_ns, stamp_ns,
+                              supervisor_status)
 from wmr_common.conventions import format_duration
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import reference_finished, run_complete, run_failed
@@ -172,8 +173,8 @@ class ScenarioMonitorNode(Node):
             elif kind == 'end' and not self._watching:
                 self._watching = True
                 self.create_subscription(MultiDOFJointTrajectory, 'reference',
-                                         self._on_reference, STEP_QOS)
-                self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS)
+                                         self._on_reference, STEP_QOS, raw=True)
+                self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
 
     def _on_supervisor(self, msg: DiagnosticArray):
         found = supervisor_status(msg)
@@ -203,22 +204,22 @@ class ScenarioMonitorNode(Node):
                          f't={start:.9g} s, {t - start:.3f} s at t={t:.9g} s, longer than the '
                          f'settle time {self._scenario.settle_time:g} s (the turn does not finish)')
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory):
+    def _on_reference(self, data: bytes):
         try:
-            progress = reference_progress_ns(msg) * 1e-9
+            progress = reference_progress_ns(data) * 1e-9
         except CodecError:
             return
-        ns = stamp_ns(msg.header.stamp)
+        ns = leading_stamp_ns(data)
         centre = self._pending_odom.pop(ns, None)
         if centre is None:
             self._pending_reference[ns] = progress
         else:
             self._judge(ns, progress, centre)
 
-    def _on_odom(self, msg: Odometry):
-        ns = stamp_ns(msg.header.stamp)
+    def _on_odom(self, data: bytes):
+        ns = leading_stamp_ns(data)
         self._advance_time(ns * 1e-9)
-        centre = decode_odom(msg).centre_of_mass(self._d)
+        centre = decode_odom(data).centre_of_mass(self._d)
         progress = self._pending_reference.pop(ns, None)
         if progress is None:
             self._pending_odom[ns] = centre

@@ -10,8 +10,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
 
-from wmr_common.codec import (CodecError, SupervisorState, leading_stamp_ns, decode_events, decode_odom,
+from wmr_common.codec import (CodecError, SupervisorState, clock_bytes, leading_stamp_ns,
+                              odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes,
+                              decode_events, decode_odom,
                               decode_path, decode_reference, decode_supervisor_state,
                               decode_torque_command, decode_wheel_states, encode_events,
                               encode_odom, encode_reference, encode_supervisor_state,
@@ -90,9 +93,43 @@ def test_reference_bytes_decode_to_the_numbers_of_the_typed_message(frame, joint
     msg.header.frame_id, msg.joint_names = frame, joints
     msg.points[0].transforms.append(msg.points[0].transforms[0])  # a second one, skipped
     assert decode_reference(serialize_message(msg)) == decode_reference(msg)
+    assert reference_progress_ns(serialize_message(msg)) == progress
+    bare = MultiDOFJointTrajectoryPoint()  # the progress alone (as the monitor reads it)
+    set_stamp(bare.time_from_start, progress)
+    msg.points = [bare]
+    assert reference_progress_ns(serialize_message(msg)) == progress
+    with pytest.raises(CodecError):
+        decode_reference(serialize_message(msg))
     msg.points = []
     with pytest.raises(CodecError):
         decode_reference(serialize_message(msg))
+
+
+@settings(max_examples=60)
+@given(values=st.lists(st.floats(allow_nan=False, width=64), min_size=12, max_size=12),
+       ns=st.integers(min_value=0, max_value=10**12), progress=st.integers(min_value=0, max_value=10**12))
+def test_the_bytes_a_node_publishes_are_the_typed_message_serialised(values, ns, progress):
+    """What the plant, the generator and the controllers publish, serialised by the codec,
+    deserialises with rclpy to the message the typed encoder builds: every field, bit for bit
+    (their padding is zero, where rclpy's serialiser leaves whatever was in its buffer)."""
+    from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
+    from trajectory_msgs.msg import MultiDOFJointTrajectory as Trajectory
+    v = values
+    clock = Clock()
+    set_stamp(clock.clock, ns)
+    assert deserialize_message(clock_bytes(ns), Clock) == clock
+    odom = v[:8]
+    assert deserialize_message(odom_bytes(ns, odom), Odometry) == encode_odom(ns, odom)
+    ref = Reference(*v[:9], stamp=0.0, progress=0.0)
+    assert (deserialize_message(reference_bytes(ns, progress, ref), Trajectory)
+            == encode_reference(ns, progress, ref))
+    wheels = (v[0:2], v[2:4], v[4:6])
+    assert (deserialize_message(wheel_states_bytes(ns, *wheels), JointState)
+            == encode_wheel_states(ns, *wheels))
+    assert (deserialize_message(torque_command_bytes(ns, v[6], v[7]), JointState)
+            == encode_torque_command(ns, v[6], v[7]))
+    assert leading_stamp_ns(odom_bytes(ns, odom)) == ns
 
 
 def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
@@ -116,9 +153,31 @@ def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
     (['right_wheel_joint', 'left_wheel_joint'], [1.0, math.inf], 'not_finite'),
 ])
 def test_a_command_that_must_not_be_integrated_is_refused_with_its_reason(names, effort, reason):
-    with pytest.raises(CodecError) as caught:
-        decode_torque_command(JointState(name=names, effort=effort))
-    assert caught.value.reason == reason
+    for msg in (JointState(name=names, effort=effort),
+                serialize_message(JointState(name=names, effort=effort))):  # as the plant takes it
+        with pytest.raises(CodecError) as caught:
+            decode_torque_command(msg)
+        assert caught.value.reason == reason
+
+
+@settings(max_examples=60)
+@given(frame=st.text(max_size=7), order=st.booleans(), extra=st.lists(st.floats(width=64), max_size=3),
+       values=st.lists(st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=4,
+                       max_size=4),
+       ns=st.integers(min_value=0, max_value=10**12))
+def test_joint_state_bytes_decode_to_the_numbers_of_the_typed_message(frame, order, extra, values, ns):
+    """The raw JointState reader against rclpy's serialiser: any frame name and any number of
+    positions (they shift the alignment of what follows), either joint order, bit for bit."""
+    names = ['right_wheel_joint', 'left_wheel_joint'][::1 if order else -1]
+    msg = JointState(name=names, position=extra, velocity=values[:2], effort=values[2:])
+    msg.header.frame_id = frame
+    set_stamp(msg.header.stamp, ns)
+    data = serialize_message(msg)
+    assert decode_wheel_states(data) == decode_wheel_states(msg)
+    assert decode_torque_command(data) == decode_torque_command(msg)
+    assert decode_torque_command(data)[0] == ns
+    with pytest.raises(CodecError):
+        decode_wheel_states(data[:40])  # truncated within the names
 
 
 def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -138,6 +138,58 @@ class _CdrWriter:
 
 _U32, _I32 = struct.Struct('<I'), struct.Struct('<i')
 _U32_BE, _I32_BE = struct.Struct('>I'), struct.Struct('>i')
+_STAMP = struct.Struct('<iI')
+
+
+class _Template:
+    """The CDR bytes of a message whose strings and sequence lengths never change, with the offsets
+    of its stamps and numbers: each message is a copy of the template with those written in. This
+    is what a node publishes on a per-step topic: rclpy's conversion of a typed message walks
+    every nested field in Python (an Odometry's two 36-element covariance arrays included) and
+    cost a third of the trajectory generator's wall time."""
+
+    def __init__(self):
+        self.buf = bytearray(_CDR_LE)
+
+    def _align(self, size: int) -> int:
+        self.buf += bytes((-(len(self.buf) - 4)) % size)
+        return len(self.buf)
+
+    def stamp(self) -> int:
+        """A builtin_interfaces/Time or Duration; its offset."""
+        offset = self._align(4)
+        self.buf += bytes(8)
+        return offset
+
+    def uint32(self, value: int) -> None:
+        self._align(4)
+        self.buf += _U32.pack(value)
+
+    def string(self, text: str) -> None:
+        data = text.encode('utf-8')
+        self.uint32(len(data) + 1)
+        self.buf += data + b'\x00'
+
+    def strings(self, texts: Sequence[str]) -> None:
+        self.uint32(len(texts))
+        for text in texts:
+            self.string(text)
+
+    def doubles(self, n: int) -> tuple[int, struct.Struct]:
+        """``n`` float64, zero in the template; their offset and the Struct that writes them."""
+        offset = self._align(8) if n else len(self.buf)
+        self.buf += bytes(8 * n)
+        return offset, struct.Struct(f'<{n}d')
+
+    def sequence(self, n: int) -> tuple[int, struct.Struct]:
+        """A sequence of ``n`` float64 (its count, then the numbers)."""
+        self.uint32(n)
+        return self.doubles(n)
+
+
+def _put_stamp(buf: bytearray, offset: int, ns: int) -> None:
+    sec, nanosec = divmod(ns, NS)
+    _STAMP.pack_into(buf, offset, sec, nanosec)
 
 
 # --- stamps ----------------------------------------------------------------------------------------
@@ -171,6 +223,18 @@ def time_of(ns: int) -> Time:
     return set_stamp(Time(), ns)
 
 
+# --- /clock ----------------------------------------------------------------------------------------
+_CLOCK = _Template()
+_CLOCK_STAMP = _CLOCK.stamp()
+
+
+def clock_bytes(ns: int) -> bytes:
+    """The CDR bytes of the rosgraph_msgs/Clock of ``ns``."""
+    buf = _CLOCK.buf.copy()
+    _put_stamp(buf, _CLOCK_STAMP, ns)
+    return bytes(buf)
+
+
 # --- /odom -----------------------------------------------------------------------------------------
 def encode_odom(ns: int, fields, msg: Odometry | None = None) -> Odometry:
     """/odom at ``ns`` for the plant's ``fields`` (x, y, qx, qy, qz, qw, v, omega:
@@ -188,6 +252,35 @@ def encode_odom(ns: int, fields, msg: Odometry | None = None) -> Odometry:
     msg.twist.twist.linear.x = v
     msg.twist.twist.angular.z = omega
     return msg
+
+
+def _odom_template():
+    t = _Template()
+    stamp = t.stamp()
+    t.string(ODOM_FRAME)  # header.frame_id
+    t.string(BASE_FRAME)  # child_frame_id
+    pose = t.doubles(7)
+    t.doubles(36)  # pose covariance: zero
+    linear = t.doubles(1)  # twist.linear.x; linear y, z and angular x, y: zero
+    t.doubles(4)
+    angular_z = t.doubles(1)
+    t.doubles(36)  # twist covariance: zero
+    return t.buf, stamp, pose, linear, angular_z
+
+
+_ODOM, _ODOM_STAMP, _ODOM_POSE, _ODOM_V, _ODOM_OMEGA = _odom_template()
+
+
+def odom_bytes(ns: int, fields) -> bytes:
+    """The CDR bytes of :func:`encode_odom`'s message (what the plant publishes)."""
+    x, y, qx, qy, qz, qw, v, omega = fields
+    buf = _ODOM.copy()
+    _put_stamp(buf, _ODOM_STAMP, ns)
+    offset, pose = _ODOM_POSE
+    pose.pack_into(buf, offset, x, y, 0.0, qx, qy, qz, qw)
+    _ODOM_V[1].pack_into(buf, _ODOM_V[0], v)
+    _ODOM_OMEGA[1].pack_into(buf, _ODOM_OMEGA[0], omega)
+    return bytes(buf)
 
 
 def decode_odom(msg) -> Measurement:
@@ -248,6 +341,37 @@ def encode_reference(ns: int, progress_ns: int, ref: Reference,
     return msg
 
 
+def _reference_template():
+    t = _Template()
+    stamp = t.stamp()
+    t.string(ODOM_FRAME)
+    t.strings([REFERENCE_JOINT])
+    t.uint32(1)  # points
+    t.uint32(1)  # transforms
+    pose = t.doubles(7)
+    t.uint32(1)  # velocities
+    velocity = t.doubles(6)
+    t.uint32(1)  # accelerations
+    acceleration = t.doubles(6)
+    progress = t.stamp()  # time_from_start
+    return t.buf, stamp, pose, velocity, acceleration, progress
+
+
+_REFERENCE, _REF_STAMP, _REF_POSE, _REF_VEL, _REF_ACC, _REF_PROGRESS = _reference_template()
+
+
+def reference_bytes(ns: int, progress_ns: int, ref: Reference) -> bytes:
+    """The CDR bytes of :func:`encode_reference`'s message (what the generator publishes)."""
+    x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel = reference_fields(ref)
+    buf = _REFERENCE.copy()
+    _put_stamp(buf, _REF_STAMP, ns)
+    _put_stamp(buf, _REF_PROGRESS, progress_ns)
+    _REF_POSE[1].pack_into(buf, _REF_POSE[0], x, y, 0.0, qx, qy, qz, qw)
+    _REF_VEL[1].pack_into(buf, _REF_VEL[0], vx, vy, 0.0, 0.0, 0.0, yaw_rate)
+    _REF_ACC[1].pack_into(buf, _REF_ACC[0], ax, ay, 0.0, 0.0, 0.0, yaw_accel)
+    return bytes(buf)
+
+
 def decode_reference(msg, finished: bool = False) -> Reference:
     """The :class:`Reference` of one /reference (its first point), given typed or as CDR bytes;
     ``progress`` is the point's ``time_from_start``. ``finished`` is not in the message (it needs
@@ -263,7 +387,10 @@ def decode_reference(msg, finished: bool = False) -> Reference:
                                  vel.angular.z, acc.linear.x, acc.linear.y, acc.angular.z)
 
 
-def _reference_from_cdr(data: bytes, finished: bool) -> Reference:
+def _reference_cdr(data: bytes):
+    """(stamp [ns], first transform's 7 numbers, first velocity's 6, first acceleration's 6,
+    progress [ns]) of a /reference's first point read from its CDR bytes; an empty sequence gives
+    None in its place. CodecError without a point."""
     r = _CdrReader(data, 'trajectory_msgs/MultiDOFJointTrajectory')
     sec = r.int32()
     ns = sec * NS + r.uint32()
@@ -272,28 +399,33 @@ def _reference_from_cdr(data: bytes, finished: bool) -> Reference:
         r.skip_string()
     if r.uint32() < 1:  # points
         raise CodecError('points', '/reference without a point')
-    transforms = r.uint32()
-    if transforms < 1:
-        raise CodecError('points', '/reference without a transform')
-    x, y, _, qx, qy, qz, qw = r.doubles(7)
-    r.doubles(7 * (transforms - 1))
-    twists = []
-    for _ in range(2):  # velocities, accelerations
+    firsts = []
+    for size in (7, 6, 6):  # transforms, velocities, accelerations
         count = r.uint32()
-        if count < 1:
-            raise CodecError('points', '/reference without a velocity and an acceleration')
-        twists.append(r.doubles(6))
-        r.doubles(6 * (count - 1))
-    (vx, vy, _, _, _, yaw_rate), (ax, ay, _, _, _, yaw_accel) = twists
+        firsts.append(r.doubles(size) if count else None)
+        r.doubles(size * (count - 1) if count else 0)
     tsec = r.int32()
-    progress_ns = tsec * NS + r.uint32()
+    return (ns, *firsts, tsec * NS + r.uint32())
+
+
+def _reference_from_cdr(data: bytes, finished: bool) -> Reference:
+    ns, pose, vel, acc, progress_ns = _reference_cdr(data)
+    if pose is None:
+        raise CodecError('points', '/reference without a transform')
+    if vel is None or acc is None:
+        raise CodecError('points', '/reference without a velocity and an acceleration')
+    x, y, _, qx, qy, qz, qw = pose
+    vx, vy, _, _, _, yaw_rate = vel
+    ax, ay, _, _, _, yaw_accel = acc
     return reference_from_fields(ns * 1e-9, progress_ns * 1e-9, finished, x, y, qx, qy, qz, qw,
                                  vx, vy, yaw_rate, ax, ay, yaw_accel)
 
 
-def reference_progress_ns(msg: MultiDOFJointTrajectory) -> int:
-    """The progress [ns] a /reference carries (its point's ``time_from_start``); CodecError if it
-    has no point."""
+def reference_progress_ns(msg) -> int:
+    """The progress [ns] a /reference carries (its point's ``time_from_start``), given typed or as
+    CDR bytes; CodecError if it has no point."""
+    if isinstance(msg, bytes):
+        return _reference_cdr(msg)[4]
     if not msg.points:
         raise CodecError('points', '/reference without a point')
     return stamp_ns(msg.points[0].time_from_start)
@@ -328,11 +460,64 @@ def encode_wheel_states(ns: int, angles, rates, efforts, msg: JointState | None 
     return msg
 
 
-def decode_wheel_states(msg: JointState) -> tuple[WheelPair, WheelPair]:
-    """(rates [rad/s], applied torques [N m]) of one /wheel_states; CodecError unless it names the
-    two joints with two rates and two efforts."""
-    r, l = _wheel_order(msg.name)
-    rate, effort = msg.velocity, msg.effort
+class _JointState:
+    """The fields of a sensor_msgs/JointState read from its CDR bytes (stamp, names, arrays)."""
+
+    __slots__ = ('ns', 'name', 'position', 'velocity', 'effort')
+
+    def __init__(self, data: bytes):
+        r = _CdrReader(data, 'sensor_msgs/JointState')
+        sec = r.int32()
+        self.ns = sec * NS + r.uint32()
+        r.skip_string()  # header.frame_id
+        self.name = [r.string() for _ in range(r.uint32())]
+        self.position, self.velocity, self.effort = (r.doubles(r.uint32()) for _ in range(3))
+
+
+def _joint_state(msg) -> tuple[int, Sequence[str], Sequence[float], Sequence[float]]:
+    """(stamp [ns], names, rates, efforts) of a JointState given typed or as CDR bytes."""
+    if isinstance(msg, bytes):
+        js = _JointState(msg)
+        return js.ns, js.name, js.velocity, js.effort
+    return stamp_ns(msg.header.stamp), msg.name, msg.velocity, msg.effort
+
+
+def _joint_template(n_position: int, n_velocity: int, n_effort: int):
+    t = _Template()
+    stamp = t.stamp()
+    t.string('')  # header.frame_id
+    t.strings(WHEEL_JOINTS)
+    return t.buf, stamp, t.sequence(n_position), t.sequence(n_velocity), t.sequence(n_effort)
+
+
+_WHEELS, _WHEELS_STAMP, _WHEELS_ANGLE, _WHEELS_RATE, _WHEELS_EFFORT = _joint_template(2, 2, 2)
+_COMMAND, _COMMAND_STAMP, _, _, _COMMAND_EFFORT = _joint_template(0, 0, 2)
+
+
+def wheel_states_bytes(ns: int, angles, rates, efforts) -> bytes:
+    """The CDR bytes of :func:`encode_wheel_states`'s message (what the plant publishes)."""
+    buf = _WHEELS.copy()
+    _put_stamp(buf, _WHEELS_STAMP, ns)
+    for (offset, pack), pair in ((_WHEELS_ANGLE, angles), (_WHEELS_RATE, rates),
+                                 (_WHEELS_EFFORT, efforts)):
+        pack.pack_into(buf, offset, float(pair[0]), float(pair[1]))
+    return bytes(buf)
+
+
+def torque_command_bytes(ns: int, tau_r: float, tau_l: float) -> bytes:
+    """The CDR bytes of :func:`encode_torque_command`'s message (what a controller publishes)."""
+    buf = _COMMAND.copy()
+    _put_stamp(buf, _COMMAND_STAMP, ns)
+    offset, pack = _COMMAND_EFFORT
+    pack.pack_into(buf, offset, float(tau_r), float(tau_l))
+    return bytes(buf)
+
+
+def decode_wheel_states(msg) -> tuple[WheelPair, WheelPair]:
+    """(rates [rad/s], applied torques [N m]) of one /wheel_states, given typed or as CDR bytes;
+    CodecError unless it names the two joints with two rates and two efforts."""
+    _, names, rate, effort = _joint_state(msg)
+    r, l = _wheel_order(names)
     if len(rate) != 2 or len(effort) != 2:
         raise CodecError('effort', f'{len(rate)} rates and {len(effort)} efforts')
     return WheelPair(rate[r], rate[l]), WheelPair(effort[r], effort[l])
@@ -349,18 +534,18 @@ def encode_torque_command(ns: int, tau_r: float, tau_l: float,
     return msg
 
 
-def decode_torque_command(msg: JointState) -> tuple[int, float, float]:
-    """(stamp [ns], tau_r, tau_l) of a /wheel_torque_cmd. CodecError, with ``reason`` one of
-    ``joints`` (not exactly the two wheel joints), ``effort`` (not two efforts) or
-    ``not_finite``, for a command that must not be integrated."""
-    r, l = _wheel_order(msg.name)
-    effort = msg.effort
+def decode_torque_command(msg) -> tuple[int, float, float]:
+    """(stamp [ns], tau_r, tau_l) of a /wheel_torque_cmd, given typed or as CDR bytes. CodecError,
+    with ``reason`` one of ``joints`` (not exactly the two wheel joints), ``effort`` (not two
+    efforts) or ``not_finite``, for a command that must not be integrated."""
+    ns, names, _, effort = _joint_state(msg)
+    r, l = _wheel_order(names)
     if len(effort) != 2:
         raise CodecError('effort', f'{len(effort)} efforts')
     tau_r, tau_l = effort[r], effort[l]
     if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
         raise CodecError('not_finite', f'effort {list(effort)}')
-    return stamp_ns(msg.header.stamp), float(tau_r), float(tau_l)
+    return ns, float(tau_r), float(tau_l)
 
 
 # --- /supervisor/state -----------------------------------------------------------------------------

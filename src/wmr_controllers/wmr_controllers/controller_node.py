@@ -46,8 +46,8 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_odom, decode_path, decode_reference,
-                              decode_wheel_states, encode_torque_command, leading_stamp_ns,
-                              next_controller, stamp_ns)
+                              decode_wheel_states, leading_stamp_ns,
+                              next_controller, torque_command_bytes)
 from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
                                      node_usage, run_node)
 from wmr_common.params import ConfigError
@@ -108,7 +108,8 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
                                  raw=True)
-        self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS)
+        self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS,
+                                 raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
                                  STEP_QOS, raw=True)
         if self._needs_path:
@@ -141,12 +142,12 @@ class ControllerNode(Node):
         self._has_path = True
         self._answer()
 
-    def _on_wheel_states(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
+    def _on_wheel_states(self, data: bytes) -> None:
+        ns = leading_stamp_ns(data)
         if ns <= self._observed_ns:
             return
         try:
-            rate, effort = decode_wheel_states(msg)
+            rate, effort = decode_wheel_states(data)
         except CodecError as exc:
             self.get_logger().warn(f'wheel_states without two joints\' rates and efforts ({exc}): '
                                    'ignored', throttle_duration_sec=5.0)
@@ -192,7 +193,7 @@ class ControllerNode(Node):
             return
         tau_r, tau_l = self.core.torques(decode_odom(self._odom), decode_reference(reference))
         self._answered_ns = ns
-        self._publisher.publish(encode_torque_command(ns, tau_r, tau_l))
+        self._publisher.publish(torque_command_bytes(ns, tau_r, tau_l))
         self.commands_published += 1
 
     def destroy_node(self) -> None:

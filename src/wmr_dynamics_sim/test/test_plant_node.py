@@ -224,18 +224,18 @@ def test_a_step_needs_both_inputs_and_takes_the_first_valid_command(tmp_path):
         plant = graph.add(PlantNode)
         stamp = Time()
         names = (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT)
-        plant._on_command(joint_state(stamp, names, (0.01, 0.02)))
-        plant._on_command(joint_state(stamp, names, (5.0, 5.0)))
+        plant._on_command(serialize_message(joint_state(stamp, names, (0.01, 0.02))))  # raw
+        plant._on_command(serialize_message(joint_state(stamp, names, (5.0, 5.0))))
         assert plant.step == 0 and plant.duplicate_commands == 1
         plant._on_supervisor_state(serialize_message(supervisor_state(Time())))  # as received, raw
         assert plant.step == 1
-        assert list(plant._wheel_msg.effort) == [0.01, 0.02]
+        assert list(plant._applied) == [0.01, 0.02]
         # the supervisor state alone does not advance either
         stamp = Time(sec=0, nanosec=T_NS)
         plant._on_supervisor_state(serialize_message(supervisor_state(stamp)))
         assert plant.step == 1
-        plant._on_command(joint_state(stamp, names, (0.03, 0.04)))
-        assert plant.step == 2 and list(plant._wheel_msg.effort) == [0.03, 0.04]
+        plant._on_command(serialize_message(joint_state(stamp, names, (0.03, 0.04))))
+        assert plant.step == 2 and list(plant._applied) == [0.03, 0.04]
     finally:
         graph.close()
 

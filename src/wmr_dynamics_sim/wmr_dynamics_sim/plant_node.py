@@ -33,8 +33,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from wmr_common.codec import (CodecError, decode_torque_command, encode_odom, encode_wheel_states,
-                              leading_stamp_ns, set_stamp)
+from wmr_common.codec import (CodecError, clock_bytes, decode_torque_command, leading_stamp_ns,
+                              odom_bytes, wheel_states_bytes)
 from wmr_common.node_support import STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.shared import SHARED
 
@@ -88,15 +88,11 @@ class PlantNode(Node):
         self._created = time.monotonic()
         self._waiting_said = False
 
-        self._clock_msg = ClockMsg()
-        self._odom_msg = encode_odom(0, odom_fields(self._robot, self.state))
-        self._wheel_msg = encode_wheel_states(0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
-
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', STEP_QOS)
         self._odom_pub = self.create_publisher(Odometry, 'odom', STEP_QOS)
         self._wheel_pub = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
         self._command_sub = self.create_subscription(JointState, 'wheel_torque_cmd',
-                                                     self._on_command, STEP_QOS)
+                                                     self._on_command, STEP_QOS, raw=True)
         self._supervisor_sub = self.create_subscription(DiagnosticArray, 'supervisor/state',
                                                         self._on_supervisor_state, STEP_QOS, raw=True)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -116,14 +112,14 @@ class PlantNode(Node):
         self._supervisor_seen = False
         self._wait_start = time.monotonic() if self.step > 0 else None
         s = self.state
-        set_stamp(self._clock_msg.clock, ns)
-        self._send('/clock', self._clock_pub, self._clock_msg)
-        self._send('/odom', self._odom_pub, encode_odom(ns, odom_fields(self._robot, s), self._odom_msg))
-        self._send('/wheel_states', self._wheel_pub, encode_wheel_states(
-            ns, (s[THETA_R], s[THETA_L]), (s[OMEGA_R], s[OMEGA_L]), self._applied, self._wheel_msg))
+        self._send('/clock', self._clock_pub, clock_bytes(ns))
+        self._send('/odom', self._odom_pub, odom_bytes(ns, odom_fields(self._robot, s)))
+        self._send('/wheel_states', self._wheel_pub, wheel_states_bytes(
+            ns, (s[THETA_R], s[THETA_L]), (s[OMEGA_R], s[OMEGA_L]), self._applied))
 
-    def _send(self, topic: str, publisher, msg):
-        """Publish ``msg`` and count it (an exception, as at shutdown, leaves the count alone)."""
+    def _send(self, topic: str, publisher, msg: bytes):
+        """Publish ``msg`` (serialised by the codec) and count it (an exception, as at shutdown,
+        leaves the count alone)."""
         publisher.publish(msg)
         self.publish_counts[topic] += 1
 
@@ -208,9 +204,9 @@ class PlantNode(Node):
         self._step_and_publish(*tau)
 
     # --- inputs ---------------------------------------------------------------------------------
-    def _on_command(self, msg: JointState):
+    def _on_command(self, data: bytes):
         try:
-            ns, tau_r, tau_l = decode_torque_command(msg)
+            ns, tau_r, tau_l = decode_torque_command(data)
         except CodecError as exc:
             return self._refuse(exc.reason, exc.detail)
         if ns != self._pending_ns:

@@ -36,8 +36,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (encode_events, encode_reference, event_status, leading_stamp_ns,
-                              new_reference_message, set_stamp, stamp_ns)
+from wmr_common.codec import (encode_events, event_status, leading_stamp_ns, reference_bytes,
+                              set_stamp)
 from wmr_common.conventions import ODOM_FRAME, yaw_to_quaternion
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
 from wmr_common.protocol import ReferenceProgress
@@ -78,7 +78,7 @@ class TrajectoryGeneratorNode(Node):
         self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
         self._path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._events_pub = self.create_publisher(DiagnosticArray, 'reference_events', LATCHED_QOS)
-        self.create_subscription(ClockMsg, 'clock', self._on_clock, STEP_QOS)
+        self.create_subscription(ClockMsg, 'clock', self._on_clock, STEP_QOS, raw=True)
         # The state of step k has settled the hold of step k + 1 (the supervisor calls ~/hold
         # before it publishes that state), so the reference of k + 1 goes out on it, while the
         # plant integrates step k: off the critical path of the step (docs/architecture.md).
@@ -93,7 +93,6 @@ class TrajectoryGeneratorNode(Node):
                 from_value=0.0, to_value=1.0)]))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._msg = new_reference_message()
 
         self._path_pub.publish(self._path_message())
         traj = self.trajectory
@@ -126,8 +125,8 @@ class TrajectoryGeneratorNode(Node):
         return path
 
     # --- /reference -----------------------------------------------------------------------------
-    def _on_clock(self, msg: ClockMsg):
-        self._publish_reference(stamp_ns(msg.clock))
+    def _on_clock(self, data: bytes):
+        self._publish_reference(leading_stamp_ns(data))
 
     def _on_supervisor_state(self, data: bytes):
         self._publish_reference(leading_stamp_ns(data) + self._period_ns)
@@ -143,7 +142,7 @@ class TrajectoryGeneratorNode(Node):
         p = self.progress
         ref = reference_at(self.trajectory, t_ns * 1e-9, progress, p.held, p.rate, p.rate_dot,
                            p.corner_rate, self._alpha)
-        self._reference_pub.publish(encode_reference(t_ns, self.progress.progress_ns, ref, self._msg))
+        self._reference_pub.publish(reference_bytes(t_ns, self.progress.progress_ns, ref))
         self.published += 1
 
         corners = self._corners
