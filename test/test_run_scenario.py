@@ -361,14 +361,28 @@ def test_dense_scheme1_bag_analysis_equals_the_offline_runner(dense_scheme1):
 
 
 @needs_graph
-@pytest.mark.timeout(1800)
-def test_dense_scheme2_completes_as_separate_processes_and_never_switches(tmp_path):
-    out = tmp_path / 'run'
-    r = run_script('--trajectory', 'dense', '--scheme', '2', '--out', out, timeout=1500)
-    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
-    assert exit_statuses(r.stdout) == {name: '0' for name in exit_statuses(r.stdout)}
-    monitor = (out / 'logs' / 'scenario_monitor.log').read_text()
-    assert re.search(r'complete at t=\S+ s .*switches 0\)', monitor), monitor[-2000:]
+@pytest.mark.timeout(600)
+def test_scheme2_completes_as_separate_processes_never_switches_and_equals_offline(tmp_path):
+    """Scheme 2 through run_scenario.sh on the short polyline (one 90-degree corner, where Scheme 1
+    switches twice): every node exits 0, no switch, and every recorded /odom up to the verdict is
+    the offline runner's, bit for bit. (The dense staircase under Scheme 2 is checked step for
+    step in one process, test_graph_agreement.py, and as a recorded graph by the main job.)"""
+    from scenario_process import ScenarioRun, domain_id, odom_sequence
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.scenario import load_scenario
+    with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2') as run:
+        run.wait(600)
+    assert run.returncode == 0, run.report()
+    assert set(run.statuses().values()) == {'0'}, run.report()
+    monitor = run.log('scenario_monitor')
+    m = re.search(r'^\[monitor\] complete at t=([\d.]+) s .*switches (\d+)\)', monitor, re.M)
+    assert m and m.group(2) == '0', monitor[-2000:]
+    offline = simulate(load_scenario('polyline', '2', extra_files=[str(run.params_file)])).data
+    assert offline.transitions == []
+    end = round(offline.t[-1] * 1e9)  # the offline run stops at completion
+    assert round(float(m.group(1)) * 1e9) == end
+    expected = [(round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
+    assert [row[:3] for row in odom_sequence(run.bag) if row[0] <= end] == expected
 
 
 @needs_graph

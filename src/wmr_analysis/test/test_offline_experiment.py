@@ -1,6 +1,7 @@
 """The paper's comparison offline, against the claims it must reproduce and the stated limits
 (not against recorded outputs of this code)."""
 import math
+from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
@@ -13,13 +14,12 @@ LIMIT_MARGIN = 1.02  # measured maxima may exceed a limit by at most 2 %
 
 @pytest.fixture(scope='module')
 def results():
-    out = {}
-    for trajectory in ('sparse', 'dense'):
-        for scheme in ('1', '2'):
-            cfg = load_scenario(trajectory, scheme)
-            metrics, run = run_metrics(cfg)
-            out[trajectory, scheme] = (cfg, metrics, run)
-    return out
+    """The four runs of the paper's comparison, two at a time (one per core)."""
+    keys = [(trajectory, scheme) for trajectory in ('sparse', 'dense') for scheme in ('1', '2')]
+    cfgs = [load_scenario(*key) for key in keys]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(run_metrics, cfgs))
+    return {key: (cfg, metrics, run) for key, cfg, (metrics, run) in zip(keys, cfgs, runs)}
 
 
 @pytest.mark.parametrize('trajectory', ['sparse', 'dense'])

@@ -3,8 +3,8 @@ computation. Used by ``scripts/benchmark.sh`` beside the graph (and beside the t
 round trip of ``bench_pingpong``, the floor that cannot be avoided).
 
 Each role publishes and subscribes the same topics, message types, QoS and executor (the
-EventsExecutor) as the node it stands for, takes as raw bytes what that node takes raw, and waits
-for the same inputs before it answers, so a step has the same hops:
+EventsExecutor) as the node it stands for, publishes the codec's bytes and takes raw bytes as the
+graph's nodes do, and waits for the same inputs before it answers, so a step has the same hops:
 
 - plant: publishes clock, odom, wheel_states for step k; waits for wheel_torque_cmd and
   supervisor/state of step k; then step k+1;
@@ -27,26 +27,27 @@ import sys
 import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Transform, Twist
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import leading_stamp_ns, set_stamp, stamp_ns
-from wmr_common.conventions import WHEEL_JOINTS
+from wmr_common.codec import (SupervisorState, clock_bytes, encode_supervisor_state, leading_stamp_ns,
+                              odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes)
+from wmr_common.conventions import Reference
 from wmr_common.node_support import STEP_QOS
 
 PERIOD_NS = 1_000_000
 
 
-def _key(msg) -> int:
-    """The stamp [ns] of a message taken typed or raw."""
-    return leading_stamp_ns(msg) if isinstance(msg, bytes) else stamp_ns(msg.header.stamp)
+_ODOM = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+_PAIR = (0.0, 0.0)
+_REFERENCE = Reference(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_key = leading_stamp_ns  # every message is taken raw, as the graph's nodes take them
 
 
 class Plant(Node):
@@ -56,7 +57,7 @@ class Plant(Node):
         self.clock = self.create_publisher(Clock, 'clock', STEP_QOS)
         self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
         self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self.on_cmd, STEP_QOS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self.on_cmd, STEP_QOS, raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
                                  raw=True)
         self.k, self.cmd, self.state = 0, set(), set()
@@ -70,16 +71,9 @@ class Plant(Node):
 
     def publish(self):
         ns = self.k * PERIOD_NS
-        clock = Clock()
-        set_stamp(clock.clock, ns)
-        self.clock.publish(clock)
-        odom = Odometry()
-        set_stamp(odom.header.stamp, ns)
-        self.odom.publish(odom)
-        js = JointState(name=list(WHEEL_JOINTS), position=[0.0, 0.0], velocity=[0.0, 0.0],
-                        effort=[0.0, 0.0])
-        js.header.stamp = odom.header.stamp
-        self.wheels.publish(js)
+        self.clock.publish(clock_bytes(ns))
+        self.odom.publish(odom_bytes(ns, _ODOM))
+        self.wheels.publish(wheel_states_bytes(ns, _PAIR, _PAIR, _PAIR))
 
     def on_cmd(self, msg):
         self.cmd.add(_key(msg))
@@ -106,13 +100,13 @@ class Generator(Node):
     def __init__(self):
         super().__init__('floor_generator')
         self.pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
-        self.create_subscription(Clock, 'clock', self.on_clock, STEP_QOS)
+        self.create_subscription(Clock, 'clock', self.on_clock, STEP_QOS, raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
                                  raw=True)
         self.newest = -1
 
-    def on_clock(self, msg):
-        self.publish(stamp_ns(msg.clock))
+    def on_clock(self, data):
+        self.publish(leading_stamp_ns(data))
 
     def on_state(self, data):
         self.publish(leading_stamp_ns(data) + PERIOD_NS)
@@ -121,11 +115,7 @@ class Generator(Node):
         if ns <= self.newest:
             return
         self.newest = ns
-        ref = MultiDOFJointTrajectory(joint_names=['reference'])
-        set_stamp(ref.header.stamp, ns)
-        ref.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
-                                                   accelerations=[Twist()])]
-        self.pub.publish(ref)
+        self.pub.publish(reference_bytes(ns, ns, _REFERENCE))
 
 
 class Joiner(Node):
@@ -150,7 +140,7 @@ class Joiner(Node):
 
 class Controller(Joiner):
     def __init__(self, name, enabled):
-        super().__init__(name, [('odom', Odometry, True), ('wheel_states', JointState, False),
+        super().__init__(name, [('odom', Odometry, True), ('wheel_states', JointState, True),
                                 ('reference', MultiDOFJointTrajectory, True)])
         self.enabled = enabled
         self.pub = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
@@ -172,24 +162,21 @@ class Controller(Joiner):
 
     def command(self, key):
         if self.enabled:
-            cmd = JointState(name=list(WHEEL_JOINTS), effort=[0.0, 0.0])
-            set_stamp(cmd.header.stamp, key)
-            self.pub.publish(cmd)
+            self.pub.publish(torque_command_bytes(key, 0.0, 0.0))
 
 
 class Supervisor(Joiner):
     def __init__(self):
-        super().__init__('floor_supervisor', [('odom', Odometry, False),
-                                              ('reference', MultiDOFJointTrajectory, False)])
+        super().__init__('floor_supervisor', [('odom', Odometry, True),
+                                              ('reference', MultiDOFJointTrajectory, True)])
         self.pub = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self.create_subscription(JointState, 'wheel_torque_cmd', lambda data: None, STEP_QOS,
                                  raw=True)
 
     def answer(self, key):
-        state = DiagnosticArray(status=[DiagnosticStatus(name='supervisor', values=[
-            KeyValue(key='mode', value='track')])])
-        set_stamp(state.header.stamp, key)
-        self.pub.publish(state)
+        self.pub.publish(encode_supervisor_state(
+            SupervisorState(key, 'track', 'position_controller', 'track', 'position_controller',
+                            False)))
 
 
 class Sink(Node):

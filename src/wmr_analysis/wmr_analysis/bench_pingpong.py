@@ -5,8 +5,8 @@ loop's hot path and nothing else (``scripts/benchmark.sh``).
 for the sensor_msgs/JointState answering that stamp on ``wheel_torque_cmd``, then the next step;
 ``pong`` stands for the controller: it answers each ``odom`` with a ``wheel_torque_cmd`` of the same
 stamp. The same message types and QoS (``STEP_QOS``) as the graph, the EventsExecutor, nodes
-without parameter services, messages taken as Python messages on both sides (as the graph's
-nodes do). The mean round trip over ``--steps`` steps is printed as JSON:
+without parameter services, and, as the graph's nodes do, messages published as the codec's bytes
+and taken raw (the answer reads the stamp from the bytes). The mean round trip over ``--steps`` steps is printed as JSON:
 ``{"round_trip_ms": ..., "steps": ...}``.
 
     python -m wmr_analysis.bench_pingpong --role pong &
@@ -26,7 +26,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from wmr_common.codec import encode_odom, encode_torque_command, stamp_ns
+from wmr_common.codec import leading_stamp_ns, odom_bytes, torque_command_bytes
 from wmr_common.node_support import STEP_QOS
 
 PERIOD_NS = 1_000_000
@@ -38,17 +38,16 @@ class Ping(Node):
         super().__init__('pingpong_ping', start_parameter_services=False, enable_rosout=False)
         self.steps, self.k, self.started, self.finished = steps, 0, None, None
         self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self.on_answer, STEP_QOS)
-        self.msg = encode_odom(0, _FIELDS)
+        self.create_subscription(JointState, 'wheel_torque_cmd', self.on_answer, STEP_QOS, raw=True)
 
     def ready(self) -> bool:
         return self.odom.get_subscription_count() > 0 and self.count_publishers('wheel_torque_cmd') > 0
 
     def send(self):
-        self.odom.publish(encode_odom(self.k * PERIOD_NS, _FIELDS, self.msg))
+        self.odom.publish(odom_bytes(self.k * PERIOD_NS, _FIELDS))
 
-    def on_answer(self, msg: JointState):
-        if stamp_ns(msg.header.stamp) != self.k * PERIOD_NS or self.finished is not None:
+    def on_answer(self, data: bytes):
+        if leading_stamp_ns(data) != self.k * PERIOD_NS or self.finished is not None:
             return
         self.k += 1
         if self.k == 1:
@@ -63,11 +62,10 @@ class Pong(Node):
     def __init__(self):
         super().__init__('pingpong_pong', start_parameter_services=False, enable_rosout=False)
         self.pub = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odom, STEP_QOS)
-        self.msg = encode_torque_command(0, 0.0, 0.0)
+        self.create_subscription(Odometry, 'odom', self.on_odom, STEP_QOS, raw=True)
 
-    def on_odom(self, msg: Odometry):
-        self.pub.publish(encode_torque_command(stamp_ns(msg.header.stamp), 0.01, -0.01, self.msg))
+    def on_odom(self, data: bytes):
+        self.pub.publish(torque_command_bytes(leading_stamp_ns(data), 0.01, -0.01))
 
 
 def main(argv=None) -> int:

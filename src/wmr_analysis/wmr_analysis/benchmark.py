@@ -132,6 +132,44 @@ def _live_view_client(out: str, run: subprocess.Popen):
     raise RuntimeError(f'the live view did not start (logs in {out}/logs)')
 
 
+class NodeCpu:
+    """The CPU time (user + system, every thread) of each node process of a run_scenario.sh, read
+    from /proc every half second while it runs: the last reading before each node exits."""
+
+    def __init__(self, script_pid: int):
+        import threading
+        self._pid, self.seconds, self._done = script_pid, {}, threading.Event()
+        self._tick = os.sysconf('SC_CLK_TCK')
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+        self._thread.start()
+
+    def _children(self):
+        for entry in os.listdir('/proc'):
+            if not entry.isdigit():
+                continue
+            try:
+                with open(f'/proc/{entry}/stat', encoding='utf-8') as f:
+                    fields = f.read().rsplit(')', 1)[1].split()
+                with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                    argv = f.read().decode(errors='replace').split('\0')
+            except OSError:
+                continue
+            if int(fields[1]) == self._pid and '/lib/' in ' '.join(argv[:2]):
+                names = [a.split(':=', 1)[1] for a in argv if a.startswith('__node:=')]
+                name = names[-1] if names else argv[1].rsplit('/', 1)[-1]
+                yield name, (int(fields[11]) + int(fields[12])) / self._tick
+
+    def _poll(self):
+        while not self._done.wait(0.5):
+            for name, seconds in self._children():
+                self.seconds[name] = seconds
+
+    def stop(self) -> dict[str, float]:
+        self._done.set()
+        self._thread.join()
+        return self.seconds
+
+
 def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False,
               live_view: bool = False, trajectory: str = 'dense', params: tuple = ()):
     """One recorded multi-process run; (plant summary figures, deliveries per topic or None).
@@ -148,6 +186,7 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
             f.write('/**/live_view:\n  ros__parameters:\n    port: 0\n')
         command += ['--live-view', '--params-file', params]
     run = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    cpu = NodeCpu(run.pid)
     deliveries = client = None
     if live_view:
         client = _live_view_client(out, run)
@@ -156,6 +195,7 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
             [sys.executable, '-c', COUNT_DELIVERIES, *PER_STEP_TOPICS], capture_output=True,
             text=True, timeout=300, check=True).stdout.strip().splitlines()[-1])
     status = run.wait(timeout=3600)
+    cpu_s = cpu.stop()
     received = None
     viewer_cpu = _cpu_seconds(os.path.join(out, 'logs', 'live_view.log')) if live_view else None
     if client is not None:
@@ -172,7 +212,9 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
                                      int(match.group(4)), float(match.group(5)))
     with open(os.path.join(out, 'logs', 'scenario_monitor.log'), encoding='utf-8') as f:
         verdicts = [line.strip() for line in f if line.startswith('[monitor]')]
-    return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1), 'command_timeouts': timeouts,
+    return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1),
+            'cpu_us_per_step': {name: round(1e6 * t / steps) for name, t in sorted(cpu_s.items())},
+            'command_timeouts': timeouts,
             'deadline_misses': misses, 'exit_status': status,
             'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received,
             'live_view_cpu_s': viewer_cpu}, deliveries
@@ -292,6 +334,7 @@ def main(argv=None) -> int:
         measured('floor_single_ms', floor_single(args.floor_steps))
         lockstep, deliveries = graph_run(root, os.path.join(work, 'multi'), count=True)
         measured('graph_multi_ms', lockstep['step_ms'])
+        measured('cpu_us_per_step', lockstep['cpu_us_per_step'])
         f['graph_steps'] = lockstep['steps']
         f['deliveries_per_step'] = sum(deliveries.values())
         measured('deliveries_by_topic', deliveries)
@@ -333,6 +376,9 @@ def main(argv=None) -> int:
         print(f"{kind + '-process':16s}{f[f'graph_{kind}_ms']:14.3f}{f[f'floor_{kind}_ms']:14.3f}"
               f"{f[f'ratio_{kind}']:8.2f}{f[f'rtf_graph_{kind}']:11.3f}{f[f'rtf_floor_{kind}']:11.3f}")
     print(f"multi-process graph / ping-pong round trip: {f['ratio_multi_pingpong']:.2f}")
+    cpu = f['cpu_us_per_step']
+    print(f"CPU per step (multi-process, every thread of each node): {sum(cpu.values())} us "
+          f"({', '.join(f'{n} {us}' for n, us in cpu.items())})")
     print(f"deliveries per step (multi-process): {f['deliveries_per_step']} "
           f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
     for rt in f['realtime']:
@@ -349,5 +395,13 @@ def main(argv=None) -> int:
     return 0
 
 
+def _main_interruptible(argv=None) -> int:
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print('[benchmark] interrupted: no figures written', file=sys.stderr)
+        return 130
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(_main_interruptible())
