@@ -285,6 +285,14 @@ def dense_scheme1(tmp_path_factory):
     return result
 
 
+@pytest.fixture(scope='module')
+def offline_dense_scheme1():
+    """The offline runner's figures of the dense staircase under Scheme 1."""
+    from wmr_analysis.offline_runner import run_metrics
+    from wmr_analysis.scenario import load_scenario
+    return run_metrics(load_scenario('dense', '1'))[0]
+
+
 @needs_graph
 @pytest.mark.timeout(1800)
 def test_dense_scheme1_completes_and_every_node_exits_0(dense_scheme1):
@@ -329,29 +337,25 @@ def test_dense_scheme1_plant_counts_equal_the_bag(dense_scheme1):
 
 @needs_graph
 @pytest.mark.timeout(1800)
-def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1):
-    from wmr_analysis.offline_runner import run_metrics
+def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1, offline_dense_scheme1):
     from wmr_analysis.scenario import load_scenario
     monitor = (dense_scheme1.out / 'logs' / 'scenario_monitor.log').read_text()
     t_graph = float(re.search(r'complete at t=(\S+) s', monitor).group(1))
     cfg = load_scenario('dense', '1')
-    metrics, _ = run_metrics(cfg)
-    assert abs(t_graph - metrics['completion_time_s']) < 0.5 * cfg.period
+    assert abs(t_graph - offline_dense_scheme1['completion_time_s']) < 0.5 * cfg.period
 
 
 @needs_graph
 @pytest.mark.timeout(1800)
-def test_dense_scheme1_bag_analysis_equals_the_offline_runner(dense_scheme1):
+def test_dense_scheme1_bag_analysis_equals_the_offline_runner(dense_scheme1, offline_dense_scheme1):
     """`ros2 run wmr_analysis analyze BAG --json` on the recorded run gives the offline figures."""
     import json
     from wmr_analysis.metrics import METRIC_KEYS
-    from wmr_analysis.offline_runner import run_metrics
-    from wmr_analysis.scenario import load_scenario
     result = subprocess.run(['ros2', 'run', 'wmr_analysis', 'analyze', str(dense_scheme1.out / 'bag'),
                              '--json'], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     graph = json.loads(result.stdout)
-    offline, _ = run_metrics(load_scenario('dense', '1'))
+    offline = offline_dense_scheme1
     for key in METRIC_KEYS:
         if isinstance(offline[key], float):
             assert graph[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-12), key

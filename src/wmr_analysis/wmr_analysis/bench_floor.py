@@ -46,7 +46,7 @@ PERIOD_NS = 1_000_000
 
 _ODOM = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 _PAIR = (0.0, 0.0)
-_REFERENCE = Reference(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_REFERENCE = Reference(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, stamp=0.0, progress=0.0)
 _key = leading_stamp_ns  # every message is taken raw, as the graph's nodes take them
 
 

@@ -1,0 +1,26 @@
+"""The benchmark's floors run and measure something (scripts/benchmark.sh would otherwise fail
+only at its first use): the two-process ping-pong and the same-topology floor in one process,
+each for a few hundred steps over the real middleware."""
+import os
+import random
+
+import pytest
+
+from wmr_analysis import benchmark
+
+
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(random.SystemRandom().randint(101, 232)))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def test_the_ping_pong_round_trip_is_measured():
+    ms = benchmark.pingpong(300)
+    assert 0.0 < ms < 100.0  # a round trip per step; 0.2-0.7 ms on the 2-core machines
+
+
+def test_the_same_topology_floor_steps_in_one_process():
+    ms = benchmark.floor_single(300)
+    assert 0.0 < ms < 100.0
+    assert os.environ['ROS_DOMAIN_ID'] != ''
