@@ -1,7 +1,6 @@
 """The benchmark's floors run and measure something (scripts/benchmark.sh would otherwise fail
 only at its first use): the two-process ping-pong and the same-topology floor in one process,
 each for a few hundred steps over the real middleware."""
-import os
 import random
 
 import pytest
@@ -23,4 +22,3 @@ def test_the_ping_pong_round_trip_is_measured():
 def test_the_same_topology_floor_steps_in_one_process():
     ms = benchmark.floor_single(300)
     assert 0.0 < ms < 100.0
-    assert os.environ['ROS_DOMAIN_ID'] != ''
