@@ -1,0 +1,478 @@
+"""The compiled step of the batch runner (numba, no rclpy): :func:`advance` moves runs of a batch on
+by up to one block of steps, each run on its own, doing at every step what one iteration of the
+scalar offline runner (``wmr_analysis.offline_runner.simulate``) does, in the same order and with
+the same arithmetic (``wmr_robustness.batch`` describes the step and packs the arrays).
+
+Everything is plain float64 / int64 arrays, one row per run, whose columns are named by the
+constants below; a controller kind, a trajectory class and a guard operator are small integer
+codes. The functions are compiled on first use and cached next to this file (``cache=True``), so
+a process pays the compilation once per installation, not per run.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from wmr_common.protocol import END_TOLERANCE
+
+TWO_PI = 2.0 * math.pi
+
+# controller kinds
+POSITION, HEADING = 0, 1
+# trajectory classes
+POLYLINE, CIRCLE = 0, 1
+# guard operators: a bare signal (non-zero), then <, <=, >, >=, ==, !=
+OP_BARE, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE = range(7)
+
+# a controller's parameters (one row per controller of the scenario): robot, gains, period,
+# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits
+(CP_R, CP_B, CP_C, CP_D, CP_MD, CP_KP0, CP_KP1, CP_KD0, CP_KD1, CP_PERIOD) = range(10)
+CP_J, CP_JI, CP_M, CP_JM, CP_P = 10, 14, 18, 22, 26
+CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX = 42, 43, 44, 45, 46
+CP_SIZE = 47
+
+# a run's plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major), friction, torque bound
+(PP_R, PP_C, PP_MD, PP_M00, PP_M01, PP_M10, PP_M11, PP_COUL, PP_VISC, PP_SMOOTH,
+ PP_BOUND) = range(11)
+PP_SIZE = 11
+
+# a run's float state: plant, applied torques, mode entry, previous reference yaw and omega, the
+# figures accumulated, the stamp of its last step
+(S_X, S_Y, S_PHI, S_WR, S_WL, S_AR, S_AL, S_ENTRY, S_PREV_REF_YAW, S_PREV_OMEGA, S_SQ_ERR,
+ S_MAX_SPEED, S_MAX_LAT, S_MAX_ANG, S_STAMP) = range(15)
+S_SIZE = 15
+# a run's integer state: steps done, mode, held, progress / held / current-hold time [ns],
+# switches, MLF violations, torque delay, whether it is noisy, status
+(I_K, I_MODE, I_HELD, I_PROGRESS, I_HELD_NS, I_HOLD_NS, I_SWITCHES, I_MLF_VIOL, I_DELAY,
+ I_NOISY, I_STATUS) = range(11)
+I_SIZE = 11
+RUNNING, COMPLETE, FAILED, STOPPED = 0, 1, 2, 3
+
+# a controller's observer state (per run and controller): last wheel rates, estimate
+O_WR, O_WL, O_EV, O_EW = range(4)
+
+# the scenario's constants
+(SC_PERIOD, SC_H, SC_D, SC_GOAL_X, SC_GOAL_Y, SC_TOL, SC_DURATION, SC_SETTLE, SC_WINDOW,
+ SC_ABS_TOL, SC_REL_TOL) = range(11)
+SC_SIZE = 11
+
+# the signals the kernel computes, by index; V.<mode> of mode q follows at SIG_V_MODE + q
+SIGNAL_NAMES = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
+                'speed', 'position_error', 'reference_held', 'V', 'time_in_mode', 'mlf')
+(SIG_HEADING_ERROR, SIG_ABS_HEADING_ERROR, SIG_REFERENCE_HEADING_RATE, SIG_ABS_HEADING_RATE,
+ SIG_SPEED, SIG_POSITION_ERROR, SIG_REFERENCE_HELD, SIG_V, SIG_TIME_IN_MODE,
+ SIG_MLF) = range(len(SIGNAL_NAMES))
+SIG_V_MODE = len(SIGNAL_NAMES)
+
+# a measurement (m) and a reference (ref) are tuples of floats
+M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
+R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
+
+
+@njit(cache=True)
+def wrap(a):
+    """``wmr_common.conventions.wrap_angle``: (a + pi) mod 2 pi - pi."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+@njit(cache=True)
+def quaternion_yaw(yaw):
+    """The yaw after the round trip through a quaternion (x = y = 0), as the messages carry it."""
+    qz, qw = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    return math.atan2(2.0 * (qw * qz + 0.0 * 0.0), 1.0 - 2.0 * (0.0 * 0.0 + qz * qz))
+
+
+@njit(cache=True)
+def clip(value, low, high):
+    return low if value < low else high if value > high else value
+
+
+# --- trajectories -------------------------------------------------------------------------------
+@njit(cache=True)
+def sample(kind, tp, table, progress):
+    """``Trajectory.sample(progress)``: finished, x, y, yaw, vx, vy, yaw rate, ax, ay, yaw accel.
+    ``tp`` holds the duration and the end pose (x, y, yaw), then for a Polyline its speed (and
+    ``table`` the rows t_start, x, y, ux, uy, heading of its segments), for a Circle its radius,
+    speed and rate."""
+    if progress >= tp[0] - END_TOLERANCE:
+        return True, tp[1], tp[2], tp[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    p = max(progress, 0.0)
+    if kind == POLYLINE:
+        speed = tp[4]
+        i = np.searchsorted(table[0], p, side='right') - 1
+        along = speed * (p - table[0, i])
+        ux, uy = table[3, i], table[4, i]
+        return (False, table[1, i] + along * ux, table[2, i] + along * uy, table[5, i],
+                speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0)
+    radius, speed, rate = tp[4], tp[5], tp[6]
+    theta = rate * p
+    c, s = math.cos(theta), math.sin(theta)
+    a = speed * rate
+    return (False, radius * s, radius * (1.0 - c), math.atan2(s, c), speed * c, speed * s, rate,
+            -a * s, a * c, 0.0)
+
+
+@njit(cache=True)
+def closest(seg, px, py):
+    """Distance of P_c to the path and the arc length of its closest point
+    (``wmr_trajectory.geometry._closest_points``); ``seg``: rows ax, ay, dx, dy, 1/length^2,
+    length, start arc of each segment."""
+    best, best_d2, best_t = 0, math.inf, 0.0
+    for j in range(seg.shape[1]):
+        dx, dy = seg[2, j], seg[3, j]
+        wx, wy = px - seg[0, j], py - seg[1, j]
+        t = clip((wx * dx + wy * dy) * seg[4, j], 0.0, 1.0)
+        wx -= t * dx
+        wy -= t * dy
+        d2 = wx * wx + wy * wy
+        if d2 < best_d2:
+            best, best_d2, best_t = j, d2, t
+    return math.sqrt(best_d2), seg[6, best] + best_t * seg[5, best]
+
+
+# --- controllers: the shared pipeline of TrackingController, then one function set per kind ------
+@njit(cache=True)
+def coriolis(r, c, md, wr, wl):
+    """``wmr_dynamics_sim.model.coriolis_terms``."""
+    v = 0.5 * r * (wr + wl)
+    omega = c * (wr - wl)
+    f_v, f_w = -md * omega * omega, md * v * omega
+    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
+
+
+@njit(cache=True)
+def observe(cp, o, dt, wr, wl, applied_r, applied_l):
+    """``DisturbanceObserver.update``: the estimate (o[O_EV], o[O_EW]) from the last period."""
+    r, c = cp[CP_R], cp[CP_C]
+    v0, w0 = 0.5 * r * (o[O_WR] + o[O_WL]), c * (o[O_WR] - o[O_WL])
+    v1, w1 = 0.5 * r * (wr + wl), c * (wr - wl)
+    cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
+    q0, q1 = applied_r - cr, applied_l - cl
+    n0 = cp[CP_JM] * q0 + cp[CP_JM + 1] * q1
+    n1 = cp[CP_JM + 2] * q0 + cp[CP_JM + 3] * q1
+    rv = (v1 - v0) / dt - n0
+    rw = (w1 - w0) / dt - n1
+    gain = cp[CP_GAIN]
+    o[O_EV] = o[O_EV] + gain * (rv - o[O_EV])
+    o[O_EW] = o[O_EW] + gain * (rw - o[O_EW])
+
+
+@njit(cache=True)
+def lyapunov(cp, e, internal):
+    """V = e^T P e + V~."""
+    p = cp[CP_P:CP_P + 16]
+    quad = 0.0
+    for j in range(4):
+        quad += (((e[0] * p[j] + e[1] * p[4 + j]) + e[2] * p[8 + j]) + e[3] * p[12 + j]) * e[j]
+    return quad + internal
+
+
+@njit(cache=True)
+def limit_accelerations(cp, v, omega, v_dot, omega_dot):
+    """``wmr_controllers.limits.limit_accelerations``."""
+    a_max, lateral, period = cp[CP_AMAX], cp[CP_LAT], cp[CP_PERIOD]
+    omega_dot = clip(omega_dot, -a_max, a_max)
+    if v != 0.0:
+        omega_cap = lateral / abs(v)
+        low = max(-a_max, (-omega_cap - omega) / period)
+        high = min(a_max, (omega_cap - omega) / period)
+        if low <= high:
+            omega_dot = clip(omega_dot, low, high)
+        else:
+            omega_dot = -a_max if omega > 0.0 else a_max
+    omega_next = omega + omega_dot * period
+    v_cap = cp[CP_VMAX]
+    if omega_next != 0.0:
+        v_cap = min(v_cap, lateral / abs(omega_next))
+    return clip(v_dot, (-v_cap - v) / period, (v_cap - v) / period), omega_dot
+
+
+@njit(cache=True)
+def body_torques(cp, o, m, u0, u1):
+    """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
+    the disturbance compensation and eq. (6) of the nominal model."""
+    j = cp[CP_J:CP_J + 4]
+    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], j[0] * u0 + j[1] * u1,
+                                 j[2] * u0 + j[3] * u1)
+    if cp[CP_COMP] != 0.0:
+        vd, wd = vd - o[O_EV], wd - o[O_EW]
+    ji = cp[CP_JI:CP_JI + 4]
+    u0 = ji[0] * vd + ji[1] * wd
+    u1 = ji[2] * vd + ji[3] * wd
+    r, b = cp[CP_R], cp[CP_B]
+    cr, cl = coriolis(r, cp[CP_C], cp[CP_MD], (m[M_V] + b * m[M_OMEGA]) / r,
+                      (m[M_V] - b * m[M_OMEGA]) / r)
+    mm = cp[CP_M:CP_M + 4]
+    return (mm[0] * u0 + mm[1] * u1) + cr, (mm[2] * u0 + mm[3] * u1) + cl
+
+
+@njit(cache=True)
+def outer_loop(cp, e, ff0, ff1):
+    """nu = y_r'' - K_d e' - K_p e."""
+    return (ff0 - cp[CP_KD0] * e[1] - cp[CP_KP0] * e[0],
+            ff1 - cp[CP_KD1] * e[3] - cp[CP_KP1] * e[2])
+
+
+@njit(cache=True)
+def position_control(cp, o, m, ref, active):
+    """Controller 1 (``PositionController``): V, and the torques when ``active``."""
+    d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
+    vx = m[M_V] * cos - d * m[M_OMEGA] * sin
+    vy = m[M_V] * sin + d * m[M_OMEGA] * cos
+    e = (m[M_X] + d * cos - ref[R_X], vx - ref[R_VX], m[M_Y] + d * sin - ref[R_Y], vy - ref[R_VY])
+    v = lyapunov(cp, e, 1.0 - math.cos(m[M_YAW] - ref[R_YAW]))
+    if not active:
+        return v, 0.0, 0.0
+    nu0, nu1 = outer_loop(cp, e, ref[R_AX], ref[R_AY])
+    b, c, w = cp[CP_B], cp[CP_C], m[M_OMEGA]
+    w2 = w ** 2
+    r0 = nu0 - (-m[M_V] * w * sin - d * w2 * cos)
+    r1 = nu1 - (m[M_V] * w * cos - d * w2 * sin)
+    a00, a01 = c * (b * cos - d * sin), c * (b * cos + d * sin)
+    a10, a11 = c * (b * sin + d * cos), c * (b * sin - d * cos)
+    det = a00 * a11 - a01 * a10
+    tau_r, tau_l = body_torques(cp, o, m, (a11 * r0 - a01 * r1) / det, (a00 * r1 - a10 * r0) / det)
+    return v, tau_r, tau_l
+
+
+@njit(cache=True)
+def heading_control(cp, o, m, ref, active):
+    """Controller 2 (``HeadingController``): V, and the torques when ``active``."""
+    d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
+    along = (ref[R_X] - (m[M_X] + d * cos)) * cos + (ref[R_Y] - (m[M_Y] + d * sin)) * sin
+    eta_r_dot = ref[R_VX] * cos + ref[R_VY] * sin
+    e = (-along, m[M_V] - eta_r_dot, -wrap(ref[R_YAW] - m[M_YAW]), m[M_OMEGA] - ref[R_YAW_RATE])
+    dx = m[M_X] + d * cos - ref[R_X]
+    dy = m[M_Y] + d * sin - ref[R_Y]
+    v = lyapunov(cp, e, 0.5 * (dx * dx + dy * dy))
+    if not active:
+        return v, 0.0, 0.0
+    nu0, nu1 = outer_loop(cp, e, ref[R_AX] * cos + ref[R_AY] * sin, ref[R_YAW_ACCEL])
+    ji = cp[CP_JI:CP_JI + 4]
+    return (v,) + body_torques(cp, o, m, ji[0] * nu0 + ji[1] * nu1, ji[2] * nu0 + ji[3] * nu1)
+
+
+@njit(cache=True)
+def control(kind, cp, o, m, ref, active):
+    """The controller of ``kind``: its V, and its torques when ``active`` (else zeros)."""
+    if kind == POSITION:
+        return position_control(cp, o, m, ref, active)
+    return heading_control(cp, o, m, ref, active)
+
+
+# --- the automaton --------------------------------------------------------------------------------
+@njit(cache=True)
+def predicate(op, x, value):
+    """``Predicate.holds``: false on NaN."""
+    if math.isnan(x):
+        return False
+    if op == OP_BARE:
+        return x != 0.0
+    if op == OP_LT:
+        return x < value
+    if op == OP_LE:
+        return x <= value
+    if op == OP_GT:
+        return x > value
+    if op == OP_GE:
+        return x >= value
+    if op == OP_EQ:
+        return x == value
+    return x != value
+
+
+@njit(cache=True)
+def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_value):
+    """The first edge leaving ``mode`` (edges sorted by mode, then priority) whose guard holds, or
+    -1."""
+    for edge in range(edge_first[mode], edge_first[mode + 1]):
+        holds = True
+        for q in range(pred_first[edge], pred_first[edge + 1]):
+            if not predicate(pred_op[q], sig[pred_signal[q]], pred_value[q]):
+                holds = False
+                break
+        if holds:
+            return edge
+    return -1
+
+
+# --- the plant ------------------------------------------------------------------------------------
+@njit(cache=True)
+def derivative(pp, phi, wr, wl, tau_r, tau_l):
+    """(x', y', phi', omega_r', omega_l') of the run's plant (``Model.derivative``)."""
+    r, c = pp[PP_R], pp[PP_C]
+    v = 0.5 * r * (wr + wl)
+    c_r, c_l = coriolis(r, c, pp[PP_MD], wr, wl)
+    coul, visc, smooth = pp[PP_COUL], pp[PP_VISC], pp[PP_SMOOTH]
+    rhs_r = tau_r + -(coul * math.tanh(wr / smooth) + visc * wr) - c_r
+    rhs_l = tau_l + -(coul * math.tanh(wl / smooth) + visc * wl) - c_l
+    return (v * math.cos(phi), v * math.sin(phi), c * (wr - wl),
+            pp[PP_M00] * rhs_r + pp[PP_M01] * rhs_l, pp[PP_M10] * rhs_r + pp[PP_M11] * rhs_l)
+
+
+@njit(cache=True)
+def rk4(pp, s, tau_r, tau_l, h):
+    """One classical Runge-Kutta step of the state s = (x, y, phi, omega_r, omega_l)
+    (``Model.rk4``)."""
+    k1 = derivative(pp, s[2], s[3], s[4], tau_r, tau_l)
+    s2 = (s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1], s[2] + 0.5 * h * k1[2],
+          s[3] + 0.5 * h * k1[3], s[4] + 0.5 * h * k1[4])
+    k2 = derivative(pp, s2[2], s2[3], s2[4], tau_r, tau_l)
+    s3 = (s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1], s[2] + 0.5 * h * k2[2],
+          s[3] + 0.5 * h * k2[3], s[4] + 0.5 * h * k2[4])
+    k3 = derivative(pp, s3[2], s3[3], s3[4], tau_r, tau_l)
+    s4 = (s[0] + h * k3[0], s[1] + h * k3[1], s[2] + h * k3[2], s[3] + h * k3[3],
+          s[4] + h * k3[4])
+    k4 = derivative(pp, s4[2], s4[3], s4[4], tau_r, tau_l)
+    return (s[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            s[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            s[2] + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            s[3] + h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            s[4] + h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
+
+
+# --- the step -------------------------------------------------------------------------------------
+@njit(cache=True)
+def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, overshoot, hist, plant,
+            noise, ctrl_kind, ctrl_p, mode_ctrl, edge_first, edge_target, edge_hold, pred_first,
+            pred_signal, pred_op, pred_value, traj_kind, traj_p, traj_table, seg, corner_arc, sc,
+            period_ns, substeps, tx, trace, trace_mode):
+    """Step each run ``runs[j]`` (a row of the state arrays) from its step ``ist[run, I_K]`` until
+    step ``k_end`` (exclusive), or until it completes, fails or reaches ``max_steps`` (-1: none),
+    or until the transition buffer ``tx`` (rows: run, step, edge, mlf held) is full.
+
+    ``noise[j]`` is the run's measurement noise for steps k0 .. k0 + len - 1 (zeros if not
+    noisy); ``trace[j, k - k0]`` receives the true pose (x, y, yaw) and ``trace_mode`` the mode of
+    each step when the trace is as long as the block. Returns the number of transitions in
+    ``tx``."""
+    period, h, d = sc[SC_PERIOD], sc[SC_H], sc[SC_D]
+    n_ctrl, n_modes = ctrl_kind.size, mode_ctrl.size
+    v_ctrl = np.empty(n_ctrl)
+    sig = np.empty(SIG_V_MODE + n_modes)
+    history = hist.shape[1]
+    record = trace.shape[1] > 0
+    n_tx = 0
+    for j in range(runs.size):
+        run = runs[j]
+        f, it, pp = fs[run], ist[run], plant[run]
+        k = it[I_K]
+        while it[I_STATUS] == RUNNING and k < k_end and n_tx < tx.shape[0]:
+            stamp = k * period_ns * 1e-9
+            mode, held = it[I_MODE], it[I_HELD] != 0
+            # 1. the measurement: the plant's true state as /odom carries it, plus noise
+            yaw_true = quaternion_yaw(f[S_PHI])
+            v_true = 0.5 * pp[PP_R] * (f[S_WR] + f[S_WL])
+            w_true = pp[PP_C] * (f[S_WR] - f[S_WL])
+            if it[I_NOISY]:
+                nz = noise[j, k - k0]
+                m_yaw = yaw_true + nz[2]
+                m = (f[S_X] + nz[0], f[S_Y] + nz[1], m_yaw, v_true + nz[3], w_true + nz[4],
+                     math.cos(m_yaw), math.sin(m_yaw))
+                wr_m, wl_m = f[S_WR] + nz[5], f[S_WL] + nz[6]
+            else:
+                m = (f[S_X], f[S_Y], yaw_true, v_true, w_true, math.cos(yaw_true),
+                     math.sin(yaw_true))
+                wr_m, wl_m = f[S_WR], f[S_WL]
+            # 2. the reference at the run's progress, as /reference carries it
+            (finished, rx, ry, ryaw, rvx, rvy, ryr, rax, ray,
+             rya) = sample(traj_kind, traj_p, traj_table, it[I_PROGRESS] * 1e-9)
+            if held:
+                ref = (rx, ry, quaternion_yaw(ryaw), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            else:
+                ref = (rx, ry, quaternion_yaw(ryaw), rvx, rvy, ryr, rax, ray, rya)
+            # 3. observers, Lyapunov functions, the active controller's torques
+            active = mode_ctrl[mode]
+            tau_r = tau_l = 0.0
+            for c in range(n_ctrl):
+                o = obs[run, c]
+                if k > 0:
+                    observe(ctrl_p[c], o, stamp - (k - 1) * period_ns * 1e-9, wr_m, wl_m,
+                            f[S_AR], f[S_AL])
+                o[O_WR], o[O_WL] = wr_m, wl_m
+                v_ctrl[c], tr, tl = control(ctrl_kind[c], ctrl_p[c], o, m, ref, c == active)
+                if c == active:
+                    tau_r, tau_l = tr, tl
+            # 4. signals, guards, MLF, transitions, resets
+            for q in range(n_modes):
+                sig[SIG_V_MODE + q] = v_ctrl[mode_ctrl[q]]
+            heading_error = wrap(ref[R_YAW] - m[M_YAW])
+            sig[SIG_HEADING_ERROR] = heading_error
+            sig[SIG_ABS_HEADING_ERROR] = abs(heading_error)
+            rate = abs(ref[R_YAW_RATE])
+            if k > 0:
+                rate = max(rate, abs(wrap(ref[R_YAW] - f[S_PREV_REF_YAW])) / period)
+            sig[SIG_REFERENCE_HEADING_RATE] = rate
+            f[S_PREV_REF_YAW] = ref[R_YAW]
+            sig[SIG_ABS_HEADING_RATE] = abs(m[M_OMEGA])
+            sig[SIG_SPEED] = abs(m[M_V])
+            sig[SIG_POSITION_ERROR] = math.hypot(m[M_X] + d * m[M_COS] - ref[R_X],
+                                                 m[M_Y] + d * m[M_SIN] - ref[R_Y])
+            sig[SIG_REFERENCE_HELD] = 1.0 if held else 0.0
+            v_end = sig[SIG_V_MODE + mode]
+            prev = prev_end[run, mode]
+            mlf = (not has_prev[run, mode] or
+                   v_end <= prev + sc[SC_ABS_TOL] + sc[SC_REL_TOL] * abs(prev))
+            sig[SIG_V] = v_end
+            sig[SIG_TIME_IN_MODE] = stamp - f[S_ENTRY]
+            sig[SIG_MLF] = 1.0 if mlf else 0.0
+            edge = first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_value)
+            if edge >= 0:
+                prev_end[run, mode] = v_end
+                has_prev[run, mode] = True
+                it[I_MODE] = edge_target[edge]
+                f[S_ENTRY] = stamp + period
+                it[I_SWITCHES] += 1
+                if not mlf:
+                    it[I_MLF_VIOL] += 1
+                it[I_HELD] = edge_hold[edge, it[I_HELD]]
+                tx[n_tx, 0], tx[n_tx, 1], tx[n_tx, 2], tx[n_tx, 3] = run, k, edge, mlf
+                n_tx += 1
+            if record:
+                trace[j, k - k0, 0], trace[j, k - k0, 1] = f[S_X], f[S_Y]
+                trace[j, k - k0, 2] = yaw_true
+                trace_mode[j, k - k0] = mode
+            # 5. the figures of this step (true state)
+            px = f[S_X] + d * math.cos(yaw_true)
+            py = f[S_Y] + d * math.sin(yaw_true)
+            dist, arc = closest(seg, px, py)
+            f[S_SQ_ERR] += dist * dist
+            for q in range(corner_arc.size):
+                if abs(arc - corner_arc[q]) <= sc[SC_WINDOW]:
+                    overshoot[run, q] = max(overshoot[run, q], dist)
+            f[S_MAX_SPEED] = max(f[S_MAX_SPEED], abs(v_true))
+            f[S_MAX_LAT] = max(f[S_MAX_LAT], abs(v_true * w_true))
+            if k > 0:
+                f[S_MAX_ANG] = max(f[S_MAX_ANG], abs(w_true - f[S_PREV_OMEGA]) / period)
+            f[S_PREV_OMEGA] = w_true
+            # 6. completion, failure
+            complete = finished and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
+            failed = not complete and (
+                stamp > sc[SC_DURATION] + it[I_HELD_NS] * 1e-9 + sc[SC_SETTLE]
+                or it[I_HOLD_NS] * 1e-9 > sc[SC_SETTLE])
+            if complete or failed or k + 1 == max_steps:
+                it[I_STATUS] = COMPLETE if complete else FAILED if failed else STOPPED
+                f[S_STAMP] = stamp
+                k += 1
+                break
+            # 7. the torque channel and the plant
+            slot = k % history
+            hist[run, slot, 0], hist[run, slot, 1] = tau_r, tau_l
+            src = (k - it[I_DELAY]) % history
+            bound = pp[PP_BOUND]
+            ar = min(max(hist[run, src, 0], -bound), bound)
+            al = min(max(hist[run, src, 1], -bound), bound)
+            f[S_AR], f[S_AL] = ar, al
+            s = (f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL])
+            for _ in range(substeps):
+                s = rk4(pp, s, ar, al, h)
+            f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL] = s
+            if it[I_HELD]:
+                it[I_HELD_NS] += period_ns
+                it[I_HOLD_NS] += period_ns
+            else:
+                it[I_PROGRESS] += period_ns
+                it[I_HOLD_NS] = 0
+            k += 1
+        it[I_K] = k
+    return n_tx
