@@ -18,6 +18,11 @@ from wmr_common.protocol import END_TOLERANCE
 
 TWO_PI = 2.0 * math.pi
 
+# Compiled on first use, cached next to this file (numba falls back to a per-user cache directory
+# when that is not writable); a division by zero gives inf or NaN, as in numpy, instead of raising
+# (no division of a valid scenario's step is by zero).
+jit = njit(cache=True, error_model='numpy')
+
 # controller kinds
 POSITION, HEADING = 0, 1
 # trajectory classes
@@ -70,26 +75,26 @@ M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
 R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
 
 
-@njit(cache=True)
+@jit
 def wrap(a):
     """``wmr_common.conventions.wrap_angle``: (a + pi) mod 2 pi - pi."""
     return (a + math.pi) % TWO_PI - math.pi
 
 
-@njit(cache=True)
+@jit
 def quaternion_yaw(yaw):
     """The yaw after the round trip through a quaternion (x = y = 0), as the messages carry it."""
     qz, qw = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     return math.atan2(2.0 * (qw * qz + 0.0 * 0.0), 1.0 - 2.0 * (0.0 * 0.0 + qz * qz))
 
 
-@njit(cache=True)
+@jit
 def clip(value, low, high):
     return low if value < low else high if value > high else value
 
 
 # --- trajectories -------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def sample(kind, tp, table, progress):
     """``Trajectory.sample(progress)``: finished, x, y, yaw, vx, vy, yaw rate, ax, ay, yaw accel.
     ``tp`` holds the duration and the end pose (x, y, yaw), then for a Polyline its speed (and
@@ -113,7 +118,7 @@ def sample(kind, tp, table, progress):
             -a * s, a * c, 0.0)
 
 
-@njit(cache=True)
+@jit
 def closest(seg, px, py):
     """Distance of P_c to the path and the arc length of its closest point
     (``wmr_trajectory.geometry._closest_points``); ``seg``: rows ax, ay, dx, dy, 1/length^2,
@@ -132,7 +137,7 @@ def closest(seg, px, py):
 
 
 # --- controllers: the shared pipeline of TrackingController, then one function set per kind ------
-@njit(cache=True)
+@jit
 def coriolis(r, c, md, wr, wl):
     """``wmr_dynamics_sim.model.coriolis_terms``."""
     v = 0.5 * r * (wr + wl)
@@ -141,7 +146,7 @@ def coriolis(r, c, md, wr, wl):
     return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
 
 
-@njit(cache=True)
+@jit
 def observe(cp, o, dt, wr, wl, applied_r, applied_l):
     """``DisturbanceObserver.update``: the estimate (o[O_EV], o[O_EW]) from the last period."""
     r, c = cp[CP_R], cp[CP_C]
@@ -158,7 +163,7 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
     o[O_EW] = o[O_EW] + gain * (rw - o[O_EW])
 
 
-@njit(cache=True)
+@jit
 def lyapunov(cp, e, internal):
     """V = e^T P e + V~."""
     p = cp[CP_P:CP_P + 16]
@@ -168,7 +173,7 @@ def lyapunov(cp, e, internal):
     return quad + internal
 
 
-@njit(cache=True)
+@jit
 def limit_accelerations(cp, v, omega, v_dot, omega_dot):
     """``wmr_controllers.limits.limit_accelerations``."""
     a_max, lateral, period = cp[CP_AMAX], cp[CP_LAT], cp[CP_PERIOD]
@@ -188,7 +193,7 @@ def limit_accelerations(cp, v, omega, v_dot, omega_dot):
     return clip(v_dot, (-v_cap - v) / period, (v_cap - v) / period), omega_dot
 
 
-@njit(cache=True)
+@jit
 def body_torques(cp, o, m, u0, u1):
     """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
     the disturbance compensation and eq. (6) of the nominal model."""
@@ -207,14 +212,14 @@ def body_torques(cp, o, m, u0, u1):
     return (mm[0] * u0 + mm[1] * u1) + cr, (mm[2] * u0 + mm[3] * u1) + cl
 
 
-@njit(cache=True)
+@jit
 def outer_loop(cp, e, ff0, ff1):
     """nu = y_r'' - K_d e' - K_p e."""
     return (ff0 - cp[CP_KD0] * e[1] - cp[CP_KP0] * e[0],
             ff1 - cp[CP_KD1] * e[3] - cp[CP_KP1] * e[2])
 
 
-@njit(cache=True)
+@jit
 def position_control(cp, o, m, ref, active):
     """Controller 1 (``PositionController``): V, and the torques when ``active``."""
     d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
@@ -236,7 +241,7 @@ def position_control(cp, o, m, ref, active):
     return v, tau_r, tau_l
 
 
-@njit(cache=True)
+@jit
 def heading_control(cp, o, m, ref, active):
     """Controller 2 (``HeadingController``): V, and the torques when ``active``."""
     d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
@@ -253,7 +258,7 @@ def heading_control(cp, o, m, ref, active):
     return (v,) + body_torques(cp, o, m, ji[0] * nu0 + ji[1] * nu1, ji[2] * nu0 + ji[3] * nu1)
 
 
-@njit(cache=True)
+@jit
 def control(kind, cp, o, m, ref, active):
     """The controller of ``kind``: its V, and its torques when ``active`` (else zeros)."""
     if kind == POSITION:
@@ -262,7 +267,7 @@ def control(kind, cp, o, m, ref, active):
 
 
 # --- the automaton --------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def predicate(op, x, value):
     """``Predicate.holds``: false on NaN."""
     if math.isnan(x):
@@ -282,7 +287,7 @@ def predicate(op, x, value):
     return x != value
 
 
-@njit(cache=True)
+@jit
 def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_value):
     """The first edge leaving ``mode`` (edges sorted by mode, then priority) whose guard holds, or
     -1."""
@@ -298,7 +303,7 @@ def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_val
 
 
 # --- the plant ------------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def derivative(pp, phi, wr, wl, tau_r, tau_l):
     """(x', y', phi', omega_r', omega_l') of the run's plant (``Model.derivative``)."""
     r, c = pp[PP_R], pp[PP_C]
@@ -311,7 +316,7 @@ def derivative(pp, phi, wr, wl, tau_r, tau_l):
             pp[PP_M00] * rhs_r + pp[PP_M01] * rhs_l, pp[PP_M10] * rhs_r + pp[PP_M11] * rhs_l)
 
 
-@njit(cache=True)
+@jit
 def rk4(pp, s, tau_r, tau_l, h):
     """One classical Runge-Kutta step of the state s = (x, y, phi, omega_r, omega_l)
     (``Model.rk4``)."""
@@ -333,7 +338,7 @@ def rk4(pp, s, tau_r, tau_l, h):
 
 
 # --- the step -------------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, overshoot, hist, plant,
             noise, ctrl_kind, ctrl_p, mode_ctrl, edge_first, edge_target, edge_hold, pred_first,
             pred_signal, pred_op, pred_value, traj_kind, traj_p, traj_table, seg, corner_arc, sc,
@@ -362,6 +367,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             mode, held = it[I_MODE], it[I_HELD] != 0
             # 1. the measurement: the plant's true state as /odom carries it, plus noise
             yaw_true = quaternion_yaw(f[S_PHI])
+            cos_t, sin_t = math.cos(yaw_true), math.sin(yaw_true)
             v_true = 0.5 * pp[PP_R] * (f[S_WR] + f[S_WL])
             w_true = pp[PP_C] * (f[S_WR] - f[S_WL])
             if it[I_NOISY]:
@@ -371,8 +377,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
                      math.cos(m_yaw), math.sin(m_yaw))
                 wr_m, wl_m = f[S_WR] + nz[5], f[S_WL] + nz[6]
             else:
-                m = (f[S_X], f[S_Y], yaw_true, v_true, w_true, math.cos(yaw_true),
-                     math.sin(yaw_true))
+                m = (f[S_X], f[S_Y], yaw_true, v_true, w_true, cos_t, sin_t)
                 wr_m, wl_m = f[S_WR], f[S_WL]
             # 2. the reference at the run's progress, as /reference carries it
             (finished, rx, ry, ryaw, rvx, rvy, ryr, rax, ray,
@@ -433,8 +438,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
                 trace[j, k - k0, 2] = yaw_true
                 trace_mode[j, k - k0] = mode
             # 5. the figures of this step (true state)
-            px = f[S_X] + d * math.cos(yaw_true)
-            py = f[S_Y] + d * math.sin(yaw_true)
+            px, py = f[S_X] + d * cos_t, f[S_Y] + d * sin_t
             dist, arc = closest(seg, px, py)
             f[S_SQ_ERR] += dist * dist
             for q in range(corner_arc.size):
