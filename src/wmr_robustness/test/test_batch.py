@@ -2,8 +2,10 @@
 (to 1e-9 m), the same transitions at the same steps, the same figures; and the per-kind table
 refusing what it has no vectorised implementation of.
 
-A short polyline (one corner, about 2.5 s simulated) keeps the scalar runs fast; the samples come
-from the repository's study (every perturbation, measurement noise and torque delay included)."""
+A short polyline (one corner, about 2.5 s simulated) and a quarter of a small circle keep the scalar
+runs fast; the samples come from the repository's study (every perturbation, measurement noise and
+torque delay included). The kernel's own bookkeeping -- runs in groups, a full transition buffer, a
+step limit inside a block of steps -- is checked against the scalar runner too."""
 import shutil
 from pathlib import Path
 
@@ -16,12 +18,14 @@ from wmr_analysis.offline_runner import simulate
 from wmr_analysis.perturbation import Perturbation
 from wmr_analysis.scenario import load_scenario
 from wmr_controllers.controllers import PositionController
+from wmr_robustness import batch as batch_module
 from wmr_robustness.batch import VECTOR_KINDS, BatchRunner, unsupported
 from wmr_robustness.study import load_study
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / 'config'
 WAYPOINTS = [0.0, 0.0, 0.6, 0.0, 0.6, 0.4]
+CIRCLE = {'radius': 0.5, 'laps': 0.25}
 SAMPLES = (0, 1)
 
 
@@ -30,6 +34,7 @@ def short_config(tmp: Path) -> Path:
     shutil.copytree(CONFIG, config)
     traj = yaml.safe_load((config / 'trajectory.yaml').read_text())
     traj['/**/trajectory_generator']['ros__parameters']['polyline']['waypoints'] = WAYPOINTS
+    traj['/**/trajectory_generator']['ros__parameters']['circle'] = CIRCLE
     (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
     scenario = yaml.safe_load((config / 'scenario.yaml').read_text())
     scenario['/**']['ros__parameters']['scenario']['settle_time'] = 3.0  # a failed run ends soon
@@ -48,13 +53,14 @@ def perturbations():
     return [Perturbation()] + [study.sample(i) for i in SAMPLES]
 
 
-@pytest.mark.parametrize('scheme', ['1', '2', 'three_mode'])
-def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
-    cfg = load_scenario('polyline', scheme, str(config))
-    batch = BatchRunner(cfg, perturbations).run(record=True)
+def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
+    """Each run of one batch of ``perturbations`` against the scalar run of its sample: the true
+    pose at every step, the modes, the transitions, the figures. The first steps of the runs
+    that switch."""
+    batch = BatchRunner(cfg, perturbations).run(max_steps=max_steps, record=True)
     first_switches = set()
     for index, p in enumerate(perturbations):
-        scalar = simulate(cfg, perturbation=p).data
+        scalar = simulate(cfg, max_steps=max_steps, perturbation=p).data
         pose = batch.poses[index]
         assert len(pose) == len(scalar.t), (index, len(pose), len(scalar.t))
         assert np.max(np.abs(pose[:, 0] - scalar.x)) < 1e-9
@@ -72,8 +78,32 @@ def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbati
         for key in ('max_corner_overshoot_m', 'rms_path_error_m', 'max_speed_mps',
                     'max_lateral_accel_mps2', 'max_angular_accel_radps2'):
             assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
+    return first_switches
+
+
+@pytest.mark.parametrize('scheme', ['1', '2', 'three_mode'])
+def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
+    cfg = load_scenario('polyline', scheme, str(config))
+    first_switches = assert_runs_match_the_scalar_runs(cfg, perturbations)
     if scheme != '2':  # the perturbed runs switch at steps of their own
         assert len(first_switches) == len(perturbations)
+
+
+def test_runs_split_over_kernel_calls_are_the_scalar_runs(config, perturbations, monkeypatch):
+    """Runs advanced in groups of two, a transition buffer of one entry (the kernel returns at
+    every transition and is called again), the second switches in the second block of steps and
+    a step limit that ends the runs inside the third."""
+    monkeypatch.setattr(batch_module, 'GROUP', 2)
+    monkeypatch.setattr(batch_module, 'TX_CAPACITY', 1)
+    cfg = load_scenario('polyline', 'three_mode', str(config))
+    first_switches = assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=2200)
+    assert len(first_switches) == len(perturbations)
+
+
+@pytest.mark.parametrize('scheme', ['1', '2'])
+def test_every_run_on_a_circle_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
+    cfg = load_scenario('circle', scheme, str(config))
+    assert_runs_match_the_scalar_runs(cfg, perturbations)
 
 
 def test_a_run_gives_the_same_numbers_in_any_batch(config, perturbations):
