@@ -8,7 +8,7 @@
 # only the plant, its start, what the controllers measure and the torque the wheels get change.
 #
 # schemes        the automata to compare: NAME of config/supervisor_NAME.yaml. The batch runner
-#                runs a scheme when every controller kind it uses has a vectorised implementation
+#                runs a scheme when every controller kind it uses has a compiled implementation
 #                (wmr_robustness.batch.VECTOR_KINDS: position, heading); another is refused.
 # trajectories   names of config/trajectory.yaml (sparse, dense, polyline, circle).
 # samples        perturbed plants per scheme and trajectory (--samples overrides it).

@@ -3,7 +3,7 @@
 <package format="3">
   <name>wmr_robustness</name>
   <version>0.1.0</version>
-  <description>Robustness studies: perturbed runs sampled from a study file, a vectorised batch runner, and the Monte Carlo driver on dask.distributed.</description>
+  <description>Robustness studies: perturbed runs sampled from a study file, a compiled batch runner, and the Monte Carlo driver on dask.distributed.</description>
   <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
   <license>Apache-2.0</license>
 

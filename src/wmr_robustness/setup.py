@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='WMR hybrid-control maintainers',
     maintainer_email='maintainers@wmr-hybrid-control.org',
-    description='Robustness studies: perturbed runs sampled from a study file, a vectorised batch '
+    description='Robustness studies: perturbed runs sampled from a study file, a compiled batch '
                 'runner, and the Monte Carlo driver on dask.distributed.',
     license='Apache-2.0',
     entry_points={

@@ -1,6 +1,6 @@
 """The batch runner against the scalar offline runner, run by run: the same true pose at every step
 (to 1e-9 m), the same transitions at the same steps, the same figures; and the per-kind table
-refusing what it has no vectorised implementation of.
+refusing what it has no compiled implementation of.
 
 A short polyline (one corner, about 2.5 s simulated) and a quarter of a small circle keep the scalar
 runs fast; the samples come from the repository's study (every perturbation, measurement noise and
@@ -125,7 +125,7 @@ def test_a_failed_run_stops_when_the_settle_time_has_passed(config):
     assert m['simulated_time_s'] == pytest.approx(failed_at, abs=1.5 * cfg.period)
 
 
-def test_kinds_without_a_vectorised_implementation_are_refused_in_one_line(config):
+def test_kinds_without_a_compiled_implementation_are_refused_in_one_line(config):
     class Custom(PositionController):
         kind = 'custom_position'
 

@@ -1,1 +1,1 @@
-"""Robustness studies: a study file, the vectorised batch runner and its Monte Carlo driver."""
+"""Robustness studies: a study file, the compiled batch runner (numba) and its Monte Carlo driver."""

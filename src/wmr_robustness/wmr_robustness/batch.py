@@ -110,10 +110,10 @@ def unsupported(cfg: ScenarioConfig) -> str | None:
         entry = VECTOR_KINDS.get(kind)
         if entry is None or type(core) is not entry[0]:
             return (f"scheme {cfg.scheme}: controller '{name}' is of kind '{kind}', which has no "
-                    f"vectorised implementation (vectorised kinds: {', '.join(VECTOR_KINDS)})")
+                    f"compiled implementation (compiled kinds: {', '.join(VECTOR_KINDS)})")
     if type(cfg.trajectory) not in VECTOR_TRAJECTORIES:
         return (f"trajectory {cfg.trajectory_name}: {type(cfg.trajectory).__name__} has no "
-                f"vectorised sampler (vectorised: "
+                f"compiled sampler (compiled: "
                 f"{', '.join(c.__name__ for c in VECTOR_TRAJECTORIES)})")
     modes = set(cfg.automaton.modes)
     for edge in cfg.automaton.edges:

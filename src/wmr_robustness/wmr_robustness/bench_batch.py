@@ -6,6 +6,8 @@ Scheme 1 at the configured 1 kHz, the first ``--steps`` steps (the first corner 
 spot), perturbed plants from the repository's study (measurement noise, delays and all).
 
 * ``offline_rtf``: the scalar offline runner, one run;
+* ``first_call_s``: the first batch of the process (two runs, two steps): loading the compiled
+  kernel from numba's cache, or compiling it when there is no cache yet;
 * the batch runner in this process for each N of ``--sizes`` (its wall and CPU time);
 * ``batch_rtf``: ``--workers`` Dask worker processes of a LocalCluster, each stepping one batch of
   the largest N, aggregate simulated time over the wall time from submission to the last result;
@@ -69,6 +71,11 @@ def main(argv=None) -> int:
     print(f'scalar offline runner: {out["offline_rtf"]:.1f}x real time (one run, '
           f'{args.steps} steps, {wall:.1f} s wall)')
 
+    wall = time.perf_counter()
+    _batch(cfg, study, 2, 2)
+    out['first_call_s'] = time.perf_counter() - wall
+    print(f'batch runner, first call: {out["first_call_s"]:.1f} s (the kernel from the cache, or '
+          'its compilation)')
     out['scaling_n'] = []
     print('batch runner in one process:')
     for n in sizes:

@@ -24,7 +24,7 @@ Writes into DIR:
   ``overshoot_drivers.png`` (each run's worst overshoot against the perturbation whose rank
   correlation with it is the strongest, per trajectory and scheme).
 
-Bad input (study file, scheme, a scheme the batch runner has no vectorised implementation for, an
+Bad input (study file, scheme, a scheme the batch runner has no compiled implementation for, an
 unreachable scheduler) is one line on stderr and exit status 2.
 """
 from __future__ import annotations
