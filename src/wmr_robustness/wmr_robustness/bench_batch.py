@@ -10,7 +10,8 @@ spot), perturbed plants from the repository's study (measurement noise, delays a
   kernel from numba's cache, or compiling it when there is no cache yet;
 * the batch runner in this process for each N of ``--sizes`` (its wall and CPU time);
 * ``batch_rtf``: ``--workers`` Dask worker processes of a LocalCluster, each stepping one batch of
-  the largest N, aggregate simulated time over the wall time from submission to the last result;
+  the largest N, aggregate simulated time over the wall time from submission to the last result
+  (after a warm-up batch on every worker);
   also for every worker count up to ``--workers`` (the scaling with the workers).
 """
 from __future__ import annotations
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             cfg_f, study_f = client.scatter([cfg, study], broadcast=True)
-            client.submit(_worker_batch, cfg_f, study_f, 1, 2, 0, pure=False).result()  # warm-up
+            client.run(_batch, cfg, study, 2, 2)  # warm-up: each worker imports and loads the kernel
             wall = time.perf_counter()
             futures = [client.submit(_worker_batch, cfg_f, study_f, n, args.steps, w * n,
                                      pure=False) for w in range(workers)]
