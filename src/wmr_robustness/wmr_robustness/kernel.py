@@ -5,8 +5,7 @@ the same arithmetic (``wmr_robustness.batch`` describes the step and packs the a
 
 Everything is plain float64 / int64 arrays, one row per run, whose columns are named by the
 constants below; a controller kind, a trajectory class and a guard operator are small integer
-codes. The functions are compiled on first use and cached next to this file (``cache=True``), so
-a process pays the compilation once per installation, not per run.
+codes.
 """
 from __future__ import annotations
 
@@ -14,6 +13,7 @@ import math
 
 import numpy as np
 from numba import njit
+
 from wmr_common.protocol import END_TOLERANCE
 
 TWO_PI = 2.0 * math.pi
@@ -348,9 +348,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
     or until the transition buffer ``tx`` (rows: run, step, edge, mlf held) is full.
 
     ``noise[j]`` is the run's measurement noise for steps k0 .. k0 + len - 1 (zeros if not
-    noisy); ``trace[j, k - k0]`` receives the true pose (x, y, yaw) and ``trace_mode`` the mode of
-    each step when the trace is as long as the block. Returns the number of transitions in
-    ``tx``."""
+    noisy); unless ``trace`` is empty, ``trace[j, k - k0]`` receives the true pose (x, y, yaw) and
+    ``trace_mode[j, k - k0]`` the mode of each step. Returns the number of transitions in ``tx``."""
     period, h, d = sc[SC_PERIOD], sc[SC_H], sc[SC_D]
     n_ctrl, n_modes = ctrl_kind.size, mode_ctrl.size
     v_ctrl = np.empty(n_ctrl)
