@@ -3,7 +3,7 @@
 <package format="3">
   <name>wmr_robustness</name>
   <version>0.1.0</version>
-  <description>Robustness studies: perturbed runs sampled from a study file, a vectorised batch runner, and the Monte Carlo driver on dask.distributed.</description>
+  <description>Robustness studies: perturbed runs sampled from a study file, a compiled batch runner, and the Monte Carlo driver on dask.distributed.</description>
   <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -17,7 +17,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- dask and distributed (dask.distributed, the Monte Carlo engine) have no rosdep key used
-       here: requirements.txt pins them and scripts/setup.sh installs them from PyPI. -->
+       here: requirements.txt pins them and scripts/setup.sh installs them from PyPI. Likewise
+       numba (the batch runner's compiled kernel), pinned with the numpy it supports. -->
 
   <test_depend>python3-pytest</test_depend>
 
