@@ -346,6 +346,40 @@ def test_a_topic_list_records_only_those_topics(tmp_path, domain):
     assert {i.compression for i in summary.chunk_indexes} == {'lz4'}
 
 
+def test_a_publisher_that_joins_with_a_qos_the_recording_cannot_take_is_warned_once(tmp_path, domain):
+    """The recorder subscribes /odom reliable and transient local (what the graph offers); a second
+    publisher that joins later best effort is one it cannot receive from: one warning, naming the
+    topic, however many steps follow; the first publisher's messages go on being recorded."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    warnings = []
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag')), Parameter('topics', value=['/odom']),
+            Parameter('use_sim_time', value=False)])
+        recorder.get_logger().warn = lambda text, **_: warnings.append(text)
+        source = Node('source', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        executor.add_node(source)
+        odom = source.create_publisher(Odometry, '/odom', STEP_QOS)
+        odom.publish(make_odom(1))
+        spin_until(executor, lambda: recorder.counts.get('/odom') == 1, what='/odom')
+        source.create_publisher(Odometry, '/odom', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        spin_until(executor, lambda: warnings, what='the warning')
+        for i in range(2, 12):
+            odom.publish(make_odom(i))
+        spin_until(executor, lambda: recorder.counts.get('/odom') == 11, what='/odom')
+        recorder.finish()
+        for node in (recorder, source):
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    assert len(warnings) == 1 and "new publisher on '/odom'" in warnings[0], warnings
+
+
 # -- separate processes -----------------------------------------------------------------------
 
 SOURCE = textwrap.dedent('''

@@ -123,6 +123,7 @@ class RecorderNode(Node):
         self._lost: dict[str, int] = {}
         self._not_recorded: set[str] = set()   # topics that cannot be recorded (logged once)
         self._warned: set[str] = set()
+        self._publisher_counts: dict[str, int] = {}  # per recorded topic, at its last QoS check
         self._waiting_logged = False
         self._finished = False
         # Simulation time is the newest message on this namespace's clock topic (the plant's),
@@ -251,6 +252,10 @@ class RecorderNode(Node):
         for name, subscription in self._recorded.items():
             if ('incompatible', name) in self._warned:
                 continue
+            count = self.count_publishers(name)  # cheap; the endpoint infos only when it changed
+            if self._publisher_counts.get(name) == count:
+                continue
+            self._publisher_counts[name] = count
             actual = subscription.qos_profile
             for info in self.get_publishers_info_by_topic(name):
                 offer = info.qos_profile
