@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.ir as ir
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from wmr_common.protocol import END_TOLERANCE
 
@@ -73,6 +75,35 @@ SIG_V_MODE = len(SIGNAL_NAMES)
 # a measurement (m) and a reference (ref) are tuples of floats
 M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
 R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a * b + c rounded once (LLVM's ``llvm.fma.f64``: one instruction where the CPU has it)."""
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        fn = builder.module.declare_intrinsic('llvm.fma', [f64], ir.FunctionType(f64, [f64] * 3))
+        return builder.call(fn, args)
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+@jit
+def matvec(a, x0, x1):
+    """``a @ (x0, x1)`` for a 2x2 ``a`` (row-major, 4 values) as numpy computes it here: each
+    row's second product, then the first added to it by a fused multiply-add."""
+    return fma(a[0], x0, a[1] * x1), fma(a[2], x0, a[3] * x1)
+
+
+@jit
+def solve2(a00, a01, a10, a11, b0, b1):
+    """``np.linalg.solve`` of the 2x2 system a x = b as LAPACK's dgesv does it: LU with partial
+    pivoting (the row of the larger |a_i0| first, the first on a tie), the multiplier by the
+    pivot's reciprocal, then the two triangular solves."""
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
+    lower = a10 * (1.0 / a00)
+    x1 = (b1 - lower * b0) / (a11 - lower * a01)
+    return (b0 - x1 * a01) / a00, x1
 
 
 @jit
@@ -154,8 +185,7 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
     v1, w1 = 0.5 * r * (wr + wl), c * (wr - wl)
     cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
     q0, q1 = applied_r - cr, applied_l - cl
-    n0 = cp[CP_JM] * q0 + cp[CP_JM + 1] * q1
-    n1 = cp[CP_JM + 2] * q0 + cp[CP_JM + 3] * q1
+    n0, n1 = matvec(cp[CP_JM:CP_JM + 4], q0, q1)
     rv = (v1 - v0) / dt - n0
     rw = (w1 - w0) / dt - n1
     gain = cp[CP_GAIN]
@@ -197,19 +227,15 @@ def limit_accelerations(cp, v, omega, v_dot, omega_dot):
 def body_torques(cp, o, m, u0, u1):
     """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
     the disturbance compensation and eq. (6) of the nominal model."""
-    j = cp[CP_J:CP_J + 4]
-    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], j[0] * u0 + j[1] * u1,
-                                 j[2] * u0 + j[3] * u1)
+    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], *matvec(cp[CP_J:CP_J + 4], u0, u1))
     if cp[CP_COMP] != 0.0:
         vd, wd = vd - o[O_EV], wd - o[O_EW]
-    ji = cp[CP_JI:CP_JI + 4]
-    u0 = ji[0] * vd + ji[1] * wd
-    u1 = ji[2] * vd + ji[3] * wd
+    u0, u1 = matvec(cp[CP_JI:CP_JI + 4], vd, wd)
     r, b = cp[CP_R], cp[CP_B]
     cr, cl = coriolis(r, cp[CP_C], cp[CP_MD], (m[M_V] + b * m[M_OMEGA]) / r,
                       (m[M_V] - b * m[M_OMEGA]) / r)
-    mm = cp[CP_M:CP_M + 4]
-    return (mm[0] * u0 + mm[1] * u1) + cr, (mm[2] * u0 + mm[3] * u1) + cl
+    t0, t1 = matvec(cp[CP_M:CP_M + 4], u0, u1)
+    return t0 + cr, t1 + cl
 
 
 @jit
@@ -236,8 +262,7 @@ def position_control(cp, o, m, ref, active):
     r1 = nu1 - (m[M_V] * w * cos - d * w2 * sin)
     a00, a01 = c * (b * cos - d * sin), c * (b * cos + d * sin)
     a10, a11 = c * (b * sin + d * cos), c * (b * sin - d * cos)
-    det = a00 * a11 - a01 * a10
-    tau_r, tau_l = body_torques(cp, o, m, (a11 * r0 - a01 * r1) / det, (a00 * r1 - a10 * r0) / det)
+    tau_r, tau_l = body_torques(cp, o, m, *solve2(a00, a01, a10, a11, r0, r1))
     return v, tau_r, tau_l
 
 
@@ -254,8 +279,7 @@ def heading_control(cp, o, m, ref, active):
     if not active:
         return v, 0.0, 0.0
     nu0, nu1 = outer_loop(cp, e, ref[R_AX] * cos + ref[R_AY] * sin, ref[R_YAW_ACCEL])
-    ji = cp[CP_JI:CP_JI + 4]
-    return (v,) + body_torques(cp, o, m, ji[0] * nu0 + ji[1] * nu1, ji[2] * nu0 + ji[3] * nu1)
+    return (v,) + body_torques(cp, o, m, *matvec(cp[CP_JI:CP_JI + 4], nu0, nu1))
 
 
 @jit
