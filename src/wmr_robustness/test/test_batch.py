@@ -89,6 +89,30 @@ def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbati
         assert len(first_switches) == len(perturbations)
 
 
+def test_a_whole_dense_staircase_run_is_the_scalar_run_bit_for_bit():
+    """The study's own scenario over a whole dense staircase (27-36 s, 14 switches under
+    Scheme 1), for perturbed samples whose runs once drifted from the scalar runner's by rounding
+    (0.13 mm under Scheme 1, 0.38 m under the saturated Scheme 2): the same true pose and mode at
+    every step, exactly, the same transitions and the same figures."""
+    study = load_study(str(CONFIG / 'studies' / 'robustness.yaml'))
+    for scheme, index in (('1', 26), ('2', 31)):
+        cfg = load_scenario('dense', scheme, str(CONFIG))
+        p = study.sample(index)
+        batch = BatchRunner(cfg, [p]).run(record=True)
+        scalar = simulate(cfg, perturbation=p).data
+        assert np.array_equal(batch.poses[0], np.column_stack([scalar.x, scalar.y, scalar.yaw]))
+        assert batch.modes[0] == list(scalar.mode)
+        assert [(k, edge) for _, k, edge, _ in batch.transitions] == \
+            [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
+        want = compute_metrics(scalar, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+        got = batch.metrics[0]
+        assert got['completed']
+        for key, value in want.items():  # the RMS error: a sum in another order (numpy's pairwise)
+            if key in got:
+                assert got[key] == (pytest.approx(value, rel=1e-12)
+                                    if key == 'rms_path_error_m' else value), key
+
+
 def test_runs_split_over_kernel_calls_are_the_scalar_runs(config, perturbations, monkeypatch):
     """Runs advanced in groups of two, a transition buffer of one entry (the kernel returns at
     every transition and is called again), the second switches in the second block of steps and

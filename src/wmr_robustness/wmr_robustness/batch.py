@@ -62,6 +62,14 @@ VECTOR_KINDS = {
 }
 
 
+def numpy_fuses_matvec() -> bool:
+    """Whether numpy's 2x2 matrix-vector product (``a @ x``, as the scalar cores compute it) rounds
+    a[i, 0] x[0] + a[i, 1] x[1] once, by a fused multiply-add onto the second product (OpenBLAS's
+    kernels for CPUs with FMA), or twice: with these numbers the fused sum is -2^-60, the other 0."""
+    a = np.array([[1.0 + 2.0 ** -30, 1.0], [0.0, 0.0]])
+    return bool((a @ np.array([1.0 - 2.0 ** -30, -1.0]))[0] != 0.0)
+
+
 def controller_row(core) -> np.ndarray:
     """A controller's parameters as the kernel reads them (``kernel.CP_*``), from its scalar
     (nominal) core."""
@@ -72,7 +80,8 @@ def controller_row(core) -> np.ndarray:
                        (K.CP_JM, core.observer._jm), (K.CP_P, core.p)):
         row[at:at + matrix.size] = np.asarray(matrix, dtype=float).ravel()
     row[K.CP_GAIN:] = (core.observer.gain, 1.0 if core.compensation else 0.0,
-                       limits.max_angular_accel, limits.max_lateral_accel, limits.max_speed)
+                       limits.max_angular_accel, limits.max_lateral_accel, limits.max_speed,
+                       1.0 if numpy_fuses_matvec() else 0.0)
     return row
 
 

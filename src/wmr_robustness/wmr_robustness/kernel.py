@@ -33,11 +33,12 @@ POLYLINE, CIRCLE = 0, 1
 OP_BARE, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE = range(7)
 
 # a controller's parameters (one row per controller of the scenario): robot, gains, period,
-# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits
+# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits,
+# whether numpy fuses its 2x2 matrix-vector products (see ``matvec``)
 (CP_R, CP_B, CP_C, CP_D, CP_MD, CP_KP0, CP_KP1, CP_KD0, CP_KD1, CP_PERIOD) = range(10)
 CP_J, CP_JI, CP_M, CP_JM, CP_P = 10, 14, 18, 22, 26
-CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX = 42, 43, 44, 45, 46
-CP_SIZE = 47
+CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX, CP_FUSED = 42, 43, 44, 45, 46, 47
+CP_SIZE = 48
 
 # a run's plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major), friction, torque bound
 (PP_R, PP_C, PP_MD, PP_M00, PP_M01, PP_M10, PP_M11, PP_COUL, PP_VISC, PP_SMOOTH,
@@ -88,10 +89,15 @@ def fma(typingctx, a, b, c):
 
 
 @jit
-def matvec(a, x0, x1):
-    """``a @ (x0, x1)`` for a 2x2 ``a`` (row-major, 4 values) as numpy computes it here: each
-    row's second product, then the first added to it by a fused multiply-add."""
-    return fma(a[0], x0, a[1] * x1), fma(a[2], x0, a[3] * x1)
+def matvec(cp, at, x0, x1):
+    """``a @ (x0, x1)`` for the 2x2 ``a = cp[at:at + 4]`` (row-major) as numpy computes it: where
+    its matrix-vector product fuses (``cp[CP_FUSED]``: OpenBLAS's kernels for CPUs with FMA) each
+    row's second product, then the first added to it in one rounding; elsewhere the two products
+    rounded, then added."""
+    a = cp[at:at + 4]
+    if cp[CP_FUSED] != 0.0:
+        return fma(a[0], x0, a[1] * x1), fma(a[2], x0, a[3] * x1)
+    return a[0] * x0 + a[1] * x1, a[2] * x0 + a[3] * x1
 
 
 @jit
@@ -185,7 +191,7 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
     v1, w1 = 0.5 * r * (wr + wl), c * (wr - wl)
     cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
     q0, q1 = applied_r - cr, applied_l - cl
-    n0, n1 = matvec(cp[CP_JM:CP_JM + 4], q0, q1)
+    n0, n1 = matvec(cp, CP_JM, q0, q1)
     rv = (v1 - v0) / dt - n0
     rw = (w1 - w0) / dt - n1
     gain = cp[CP_GAIN]
@@ -227,14 +233,14 @@ def limit_accelerations(cp, v, omega, v_dot, omega_dot):
 def body_torques(cp, o, m, u0, u1):
     """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
     the disturbance compensation and eq. (6) of the nominal model."""
-    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], *matvec(cp[CP_J:CP_J + 4], u0, u1))
+    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], *matvec(cp, CP_J, u0, u1))
     if cp[CP_COMP] != 0.0:
         vd, wd = vd - o[O_EV], wd - o[O_EW]
-    u0, u1 = matvec(cp[CP_JI:CP_JI + 4], vd, wd)
+    u0, u1 = matvec(cp, CP_JI, vd, wd)
     r, b = cp[CP_R], cp[CP_B]
     cr, cl = coriolis(r, cp[CP_C], cp[CP_MD], (m[M_V] + b * m[M_OMEGA]) / r,
                       (m[M_V] - b * m[M_OMEGA]) / r)
-    t0, t1 = matvec(cp[CP_M:CP_M + 4], u0, u1)
+    t0, t1 = matvec(cp, CP_M, u0, u1)
     return t0 + cr, t1 + cl
 
 
@@ -279,7 +285,7 @@ def heading_control(cp, o, m, ref, active):
     if not active:
         return v, 0.0, 0.0
     nu0, nu1 = outer_loop(cp, e, ref[R_AX] * cos + ref[R_AY] * sin, ref[R_YAW_ACCEL])
-    return (v,) + body_torques(cp, o, m, *matvec(cp[CP_JI:CP_JI + 4], nu0, nu1))
+    return (v,) + body_torques(cp, o, m, *matvec(cp, CP_JI, nu0, nu1))
 
 
 @jit
