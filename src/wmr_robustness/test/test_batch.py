@@ -63,8 +63,7 @@ def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
         scalar = simulate(cfg, max_steps=max_steps, perturbation=p).data
         pose = batch.poses[index]
         assert len(pose) == len(scalar.t), (index, len(pose), len(scalar.t))
-        assert np.max(np.abs(pose[:, 0] - scalar.x)) < 1e-9
-        assert np.max(np.abs(pose[:, 1] - scalar.y)) < 1e-9
+        assert np.array_equal(pose, np.column_stack([scalar.x, scalar.y, scalar.yaw]))
         assert batch.modes[index] == list(scalar.mode)
         steps = [(k, edge) for run, k, edge, _ in batch.transitions if run == index]
         expected = [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
