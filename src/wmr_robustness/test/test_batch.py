@@ -1,5 +1,5 @@
 """The batch runner against the scalar offline runner, run by run: the same true pose at every step
-(to 1e-9 m), the same transitions at the same steps, the same figures; and the per-kind table
+(exactly), the same transitions at the same steps, the same figures; and the per-kind table
 refusing what it has no compiled implementation of.
 
 A short polyline (one corner, about 2.5 s simulated) and a quarter of a small circle keep the scalar
@@ -90,9 +90,9 @@ def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbati
 
 def test_a_whole_dense_staircase_run_is_the_scalar_run_bit_for_bit():
     """The study's own scenario over a whole dense staircase (27-36 s, 14 switches under
-    Scheme 1), for perturbed samples whose runs once drifted from the scalar runner's by rounding
-    (0.13 mm under Scheme 1, 0.38 m under the saturated Scheme 2): the same true pose and mode at
-    every step, exactly, the same transitions and the same figures."""
+    Scheme 1), for perturbed samples that a rounding difference of 1e-16 per step carries away
+    from the scalar run (0.13 mm under Scheme 1, 0.38 m under the saturated Scheme 2): the same
+    true pose and mode at every step, exactly, the same transitions and the same figures."""
     study = load_study(str(CONFIG / 'studies' / 'robustness.yaml'))
     for scheme, index in (('1', 26), ('2', 31)):
         cfg = load_scenario('dense', scheme, str(CONFIG))

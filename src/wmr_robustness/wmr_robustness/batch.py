@@ -26,9 +26,11 @@ its class; the automaton itself (modes, edges, guards over the signals of
 compiled implementation, for example).
 
 The arithmetic of each run does not depend on the other runs of its batch, so a run gives the same
-numbers in any batch, and a rerun the same numbers bit for bit. It matches the scalar runner to
-rounding (Cramer's rule against LAPACK for the 2x2 solve, the order of the sums in e^T P e and the
-matrix products): ``test_batch.py`` checks every step to 1e-9 m.
+numbers in any batch, and a rerun the same numbers bit for bit. It is the scalar runner's arithmetic
+rounding by rounding (the cores' own precomputed matrices, the 2x2 solve as LAPACK's dgesv, numpy's
+order of the sums and its fused multiply-adds where its 2x2 products have them,
+:func:`numpy_fuses_matvec`), so a run is the scalar run of its sample bit for bit:
+``test_batch.py`` checks every step.
 """
 from __future__ import annotations
 

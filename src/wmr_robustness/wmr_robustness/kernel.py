@@ -126,6 +126,59 @@ def quaternion_yaw(yaw):
 
 
 @jit
+def _fast_two_sum(a, b):
+    """a + b and its rounding error, for |a| >= |b|."""
+    total = a + b
+    return total, b - (total - a)
+
+
+@jit
+def _two_product(x, y):
+    """x y and its rounding error, by Veltkamp-Dekker splitting (no fused multiply-add)."""
+    t = x * 134217729.0
+    x_hi = t - (t - x)
+    x_lo = x - x_hi
+    t = y * 134217729.0
+    y_hi = t - (t - y)
+    y_lo = y - y_hi
+    product, error = _fast_two_sum(x_hi * y_hi, x_hi * y_lo + x_lo * y_hi)
+    return product, error + x_lo * y_lo
+
+
+@jit
+def python_hypot(x, y):
+    """Python's ``math.hypot(x, y)`` (CPython's ``vector_norm``: scaled by a power of two, the
+    squares summed in doubled precision, the square root corrected once), which the supervisor's
+    signals call; numba's ``math.hypot`` is the C library's, as numpy's ``np.hypot``, and differs
+    from it in the last bit now and then. Subnormal inputs are left to the C library's."""
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    largest = max(x, y)
+    if largest == 0.0:
+        return largest
+    exponent = math.frexp(largest)[1]
+    if exponent < -1023:
+        return math.hypot(x, y)
+    scale = math.ldexp(1.0, -exponent)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for value in (x * scale, y * scale):
+        square, square_lo = _two_product(value, value)
+        csum, sum_lo = _fast_two_sum(csum, square)
+        frac1 += square_lo
+        frac2 += sum_lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    square, square_lo = _two_product(-h, h)
+    csum, sum_lo = _fast_two_sum(csum, square)
+    frac1 += square_lo
+    frac2 += sum_lo
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale
+
+
+@jit
 def clip(value, low, high):
     return low if value < low else high if value > high else value
 
@@ -440,8 +493,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             f[S_PREV_REF_YAW] = ref[R_YAW]
             sig[SIG_ABS_HEADING_RATE] = abs(m[M_OMEGA])
             sig[SIG_SPEED] = abs(m[M_V])
-            sig[SIG_POSITION_ERROR] = math.hypot(m[M_X] + d * m[M_COS] - ref[R_X],
-                                                 m[M_Y] + d * m[M_SIN] - ref[R_Y])
+            sig[SIG_POSITION_ERROR] = python_hypot(m[M_X] + d * m[M_COS] - ref[R_X],
+                                                   m[M_Y] + d * m[M_SIN] - ref[R_Y])
             sig[SIG_REFERENCE_HELD] = 1.0 if held else 0.0
             v_end = sig[SIG_V_MODE + mode]
             prev = prev_end[run, mode]
@@ -478,7 +531,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             if k > 0:
                 f[S_MAX_ANG] = max(f[S_MAX_ANG], abs(w_true - f[S_PREV_OMEGA]) / period)
             f[S_PREV_OMEGA] = w_true
-            # 6. completion, failure
+            # 6. completion, failure (np.hypot: the C library's, as numba's math.hypot)
             complete = finished and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
             failed = not complete and (
                 stamp > sc[SC_DURATION] + it[I_HELD_NS] * 1e-9 + sc[SC_SETTLE]
