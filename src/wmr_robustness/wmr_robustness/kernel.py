@@ -254,7 +254,8 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
 
 @jit
 def lyapunov(cp, e, internal):
-    """V = e^T P e + V~."""
+    """V = e^T P e + V~, e^T P e in numpy's order (``e @ p @ e``): each (e P)_j summed from its
+    first term on, then their products with e_j likewise."""
     p = cp[CP_P:CP_P + 16]
     quad = 0.0
     for j in range(4):
