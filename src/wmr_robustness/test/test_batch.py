@@ -1,5 +1,5 @@
 """The batch runner against the scalar offline runner, run by run: the same true pose at every step
-(to 1e-9 m), the same transitions at the same steps, the same figures; and the per-kind table
+(exactly), the same transitions at the same steps, the same figures; and the per-kind table
 refusing what it has no compiled implementation of.
 
 A short polyline (one corner, about 2.5 s simulated) and a quarter of a small circle keep the scalar
@@ -63,8 +63,7 @@ def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
         scalar = simulate(cfg, max_steps=max_steps, perturbation=p).data
         pose = batch.poses[index]
         assert len(pose) == len(scalar.t), (index, len(pose), len(scalar.t))
-        assert np.max(np.abs(pose[:, 0] - scalar.x)) < 1e-9
-        assert np.max(np.abs(pose[:, 1] - scalar.y)) < 1e-9
+        assert np.array_equal(pose, np.column_stack([scalar.x, scalar.y, scalar.yaw]))
         assert batch.modes[index] == list(scalar.mode)
         steps = [(k, edge) for run, k, edge, _ in batch.transitions if run == index]
         expected = [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
@@ -87,6 +86,30 @@ def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbati
     first_switches = assert_runs_match_the_scalar_runs(cfg, perturbations)
     if scheme != '2':  # the perturbed runs switch at steps of their own
         assert len(first_switches) == len(perturbations)
+
+
+def test_a_whole_dense_staircase_run_is_the_scalar_run_bit_for_bit():
+    """The study's own scenario over a whole dense staircase (27-36 s, 14 switches under
+    Scheme 1), for perturbed samples that a rounding difference of 1e-16 per step carries away
+    from the scalar run (0.13 mm under Scheme 1, 0.38 m under the saturated Scheme 2): the same
+    true pose and mode at every step, exactly, the same transitions and the same figures."""
+    study = load_study(str(CONFIG / 'studies' / 'robustness.yaml'))
+    for scheme, index in (('1', 26), ('2', 31)):
+        cfg = load_scenario('dense', scheme, str(CONFIG))
+        p = study.sample(index)
+        batch = BatchRunner(cfg, [p]).run(record=True)
+        scalar = simulate(cfg, perturbation=p).data
+        assert np.array_equal(batch.poses[0], np.column_stack([scalar.x, scalar.y, scalar.yaw]))
+        assert batch.modes[0] == list(scalar.mode)
+        assert [(k, edge) for _, k, edge, _ in batch.transitions] == \
+            [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
+        want = compute_metrics(scalar, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+        got = batch.metrics[0]
+        assert got['completed']
+        for key, value in want.items():  # the RMS error: a sum in another order (numpy's pairwise)
+            if key in got:
+                assert got[key] == (pytest.approx(value, rel=1e-12)
+                                    if key == 'rms_path_error_m' else value), key
 
 
 def test_runs_split_over_kernel_calls_are_the_scalar_runs(config, perturbations, monkeypatch):

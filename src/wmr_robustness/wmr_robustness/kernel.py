@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.ir as ir
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from wmr_common.protocol import END_TOLERANCE
 
@@ -31,11 +33,12 @@ POLYLINE, CIRCLE = 0, 1
 OP_BARE, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE = range(7)
 
 # a controller's parameters (one row per controller of the scenario): robot, gains, period,
-# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits
+# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits,
+# whether numpy fuses its 2x2 matrix-vector products (see ``matvec``)
 (CP_R, CP_B, CP_C, CP_D, CP_MD, CP_KP0, CP_KP1, CP_KD0, CP_KD1, CP_PERIOD) = range(10)
 CP_J, CP_JI, CP_M, CP_JM, CP_P = 10, 14, 18, 22, 26
-CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX = 42, 43, 44, 45, 46
-CP_SIZE = 47
+CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX, CP_FUSED = 42, 43, 44, 45, 46, 47
+CP_SIZE = 48
 
 # a run's plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major), friction, torque bound
 (PP_R, PP_C, PP_MD, PP_M00, PP_M01, PP_M10, PP_M11, PP_COUL, PP_VISC, PP_SMOOTH,
@@ -75,6 +78,40 @@ M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
 R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
 
 
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a * b + c rounded once (LLVM's ``llvm.fma.f64``: one instruction where the CPU has it)."""
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        fn = builder.module.declare_intrinsic('llvm.fma', [f64], ir.FunctionType(f64, [f64] * 3))
+        return builder.call(fn, args)
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+@jit
+def matvec(cp, at, x0, x1):
+    """``a @ (x0, x1)`` for the 2x2 ``a = cp[at:at + 4]`` (row-major) as numpy computes it: where
+    its matrix-vector product fuses (``cp[CP_FUSED]``: OpenBLAS's kernels for CPUs with FMA) each
+    row's second product, then the first added to it in one rounding; elsewhere the two products
+    rounded, then added."""
+    a = cp[at:at + 4]
+    if cp[CP_FUSED] != 0.0:
+        return fma(a[0], x0, a[1] * x1), fma(a[2], x0, a[3] * x1)
+    return a[0] * x0 + a[1] * x1, a[2] * x0 + a[3] * x1
+
+
+@jit
+def solve2(a00, a01, a10, a11, b0, b1):
+    """``np.linalg.solve`` of the 2x2 system a x = b as LAPACK's dgesv does it: LU with partial
+    pivoting (the row of the larger |a_i0| first, the first on a tie), the multiplier by the
+    pivot's reciprocal, then the two triangular solves."""
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
+    lower = a10 * (1.0 / a00)
+    x1 = (b1 - lower * b0) / (a11 - lower * a01)
+    return (b0 - x1 * a01) / a00, x1
+
+
 @jit
 def wrap(a):
     """``wmr_common.conventions.wrap_angle``: (a + pi) mod 2 pi - pi."""
@@ -86,6 +123,59 @@ def quaternion_yaw(yaw):
     """The yaw after the round trip through a quaternion (x = y = 0), as the messages carry it."""
     qz, qw = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     return math.atan2(2.0 * (qw * qz + 0.0 * 0.0), 1.0 - 2.0 * (0.0 * 0.0 + qz * qz))
+
+
+@jit
+def _fast_two_sum(a, b):
+    """a + b and its rounding error, for |a| >= |b|."""
+    total = a + b
+    return total, b - (total - a)
+
+
+@jit
+def _two_product(x, y):
+    """x y and its rounding error, by Veltkamp-Dekker splitting (no fused multiply-add)."""
+    t = x * 134217729.0
+    x_hi = t - (t - x)
+    x_lo = x - x_hi
+    t = y * 134217729.0
+    y_hi = t - (t - y)
+    y_lo = y - y_hi
+    product, error = _fast_two_sum(x_hi * y_hi, x_hi * y_lo + x_lo * y_hi)
+    return product, error + x_lo * y_lo
+
+
+@jit
+def python_hypot(x, y):
+    """Python's ``math.hypot(x, y)`` (CPython's ``vector_norm``: scaled by a power of two, the
+    squares summed in doubled precision, the square root corrected once), which the supervisor's
+    signals call; numba's ``math.hypot`` is the C library's, as numpy's ``np.hypot``, and differs
+    from it in the last bit now and then. Subnormal inputs are left to the C library's."""
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    largest = max(x, y)
+    if largest == 0.0:
+        return largest
+    exponent = math.frexp(largest)[1]
+    if exponent < -1023:
+        return math.hypot(x, y)
+    scale = math.ldexp(1.0, -exponent)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for value in (x * scale, y * scale):
+        square, square_lo = _two_product(value, value)
+        csum, sum_lo = _fast_two_sum(csum, square)
+        frac1 += square_lo
+        frac2 += sum_lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    square, square_lo = _two_product(-h, h)
+    csum, sum_lo = _fast_two_sum(csum, square)
+    frac1 += square_lo
+    frac2 += sum_lo
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale
 
 
 @jit
@@ -154,8 +244,7 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
     v1, w1 = 0.5 * r * (wr + wl), c * (wr - wl)
     cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
     q0, q1 = applied_r - cr, applied_l - cl
-    n0 = cp[CP_JM] * q0 + cp[CP_JM + 1] * q1
-    n1 = cp[CP_JM + 2] * q0 + cp[CP_JM + 3] * q1
+    n0, n1 = matvec(cp, CP_JM, q0, q1)
     rv = (v1 - v0) / dt - n0
     rw = (w1 - w0) / dt - n1
     gain = cp[CP_GAIN]
@@ -165,7 +254,8 @@ def observe(cp, o, dt, wr, wl, applied_r, applied_l):
 
 @jit
 def lyapunov(cp, e, internal):
-    """V = e^T P e + V~."""
+    """V = e^T P e + V~, e^T P e in numpy's order (``e @ p @ e``): each (e P)_j summed from its
+    first term on, then their products with e_j likewise."""
     p = cp[CP_P:CP_P + 16]
     quad = 0.0
     for j in range(4):
@@ -197,19 +287,15 @@ def limit_accelerations(cp, v, omega, v_dot, omega_dot):
 def body_torques(cp, o, m, u0, u1):
     """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
     the disturbance compensation and eq. (6) of the nominal model."""
-    j = cp[CP_J:CP_J + 4]
-    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], j[0] * u0 + j[1] * u1,
-                                 j[2] * u0 + j[3] * u1)
+    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], *matvec(cp, CP_J, u0, u1))
     if cp[CP_COMP] != 0.0:
         vd, wd = vd - o[O_EV], wd - o[O_EW]
-    ji = cp[CP_JI:CP_JI + 4]
-    u0 = ji[0] * vd + ji[1] * wd
-    u1 = ji[2] * vd + ji[3] * wd
+    u0, u1 = matvec(cp, CP_JI, vd, wd)
     r, b = cp[CP_R], cp[CP_B]
     cr, cl = coriolis(r, cp[CP_C], cp[CP_MD], (m[M_V] + b * m[M_OMEGA]) / r,
                       (m[M_V] - b * m[M_OMEGA]) / r)
-    mm = cp[CP_M:CP_M + 4]
-    return (mm[0] * u0 + mm[1] * u1) + cr, (mm[2] * u0 + mm[3] * u1) + cl
+    t0, t1 = matvec(cp, CP_M, u0, u1)
+    return t0 + cr, t1 + cl
 
 
 @jit
@@ -236,8 +322,7 @@ def position_control(cp, o, m, ref, active):
     r1 = nu1 - (m[M_V] * w * cos - d * w2 * sin)
     a00, a01 = c * (b * cos - d * sin), c * (b * cos + d * sin)
     a10, a11 = c * (b * sin + d * cos), c * (b * sin - d * cos)
-    det = a00 * a11 - a01 * a10
-    tau_r, tau_l = body_torques(cp, o, m, (a11 * r0 - a01 * r1) / det, (a00 * r1 - a10 * r0) / det)
+    tau_r, tau_l = body_torques(cp, o, m, *solve2(a00, a01, a10, a11, r0, r1))
     return v, tau_r, tau_l
 
 
@@ -254,8 +339,7 @@ def heading_control(cp, o, m, ref, active):
     if not active:
         return v, 0.0, 0.0
     nu0, nu1 = outer_loop(cp, e, ref[R_AX] * cos + ref[R_AY] * sin, ref[R_YAW_ACCEL])
-    ji = cp[CP_JI:CP_JI + 4]
-    return (v,) + body_torques(cp, o, m, ji[0] * nu0 + ji[1] * nu1, ji[2] * nu0 + ji[3] * nu1)
+    return (v,) + body_torques(cp, o, m, *matvec(cp, CP_JI, nu0, nu1))
 
 
 @jit
@@ -410,8 +494,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             f[S_PREV_REF_YAW] = ref[R_YAW]
             sig[SIG_ABS_HEADING_RATE] = abs(m[M_OMEGA])
             sig[SIG_SPEED] = abs(m[M_V])
-            sig[SIG_POSITION_ERROR] = math.hypot(m[M_X] + d * m[M_COS] - ref[R_X],
-                                                 m[M_Y] + d * m[M_SIN] - ref[R_Y])
+            sig[SIG_POSITION_ERROR] = python_hypot(m[M_X] + d * m[M_COS] - ref[R_X],
+                                                   m[M_Y] + d * m[M_SIN] - ref[R_Y])
             sig[SIG_REFERENCE_HELD] = 1.0 if held else 0.0
             v_end = sig[SIG_V_MODE + mode]
             prev = prev_end[run, mode]
@@ -448,7 +532,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             if k > 0:
                 f[S_MAX_ANG] = max(f[S_MAX_ANG], abs(w_true - f[S_PREV_OMEGA]) / period)
             f[S_PREV_OMEGA] = w_true
-            # 6. completion, failure
+            # 6. completion, failure (np.hypot: the C library's, as numba's math.hypot)
             complete = finished and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
             failed = not complete and (
                 stamp > sc[SC_DURATION] + it[I_HELD_NS] * 1e-9 + sc[SC_SETTLE]
