@@ -161,3 +161,46 @@ def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
                   '--config', str(config), '--scheduler', 'tcp://127.0.0.1:9'], ROOT)
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1].startswith('monte_carlo: error: cannot reach')
+
+
+def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(tmp_path):
+    """Scheme 3 (its guards read the corner signals) and the Nav2 peer (a kind without a compiled
+    implementation): a task's rows are the scalar offline runner's figures of each sample -- the
+    runner the compiled one is checked against -- on the perturbed plant of that sample."""
+    from wmr_analysis.metrics import compute_metrics
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.scenario import load_scenario
+    from wmr_robustness.batch import unsupported
+    from wmr_robustness.monte_carlo import FIGURES, run_batch
+    config = small_config(tmp_path)
+    study = load_study(str(config / 'studies' / 'small.yaml'))
+    for scheme in ('3', 'nav2_peer'):
+        cfg = load_scenario('polyline', scheme, str(config))
+        assert unsupported(cfg) is not None
+        rows = run_batch(cfg, study, 1, 3)
+        assert [r['sample'] for r in rows] == [1, 2] and {r['scheme'] for r in rows} == {scheme}
+        for row, p in zip(rows, study.samples_of(1, 3)):
+            data = simulate(cfg, perturbation=p).data
+            expected = compute_metrics(data, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+            shared = [k for k in FIGURES if k in expected]
+            assert {k: row[k] for k in shared} == {k: expected[k] for k in shared}, scheme
+            assert row['mlf_violations'] == [t['mlf_held'] for t in data.transitions].count(False)
+            assert row['simulated_time_s'] == data.t[-1]
+            assert {k: row[k] for k in p.values()} == p.values()
+
+
+def test_the_two_paths_give_the_same_rows_for_a_scheme_both_can_run(tmp_path):
+    """Scheme 1 by the compiled runner and by the scalar path of a task: the same figures (the
+    RMS path error to 1e-12: its mean is summed in another order), so a table mixing both paths
+    compares like with like."""
+    from wmr_analysis.scenario import load_scenario
+    from wmr_robustness.monte_carlo import FIGURES, run_batch, scalar_figures
+    config = small_config(tmp_path)
+    study = load_study(str(config / 'studies' / 'small.yaml'))
+    cfg = load_scenario('polyline', '1', str(config))
+    rows = run_batch(cfg, study, 0, 3)
+    for row, p in zip(rows, study.samples_of(0, 3)):
+        scalar = scalar_figures(cfg, p)
+        assert row['rms_path_error_m'] == pytest.approx(scalar['rms_path_error_m'], rel=1e-12)
+        others = [k for k in FIGURES if k != 'rms_path_error_m']
+        assert {k: row[k] for k in others} == {k: scalar[k] for k in others}

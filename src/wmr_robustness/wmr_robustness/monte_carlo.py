@@ -48,6 +48,8 @@ from .batch import BatchRunner, unsupported
 from .study import Study, StudyError, load_study
 
 RETRIES = 3
+# Samples per task of a scenario the compiled runner cannot run (the scalar runner: seconds a run).
+SCALAR_BATCH = 4
 FIGURES = ('completed', 'completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
            'rms_path_error_m', 'switch_count', 'mlf_condition_held', 'mlf_violations',
            'max_speed_mps', 'max_lateral_accel_mps2', 'max_angular_accel_radps2',
@@ -64,16 +66,34 @@ class BatchError(RuntimeError):
 
 def run_batch(cfg, study: Study, start: int, stop: int) -> list[dict]:
     """The rows of samples ``start`` to ``stop - 1`` of ``study`` run on scenario ``cfg`` (one Dask
-    task)."""
+    task): by the compiled batch runner, or, for a scenario it cannot run
+    (:func:`~wmr_robustness.batch.unsupported`), by the scalar offline runner one sample after the
+    other (the reference the batch runner equals bit for bit, about a hundred times slower)."""
     perturbations = study.samples_of(start, stop)
-    result = BatchRunner(cfg, perturbations).run()
+    if unsupported(cfg) is None:
+        metrics = BatchRunner(cfg, perturbations).run().metrics
+    else:
+        metrics = [scalar_figures(cfg, p) for p in perturbations]
     rows = []
-    for index, (p, figures) in enumerate(zip(perturbations, result.metrics)):
+    for index, (p, figures) in enumerate(zip(perturbations, metrics)):
         row = {'trajectory': cfg.trajectory_name, 'scheme': cfg.scheme, 'sample': start + index}
         row.update(p.values())
         row.update({key: figures[key] for key in FIGURES})
         rows.append(row)
     return rows
+
+
+def scalar_figures(cfg, perturbation) -> dict:
+    """The figures of one perturbed run by the scalar offline runner, with the keys the batch
+    runner gives: ``compute_metrics``'s, the count of switches that broke the MLF condition and
+    the simulated time at the end."""
+    from wmr_analysis.metrics import compute_metrics
+    from wmr_analysis.offline_runner import simulate
+    data = simulate(cfg, perturbation=perturbation).data
+    figures = compute_metrics(data, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+    figures['mlf_violations'] = sum(1 for t in data.transitions if not t['mlf_held'])
+    figures['simulated_time_s'] = float(data.t[-1])
+    return figures
 
 
 def batches(samples: int, size: int) -> list[tuple[int, int]]:
@@ -250,7 +270,8 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
     study_future = client.scatter(study, broadcast=True, hash=False)
     for (trajectory, scheme), cfg in scenarios.items():
         cfg_future = client.scatter(cfg, broadcast=True, hash=False)
-        for lo, hi in batches(study.samples, study.batch_size):
+        size = study.batch_size if unsupported(cfg) is None else SCALAR_BATCH
+        for lo, hi in batches(study.samples, size):
             key = f'wmr-batch-{trajectory}-{scheme}-{lo}-{hi}-{time.time_ns()}'
             future = client.submit(run_batch, cfg_future, study_future, lo, hi, key=key,
                                    retries=RETRIES, pure=False)
@@ -350,7 +371,8 @@ def main(argv=None) -> int:
             for scheme in study.schemes:
                 reason = unsupported(load_scenario(trajectory, scheme, config_dir))
                 if reason:
-                    return fail(reason)
+                    print(f'[monte_carlo] {reason}: its runs go through the scalar offline '
+                          'runner, about a hundred times slower', file=sys.stderr)
     except ConfigError as exc:
         return fail(str(exc))
     if os.path.exists(args.out) and not os.path.isdir(args.out):
