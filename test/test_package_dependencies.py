@@ -26,7 +26,7 @@ PACKAGE_XMLS = sorted(SRC.glob('*/package.xml'))
 # Imported top-level module -> rosdep key, for the libraries that are not ROS packages; None for
 # a library without a key (rosdep's lists have mcap-ros2-support but not mcap itself:
 # requirements.txt installs it; likewise dask and distributed, pinned together there, and numba,
-# pinned with the numpy it supports).
+# pinned with the numpy it supports, and llvmlite, numba's code generator, pinned with it).
 NON_ROS_KEYS = {
     'numpy': 'python3-numpy',
     'scipy': 'python3-scipy',
@@ -38,6 +38,7 @@ NON_ROS_KEYS = {
     'dask': None,
     'distributed': None,
     'numba': None,
+    'llvmlite': None,
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 
