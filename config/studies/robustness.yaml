@@ -23,7 +23,7 @@
 # perturbations: one distribution per field; a field left out keeps its nominal value.
 #   {uniform: [low, high]}   {normal: [mean, std]} (initial pose only)
 #   {integers: [low, high]}  (torque_delay; both ends included)   {choice: [a, b, ...]}   a number
-schemes: ["1", "2"]
+schemes: ["1", "2", "3", "nav2_peer"]
 trajectories: [dense, sparse]
 samples: 1000
 seed: 20031117

@@ -204,3 +204,16 @@ def test_the_two_paths_give_the_same_rows_for_a_scheme_both_can_run(tmp_path):
         assert row['rms_path_error_m'] == pytest.approx(scalar['rms_path_error_m'], rel=1e-12)
         others = [k for k in FIGURES if k != 'rms_path_error_m']
         assert {k: row[k] for k in others} == {k: scalar[k] for k in others}
+
+
+def test_the_time_left_weighs_a_scalar_run_as_a_hundred_compiled_ones(monkeypatch):
+    """100 compiled runs done in 10 s (0.1 s each), 4 scalar runs of 100 times the cost to go:
+    40 s left, not the 0.4 s an estimate by the count of runs would promise."""
+    import io
+    from wmr_robustness import monte_carlo
+    clock = iter([0.0, 10.0])
+    monkeypatch.setattr(monte_carlo.time, 'perf_counter', lambda: next(clock))
+    stream = io.StringIO()
+    progress = monte_carlo.Progress(104, stream=stream, work=100 + 4 * monte_carlo.SCALAR_COST)
+    progress.update(100, 100)
+    assert stream.getvalue().strip().endswith('100/104 runs, 10 s elapsed, 40 s left')

@@ -50,6 +50,7 @@ from .study import Study, StudyError, load_study
 RETRIES = 3
 # Samples per task of a scenario the compiled runner cannot run (the scalar runner: seconds a run).
 SCALAR_BATCH = 4
+SCALAR_COST = 100  # a scalar run's wall time in compiled runs', for the time-left estimate
 FIGURES = ('completed', 'completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
            'rms_path_error_m', 'switch_count', 'mlf_condition_held', 'mlf_violations',
            'max_speed_mps', 'max_lateral_accel_mps2', 'max_angular_accel_radps2',
@@ -238,17 +239,22 @@ def write_figures(out: str, groups: dict, study: Study) -> list[str]:
 
 
 class Progress:
-    """One line: runs done of the total, elapsed and estimated remaining wall time."""
+    """One line: runs done of the total, elapsed and estimated remaining wall time. The estimate
+    weighs each run by its cost (``update``'s ``work``: a run of the scalar runner costs about a
+    hundred of the compiled one's), so a study mixing both does not promise too early an end."""
 
-    def __init__(self, total: int, stream=sys.stderr):
+    def __init__(self, total: int, stream=sys.stderr, work: float | None = None):
         self.total, self.done, self.stream = total, 0, stream
+        self.work, self.work_done = (total if work is None else work), 0.0
         self.started = time.perf_counter()
         self.tty = hasattr(stream, 'isatty') and stream.isatty()
 
-    def update(self, runs: int) -> None:
+    def update(self, runs: int, work: float | None = None) -> None:
         self.done += runs
+        self.work_done += runs if work is None else work
         elapsed = time.perf_counter() - self.started
-        left = elapsed / self.done * (self.total - self.done) if self.done else float('nan')
+        left = (elapsed / self.work_done * (self.work - self.work_done) if self.work_done
+                else float('nan'))
         width = 30
         filled = int(width * self.done / self.total) if self.total else width
         line = (f'[monte_carlo] [{"#" * filled}{"." * (width - filled)}] {self.done}/{self.total} '
@@ -270,13 +276,15 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
     study_future = client.scatter(study, broadcast=True, hash=False)
     for (trajectory, scheme), cfg in scenarios.items():
         cfg_future = client.scatter(cfg, broadcast=True, hash=False)
-        size = study.batch_size if unsupported(cfg) is None else SCALAR_BATCH
+        scalar = unsupported(cfg) is not None
+        size, cost = (SCALAR_BATCH, SCALAR_COST) if scalar else (study.batch_size, 1)
         for lo, hi in batches(study.samples, size):
             key = f'wmr-batch-{trajectory}-{scheme}-{lo}-{hi}-{time.time_ns()}'
             future = client.submit(run_batch, cfg_future, study_future, lo, hi, key=key,
                                    retries=RETRIES, pure=False)
-            futures[future] = hi - lo
-    progress = Progress(sum(futures.values()))
+            futures[future] = (hi - lo, (hi - lo) * cost)
+    progress = Progress(sum(n for n, _ in futures.values()),
+                        work=sum(w for _, w in futures.values()))
     rows = []
     for future in as_completed(list(futures)):
         try:
@@ -284,7 +292,7 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
         except Exception as exc:  # the task failed RETRIES + 1 times
             raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
                              f'{type(exc).__name__}: {exc}') from None
-        progress.update(futures[future])
+        progress.update(*futures[future])
     rows.sort(key=lambda r: (study.trajectories.index(r['trajectory']),
                              study.schemes.index(r['scheme']), r['sample']))
     os.makedirs(out, exist_ok=True)
