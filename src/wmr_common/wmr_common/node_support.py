@@ -160,8 +160,8 @@ def _check_files_applied(schema: Sequence[Param], given: dict, node_name: str, n
                           'type)', node_name)
 
 
-SLOW_CLEANUP = 2.0    # s (wall) after its spin ended that a node's cleanup may take before it prints
-                      # where each of its threads is (run_node; run_scenario.sh kills it at 5 s)
+SLOW_CLEANUP = 2.0    # s (wall) a teardown step of run_node may take before it prints where each
+                      # thread is (run_scenario.sh kills a node at 5 s, the recorder at 10 s)
 SPIN_SLICE = 0.1      # s (wall): longest wait of one spin_once in spin(), so at most this late a
                       # stop request is seen
 
@@ -288,9 +288,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     interpreter's finalisation, which tears down every imported module and took about a second of
     wall time per node on the loaded 2-core machine (so that a graph's nodes did not stop within
     their stop timeout). Nothing is lost by it: every file a node writes (the recorder's bag) is
-    closed in ``after_spin`` or ``destroy_node``, before this point. A cleanup that has not ended
-    :data:`SLOW_CLEANUP` s after the spin prints the stack of each thread to stderr
-    (``faulthandler``), so that a shutdown that hangs names where.
+    closed in ``after_spin`` or ``destroy_node``, before this point. A teardown of the executor,
+    the node or the context (not ``after_spin``) still running :data:`SLOW_CLEANUP` s later prints
+    the stack of each thread to stderr (``faulthandler``), so that a shutdown that hangs names
+    where.
     """
     if usage is not None and asks_for_help(args if args is None else args[1:]):
         print(usage() if callable(usage) else usage)
@@ -317,23 +318,34 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         if not (stop or not context.ok()):
             raise
     finally:
-        if exit_process:
-            faulthandler.dump_traceback_later(SLOW_CLEANUP, exit=False, file=sys.__stderr__)
+        watch = _teardown_watch if exit_process else (lambda on: None)
+        watch(True)
         # The executor's guard conditions go before the context does (left to the garbage
         # collector, their destruction can fail after the shutdown and print a traceback).
         executor.shutdown(timeout_sec=0.0)
         if node is not None:
             if after_spin is not None and status == 0:
+                watch(False)  # the node's own work (the recorder closing its bag) may take time
                 status = after_spin(node)
+                watch(True)
             node.destroy_node()
         rclpy.try_shutdown()
         context.destroy()
+        watch(False)
     if exit_process:
-        faulthandler.cancel_dump_traceback_later()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
     return status
+
+
+def _teardown_watch(on: bool) -> None:
+    """Arm (``on``) or disarm the dump of every thread's stack that a teardown step of
+    :func:`run_node` still running :data:`SLOW_CLEANUP` s later prints to stderr."""
+    if on:
+        faulthandler.dump_traceback_later(SLOW_CLEANUP, exit=False, file=sys.__stderr__)
+    else:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _program() -> str:
