@@ -86,7 +86,9 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
                  '--scheduler', cluster], ROOT)
     assert first.returncode == 0, first.stderr
-    assert 'on 2 worker(s)' in first.stderr and '8/8 runs' in first.stderr
+    # the study's four schemes on 4 samples; Scheme 3 and the Nav2 peer by the scalar runner
+    assert 'on 2 worker(s)' in first.stderr and '16/16 runs' in first.stderr
+    assert first.stderr.count('its runs go through the scalar offline runner') == 2, first.stderr
     assert 'left' in first.stderr  # the progress line: runs done and the time left
     again = run(['--study', str(study_file), '--out', str(tmp_path / 'b'), '--config', str(config),
                  '--workers', '1'], ROOT)
@@ -100,7 +102,7 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     with open(tmp_path / 'a' / 'runs.csv', newline='') as f:
         rows = list(csv.DictReader(f))
     assert [(r['scheme'], int(r['sample'])) for r in rows] == [
-        (s, i) for s in ('1', '2') for i in range(4)]
+        (s, i) for s in ('1', '2', '3', 'nav2_peer') for i in range(4)]
     for row in rows:  # the inputs of each row are the study's sample
         p = study.sample(int(row['sample']))
         for name in FIELDS:
