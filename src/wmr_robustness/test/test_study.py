@@ -29,7 +29,10 @@ def base(**changes):
 def test_the_repository_study_is_valid_and_perturbs_every_field_it_documents():
     study = load_study(str(STUDY), str(CONFIG))
     assert set(study.distributions) == set(FIELDS)
-    assert study.schemes == ('1', '2') and set(study.trajectories) == {'dense', 'sparse'}
+    # every scheme the main job compares (config/experiment.yaml), on both staircases
+    experiment = yaml.safe_load((CONFIG / 'experiment.yaml').read_text())
+    assert list(study.schemes) == [str(s) for s in experiment['experiment']['schemes']]
+    assert set(study.trajectories) == {'dense', 'sparse'}
     text = STUDY.read_text()
     for name in FIELDS:
         assert f'{name}:' in text
