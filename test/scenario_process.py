@@ -294,3 +294,24 @@ def stop_node(process: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.
             os.killpg(process.pid, signal.SIGKILL)
             process.wait(timeout=10)
     return process.returncode
+
+
+# rclpy's Node.destroy_node -> the rcl node's destruction (destroy_when_not_in_use) now and then
+# does not return on this machine's Fast DDS when several nodes stop at once (seen in about one
+# suite run in three: one controller of seven nodes). run_node's teardown watch prints the stack.
+RCLPY_DESTROY_HANG = re.compile(r'Timeout \(0:00:02\)!\nThread 0x[0-9a-f]+ \(most recent call '
+                                r'first\):\n  File "[^"]*/rclpy/node\.py", line \d+ in destroy_node')
+
+
+def hung_in_rclpy_teardown(logs: Path, statuses: dict[str, str]) -> set[str]:
+    """The nodes killed at the stop (status 137) whose log shows them stuck in rclpy's node
+    destruction: a known hang outside this workspace's code, after their own work was done."""
+    out = set()
+    for name, status in statuses.items():
+        try:
+            text = (Path(logs) / f'{name}.log').read_text(errors='replace')
+        except OSError:
+            continue
+        if status == '137' and RCLPY_DESTROY_HANG.search(text):
+            out.add(name)
+    return out

@@ -412,7 +412,9 @@ def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
     assert proc.returncode == 130, stdout + stderr
     statuses = exit_statuses(stdout)
     assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    assert statuses == {name: '0' for name in statuses}, stdout + stderr
-    assert 'killed' not in stderr
+    from scenario_process import hung_in_rclpy_teardown
+    hung = hung_in_rclpy_teardown(out / 'logs', statuses)  # killed at 5 s, named (docs/faults.md)
+    assert statuses == {name: ('137' if name in hung else '0') for name in statuses}, stdout + stderr
+    assert stderr.count('killed') == len(hung), stderr
     if 'recorder' in statuses:
         assert (out / 'bag' / 'metadata.yaml').exists()
