@@ -315,3 +315,10 @@ def hung_in_rclpy_teardown(logs: Path, statuses: dict[str, str]) -> set[str]:
         if status == '137' and RCLPY_DESTROY_HANG.search(text):
             out.add(name)
     return out
+
+
+def expected_statuses(logs: Path, statuses: dict[str, str]) -> dict[str, str]:
+    """The statuses a clean stop gives: 0 for every node, but 137 for one killed in rclpy's known
+    teardown hang (:func:`hung_in_rclpy_teardown`, docs/faults.md)."""
+    hung = hung_in_rclpy_teardown(logs, statuses)
+    return {name: ('137' if name in hung else '0') for name in statuses}

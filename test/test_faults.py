@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenario_process import (NS, Peer, ScenarioRun, alive, domain_id, hung_in_rclpy_teardown,  # noqa: E402
+from scenario_process import (NS, Peer, ScenarioRun, alive, domain_id, expected_statuses,  # noqa: E402
                               odom_sequence)
 
 pytestmark = pytest.mark.timeout(600)
@@ -350,8 +350,9 @@ def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path
     assert run.returncode == 130, run.report()
     statuses = run.statuses()
     assert statuses.pop('scenario_monitor') == '5'
-    hung = hung_in_rclpy_teardown(run.out / 'logs', statuses)  # killed at 5 s (docs/faults.md)
-    assert statuses == {n: ('137' if n in hung else '0') for n in statuses}, run.report()
+    expected = expected_statuses(run.out / 'logs', statuses)
+    assert statuses == expected, run.report()
+    hung = {n for n, status in expected.items() if status == '137'}  # killed at 5 s (docs/faults.md)
     assert run.stderr.count('killed') == len(hung), run.report()
     # each group gets SIGINT once the one before has exited: plant, the others, the recorder
     others = [n for n in NODES if n not in ('plant', 'recorder')]

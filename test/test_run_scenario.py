@@ -298,10 +298,9 @@ def offline_dense_scheme1():
 def test_dense_scheme1_completes_and_every_node_exits_0(dense_scheme1):
     r = dense_scheme1
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    from scenario_process import expected_statuses
     statuses = exit_statuses(r.stdout)
-    from scenario_process import hung_in_rclpy_teardown
-    hung = hung_in_rclpy_teardown(r.out / 'logs', statuses)  # docs/faults.md: killed, noted
-    assert statuses == {name: ('137' if name in hung else '0') for name in statuses}
+    assert statuses == expected_statuses(r.out / 'logs', statuses)
     assert set(NODES) <= set(exit_statuses(r.stdout))
     monitor = (r.out / 'logs' / 'scenario_monitor.log').read_text()
     assert re.search(r'^\[monitor\] complete at t=', monitor, re.M)
@@ -380,10 +379,9 @@ def test_scheme2_completes_as_separate_processes_never_switches_and_equals_offli
     with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2') as run:
         run.wait(600)
     assert run.returncode == 0, run.report()
-    from scenario_process import hung_in_rclpy_teardown
+    from scenario_process import expected_statuses
     statuses = run.statuses()
-    hung = hung_in_rclpy_teardown(run.out / 'logs', statuses)  # docs/faults.md: killed, noted
-    assert statuses == {n: ('137' if n in hung else '0') for n in statuses}, run.report()
+    assert statuses == expected_statuses(run.out / 'logs', statuses), run.report()
     monitor = run.log('scenario_monitor')
     m = re.search(r'^\[monitor\] complete at t=([\d.]+) s .*switches (\d+)\)', monitor, re.M)
     assert m and m.group(2) == '0', monitor[-2000:]
@@ -418,9 +416,9 @@ def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
     assert proc.returncode == 130, stdout + stderr
     statuses = exit_statuses(stdout)
     assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    from scenario_process import hung_in_rclpy_teardown
-    hung = hung_in_rclpy_teardown(out / 'logs', statuses)  # killed at 5 s, named (docs/faults.md)
-    assert statuses == {name: ('137' if name in hung else '0') for name in statuses}, stdout + stderr
-    assert stderr.count('killed') == len(hung), stderr
+    from scenario_process import expected_statuses
+    expected = expected_statuses(out / 'logs', statuses)
+    assert statuses == expected, stdout + stderr
+    assert stderr.count('killed') == list(expected.values()).count('137'), stderr
     if 'recorder' in statuses:
         assert (out / 'bag' / 'metadata.yaml').exists()
