@@ -32,6 +32,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -225,9 +226,10 @@ def main(argv=None) -> int:
     for node in nodes:
         executor.add_node(node)
     plant = next((n for n in nodes if isinstance(n, Plant)), None)
+    idle = Future()  # never completes: each call spins a slice, as node_support.spin does
     try:
         while rclpy.ok() and (plant is None or plant.finished is None):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(idle, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from wmr_common.codec import leading_stamp_ns, odom_bytes, torque_command_bytes
@@ -79,10 +80,11 @@ def main(argv=None) -> int:
     executor = EventsExecutor()
     executor.add_node(node)
     deadline = time.monotonic() + args.timeout
+    idle = Future()  # never completes: each call spins a slice, as node_support.spin does
     try:
         if args.role == 'pong':
             while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_until_future_complete(idle, timeout_sec=0.1)
             return 0
         while not node.ready():
             if time.monotonic() > deadline:
@@ -91,7 +93,7 @@ def main(argv=None) -> int:
         time.sleep(0.5)  # discovery settles
         node.send()
         while node.finished is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(idle, timeout_sec=0.1)
         if node.finished is None:
             raise SystemExit('bench_pingpong: the round trips did not finish within the timeout')
         steps = node.k - 1

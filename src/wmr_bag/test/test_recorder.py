@@ -346,6 +346,40 @@ def test_a_topic_list_records_only_those_topics(tmp_path, domain):
     assert {i.compression for i in summary.chunk_indexes} == {'lz4'}
 
 
+def test_a_topic_list_without_the_clock_still_logs_simulation_time(tmp_path, domain):
+    """With use_sim_time and /clock not among the topics, the clock is read but not recorded:
+    recording starts with the clock and each message's log time is the newest clock stamp."""
+    bag = tmp_path / 'noclock'
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output', value=str(bag)), Parameter('topics', value=['/odom'])])
+        source = Node('source', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        executor.add_node(source)
+        clock = source.create_publisher(Clock, '/clock', STEP_QOS)
+        odom = source.create_publisher(Odometry, '/odom', STEP_QOS)
+        spin_until(executor, lambda: clock.get_subscription_count() >= 1, what='the clock matched')
+        clock.publish(make_clock(1))
+        spin_until(executor, lambda: odom.get_subscription_count() >= 1, what='/odom subscribed')
+        for i in range(2, 12):
+            clock.publish(make_clock(i))
+            spin_until(executor, lambda: recorder._now() == i * STEP_NS,
+                       what=f'clock {i}')
+            odom.publish(make_odom(i))
+            spin_until(executor, lambda: recorder.counts.get('/odom') == i - 1, what=f'odom {i}')
+        recorder.finish()
+        for node in (recorder, source):
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    assert br.message_counts(str(bag)) == {'/odom': 10}
+    assert [m.log_time_ns for m in br.iter_raw(str(bag))] == [
+        i * STEP_NS for i in range(2, 12)]
+
+
 def test_a_publisher_that_joins_with_a_qos_the_recording_cannot_take_is_warned_once(tmp_path, domain):
     """The recorder subscribes /odom reliable and transient local (what the graph offers); a second
     publisher that joins later best effort is one it cannot receive from: one warning, naming the

@@ -11,7 +11,8 @@ to what the publishers offer (:func:`wmr_bag.qos.adapt_request_to_offers`).
 
 Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the plant's ``clock``
 topic, ``/clock`` or ``/<namespace>/clock``); recording then starts once it has started, as
-rosbag2 does. A message's log time is the newest simulation time when it is received, its publish
+rosbag2 does. The clock topic is subscribed first, and, when it is recorded, its one subscription
+is also the recorder's time. A message's log time is the newest simulation time when it is received, its publish
 time the wall clock when it is received (rosbag2 Jazzy takes the publisher's source timestamp; the
 EventsExecutor of the pinned rclpy cannot pass the middleware's message info to a callback).
 
@@ -133,7 +134,11 @@ class RecorderNode(Node):
         namespace = self.get_namespace()
         self._scope = '/' if namespace == '/' else namespace + '/'
         self._sim_ns = 0
-        if self._use_sim_time:
+        # A recorded clock topic is also the recorder's time (one subscription, one delivery per
+        # step); only a clock that is not recorded gets a subscription of its own.
+        self._clock_recorded = self._use_sim_time and (
+            self._wanted is None or self._clock_topic in self._wanted)
+        if self._use_sim_time and not self._clock_recorded:
             self.create_subscription(ClockMsg, 'clock', self._on_clock, _CLOCK_QOS, raw=True)
         self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -168,15 +173,19 @@ class RecorderNode(Node):
     def _discover(self) -> None:
         if self._finished:
             return
-        if not self._clock_started():
+        started = self._clock_started()
+        if not started:
             if not self._waiting_logged:
                 self.get_logger().info(f'use_sim_time is set: waiting for {self._clock_topic} '
                                        'before recording')
                 self._waiting_logged = True
-            return
+            if not self._clock_recorded:
+                return
         for name, types in self.get_topic_names_and_types():
             if name in self._recorded or name in self._not_recorded:
                 continue
+            if not started and name != self._clock_topic:
+                continue  # before the clock starts, only the clock topic (which starts it)
             if self._wanted is None:
                 if topic_or_service_is_hidden(name) or not name.startswith(self._scope):
                     continue
@@ -190,7 +199,8 @@ class RecorderNode(Node):
             if not publishers:
                 continue  # no publisher yet: nothing to record, and no offer to adapt to
             self._subscribe(name, types[0], publishers)
-        self._check_new_publishers()
+        if started:
+            self._check_new_publishers()
 
     def _warn_once(self, key: str, text: str) -> None:
         if key not in self._warned:
@@ -228,7 +238,8 @@ class RecorderNode(Node):
                         else DurabilityPolicy.VOLATILE))
         # The channel exists before the subscription can deliver anything.
         self._bag.add_topic(name, type_name, self._definition(type_name), offers, type_hash)
-        callback = functools.partial(self._on_message, name)
+        callback = (self._on_clock_message if self._clock_recorded and name == self._clock_topic
+                    else functools.partial(self._on_message, name))
         self._lost[name] = 0
         try:
             from rclpy.event_handler import SubscriptionEventCallbacks
@@ -295,6 +306,11 @@ class RecorderNode(Node):
         # One message per callback: the EventsExecutor takes each message the middleware announced,
         # so a callback must not take more from the subscription itself.
         self._write(topic, data)
+
+    def _on_clock_message(self, data: bytes) -> None:
+        """The recorded clock topic: the recorder's time, then written like any message."""
+        self._on_clock(data)
+        self._on_message(self._clock_topic, data)
 
     def _on_lost(self, topic: str, event) -> None:
         self._lost[topic] = self._lost.get(topic, 0) + int(event.total_count_change)

@@ -17,6 +17,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -212,10 +213,14 @@ def spin(executor, context, stop: StopRequest | None = None) -> None:
     The executor is rclpy's EventsExecutor: it dispatches each ready entity from the middleware's
     events, at a cost per callback that does not grow with the number of entities, where the
     SingleThreadedExecutor rebuilds its wait set in Python before every callback (docs/results.md,
-    "Performance").
+    "Performance"). A stop request is seen within :data:`SPIN_SLICE`.
     """
+    # A future that never completes: each call dispatches every callback that becomes ready within
+    # the slice, where spin_once would return to Python after each one (about 5 us of CPU per
+    # message fewer; docs/results.md, "Performance").
+    idle = Future()
     while context.ok() and not stop:
-        executor.spin_once(timeout_sec=SPIN_SLICE)
+        executor.spin_until_future_complete(idle, timeout_sec=SPIN_SLICE)
 
 
 def resolve_topic_names(node: Node, names: Sequence[str], parameter: str) -> frozenset[str] | None:
