@@ -9,12 +9,12 @@ To import this module from a test anywhere in the tree (pytest runs with ``--imp
 """
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (encode_odom, encode_reference, encode_wheel_states, set_stamp,
+from wmr_common.codec import (encode_handover, encode_odom, encode_reference, encode_wheel_states,
                               stamp_ns, time_of)
 from wmr_common.conventions import (Measurement, Reference, Sample, reference_from_fields,
                                     yaw_to_quaternion)
@@ -37,14 +37,9 @@ def wheels_msg(ns, omega_r=0.0, omega_l=0.0, applied=(0.0, 0.0)) -> JointState:
     return encode_wheel_states(ns, (0.0, 0.0), (omega_r, omega_l), applied)
 
 
-def hand_over_msg(ns, controller) -> DiagnosticArray:
-    """A /supervisor/state of step ``ns`` with only ``next_controller``: it hands the next step
-    to ``controller``."""
-    msg = DiagnosticArray()
-    set_stamp(msg.header.stamp, ns)
-    msg.status = [DiagnosticStatus(name='supervisor', values=[
-        KeyValue(key='next_controller', value=controller)])]
-    return msg
+def hand_over_msg(ns, controller, mode='') -> DiagnosticArray:
+    """A /supervisor/handover of step ``ns``: it hands the steps after it to ``controller``."""
+    return encode_handover(ns, mode, controller)
 
 
 def reference_msg(ns, x, y, yaw, progress=0.0, vx=0.0, vy=0.0, yaw_rate=0.0, ax=0.0, ay=0.0,

@@ -12,14 +12,15 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
 
-from wmr_common.codec import (CodecError, SupervisorState, clock_bytes, leading_stamp_ns,
+from wmr_common.codec import (CodecError, SupervisorState, clock_bytes, decode_handover,
+                              encode_handover, leading_stamp_ns,
                               odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes,
                               decode_events, decode_odom,
                               decode_path, decode_reference, decode_supervisor_state,
                               decode_torque_command, decode_wheel_states, encode_events,
                               encode_odom, encode_reference, encode_supervisor_state,
                               encode_torque_command, encode_wheel_states, event_status,
-                              next_controller, reference_progress_ns, set_stamp, stamp_ns,
+                              reference_progress_ns, set_stamp, stamp_ns,
                               stamp_seconds, supervisor_state_message)
 from wmr_common.conventions import Reference, yaw_to_quaternion
 
@@ -202,7 +203,6 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     assert keys['transition.guard'] == 'reference_heading_rate > 10.0; mlf'
     assert decode_supervisor_state(msg) == state
     assert decode_supervisor_state(encode_supervisor_state(state)) == state  # as a raw subscriber
-    assert next_controller(msg) == next_controller(serialize_message(msg)) == 'heading_controller'
 
 
 def test_a_fault_state_is_level_error_with_its_reason():
@@ -215,7 +215,26 @@ def test_a_fault_state_is_level_error_with_its_reason():
     assert decode_supervisor_state(msg) == state
     assert decode_supervisor_state(DiagnosticArray()) is None
     assert decode_supervisor_state(serialize_message(DiagnosticArray())) is None
-    assert next_controller(DiagnosticArray()) == ''
+
+
+def test_a_hand_over_names_the_step_and_the_controller():
+    """/supervisor/handover (docs/architecture.md): one status ``handover``, hardware_id ``wmr``,
+    level OK, message the controller, keys next_mode and next_controller; read typed or as bytes."""
+    msg = encode_handover(2_500_000_000, 'turn', 'heading_controller')
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 500_000_000)
+    [status] = msg.status
+    assert (status.name, status.hardware_id, status.message) == ('handover', 'wmr',
+                                                                 'heading_controller')
+    assert status.level == DiagnosticStatus.OK
+    assert [(kv.key, kv.value) for kv in status.values] == [
+        ('next_mode', 'turn'), ('next_controller', 'heading_controller')]
+    assert decode_handover(msg) == decode_handover(serialize_message(msg)) == (
+        2_500_000_000, 'heading_controller')
+    assert decode_handover(encode_handover(0, 'track', 'none')) == (0, 'none')
+    assert decode_handover(DiagnosticArray()) is None
+    # a /supervisor/state is not a hand-over
+    state = SupervisorState(0, 'track', 'position_controller', 'track', 'position_controller', False)
+    assert decode_handover(supervisor_state_message(state)) is None
 
 
 def test_path_and_events():

@@ -36,6 +36,7 @@ NS = 1_000_000_000
 REFERENCE_JOINT = 'reference'
 HARDWARE_ID = 'wmr'
 SUPERVISOR_STATUS = 'supervisor'
+HANDOVER_STATUS = 'handover'
 
 
 class CodecError(ValueError):
@@ -715,30 +716,34 @@ def decode_supervisor_state(msg) -> SupervisorState | None:
         signals=signals, transition=transition, fault=fault)
 
 
-def next_controller(msg) -> str:
-    """The ``next_controller`` of a /supervisor/state (typed or CDR bytes; ``''`` if it names
-    none): what a controller reads of every state. From bytes it reads the keys of the
-    ``supervisor`` status only up to that one (the fourth)."""
-    if isinstance(msg, bytes):
-        r = _CdrReader(msg, 'diagnostic_msgs/DiagnosticArray')
-        r.int32(), r.uint32(), r.skip_string()  # header
-        for _ in range(r.uint32()):
-            r.byte()
-            name = r.string()
-            r.skip_string(), r.skip_string()  # message, hardware_id
-            count = r.uint32()
-            for _ in range(count):
-                key = r.string()
-                if name == SUPERVISOR_STATUS and key == 'next_controller':
-                    return r.string()
-                r.skip_string()
-        return ''
-    found = supervisor_status(msg)
-    if found is not None:
-        for key, value in found[3]:
-            if key == 'next_controller':
-                return value
-    return ''
+def encode_handover(ns: int, next_mode: str, next_controller: str) -> DiagnosticArray:
+    """/supervisor/handover: the hand-over decided at step ``ns`` (stamp t_k): from step k + 1 on,
+    ``next_controller`` commands (``'none'``: no controller), in mode ``next_mode``. One
+    DiagnosticStatus named ``handover``, hardware_id ``wmr``, level OK, message the controller,
+    key/values ``next_mode`` and ``next_controller``. Published when the controller changes (and
+    once at start-up), so typed: it is not on the per-step path."""
+    status = DiagnosticStatus()
+    status.level = DiagnosticStatus.OK
+    status.name = HANDOVER_STATUS
+    status.hardware_id = HARDWARE_ID
+    status.message = next_controller
+    status.values = [KeyValue(key='next_mode', value=next_mode),
+                     KeyValue(key='next_controller', value=next_controller)]
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, ns)
+    msg.status = [status]
+    return msg
+
+
+def decode_handover(msg) -> tuple[int, str] | None:
+    """(stamp [ns], next_controller) of a /supervisor/handover (typed or CDR bytes), or None if it
+    has no ``handover`` status naming a controller."""
+    ns, statuses = _statuses(msg)
+    for _, name, _, pairs in statuses:
+        if name == HANDOVER_STATUS:
+            controller = dict(pairs).get('next_controller')
+            return None if not controller else (ns, controller)
+    return None
 
 
 # --- /reference_path and /reference_events ---------------------------------------------------------

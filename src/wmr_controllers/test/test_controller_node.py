@@ -1,7 +1,7 @@
 """The controller node on a real rclpy graph: one private context, one executor, the node under test
 and a test node that plays the plant and the generator (publishes /odom, /wheel_states and
 /reference for hand-made stamps) and the supervisor (calls ~/enable, hands each step over with the
-/supervisor/state of the step before).
+/supervisor/handover of the step before).
 
 Expected torques come from a controller core built here from the parameter files through the
 offline route (``load_parameter_files`` + ``validate``), not through the node.
@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.node_support import STEP_QOS
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import ConfigError, load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
 from wmr_controllers.controllers import controller_values, make_controller
@@ -58,13 +58,13 @@ def observe(core, wheels: JointState):
 
 
 class FakeSupervisorPlant(Node):
-    """Publishes /odom, /wheel_states, /reference and /supervisor/state, records /wheel_torque_cmd,
+    """Publishes /odom, /wheel_states, /reference and /supervisor/handover, records /wheel_torque_cmd,
     calls the controller's enable."""
 
     def __init__(self, controller, **kwargs):
         super().__init__('fake_plant', **kwargs)
         self.controller = controller
-        self.state = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+        self.handover = self.create_publisher(DiagnosticArray, 'supervisor/handover', LATCHED_QOS)
         self.odom = self.create_publisher(Odometry, 'odom', STEP_QOS)
         self.wheels = self.create_publisher(JointState, 'wheel_states', STEP_QOS)
         self.reference = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
@@ -77,9 +77,9 @@ class FakeSupervisorPlant(Node):
         return [ns_of(c.header.stamp) for c in self.commands]
 
     def hand(self, ns, to=None):
-        """The supervisor state of the step before ``ns``, naming ``to`` (default: the controller
+        """The hand-over of the step before ``ns``, naming ``to`` (default: the controller
         under test) as the controller of step ``ns``."""
-        self.state.publish(hand_over_msg(ns - PERIOD_NS, to or self.controller))
+        self.handover.publish(hand_over_msg(ns - PERIOD_NS, to or self.controller))
 
 
 @pytest.fixture
@@ -95,7 +95,7 @@ def setup_controller(graph, kind='position', **kwargs):
     assert graph.spin_until(lambda: fake.odom.get_subscription_count() >= 1
                             and fake.reference.get_subscription_count() >= 1
                             and fake.wheels.get_subscription_count() >= 1
-                            and fake.state.get_subscription_count() >= 1
+                            and fake.handover.get_subscription_count() >= 1
                             and controller.count_subscribers('wheel_torque_cmd') >= 1)
     return controller, fake
 
@@ -105,7 +105,7 @@ def set_enabled(graph, fake, value):
 
 
 def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None, hand=True):
-    """The inputs of step ``ns`` and (``hand``) the state that hands it to the controller."""
+    """The inputs of step ``ns`` and (``hand``) the hand-over that gives it to the controller."""
     if hand:
         fake.hand(ns)
     fake.odom.publish(odom or odom_msg(ns, 0.0, 0.0, 0.0, 0.0, 0.0))
@@ -170,9 +170,9 @@ def test_publishes_only_while_enabled_once_per_stamp(graph):
         assert len(command.effort) == 2
 
 
-def test_a_step_is_answered_once_the_state_before_it_hands_it_over(graph):
-    """Step 0 needs only enable(true); step k > 0 also a /supervisor/state from before t_k, the
-    newest of them naming this node as next_controller, whenever that comes."""
+def test_a_step_is_answered_once_the_hand_over_before_it_names_this_node(graph):
+    """Step 0 needs only enable(true); step k > 0 also a /supervisor/handover from before t_k,
+    the newest of them naming this node, whenever that comes."""
     controller, fake = setup_controller(graph)
     set_enabled(graph, fake, True)
     publish_step(graph, fake, 0, hand=False)
@@ -184,15 +184,15 @@ def test_a_step_is_answered_once_the_state_before_it_hands_it_over(graph):
     fake.hand(one, to='heading_controller')
     graph.spin_for(0.3)
     assert fake.stamps() == [0]  # handed to another controller
-    fake.hand(two)  # a state for a later step hands over that one, not this one
+    fake.hand(two)  # a hand-over for a later step hands over that one, not this one
     graph.spin_for(0.3)
     assert fake.stamps() == [0]
     fake.hand(one)
     assert graph.spin_until(lambda: fake.stamps() == [0, one])
     publish_step(graph, fake, two, hand=False)  # handed over before its inputs came
     assert graph.spin_until(lambda: fake.stamps() == [0, one, two])
-    # real time under load: the supervisor skipped steps 2 and 3, the newest earlier state (of
-    # step 1) hands step 4 over
+    # no hand-over since the one of step 1 (the controller did not change): it hands step 4 over
+    # too
     four = 4 * PERIOD_NS
     publish_step(graph, fake, four, hand=False)
     assert graph.spin_until(lambda: fake.stamps() == [0, one, two, four])
@@ -202,7 +202,7 @@ def test_at_a_switch_a_lagging_incoming_controller_answers_nothing_of_the_outgoi
     """The race the hand-over closes: the incoming controller is enabled at the switch decided at
     step k before it has seen steps k - 1 and k or their commands (its process was behind). Those
     steps were handed to the outgoing controller, so it answers neither, and answers k + 1 once the
-    state of k names it."""
+    hand-over of k names it."""
     controller, fake = setup_controller(graph)
     k = 5 * PERIOD_NS
     set_enabled(graph, fake, True)  # the supervisor's enable arrives first

@@ -18,21 +18,24 @@ default kind of Controller 1 and 2. The node:
   ``wheel_torque_cmd`` for that stamp, once;
 * offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
 
-A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (no state precedes
-it), step k > 0 by the newest ``supervisor/state`` it has seen from before t_k, when that state's
-``next_controller`` names this node. The service says who may command, the state says from which
-step: at a switch decided at step k every state before t_k names the outgoing controller, so the
-incoming one answers from step k + 1 (the state of k names it), whatever order its messages and
-the enable call reach it in. In lockstep that is never two controllers' commands for one step. In
-real time the supervisor may skip steps under load, which is why the newest earlier state, not
-exactly that of step k - 1, hands a step over.
+A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (nothing precedes
+it), step k > 0 by the newest ``supervisor/handover`` it has from before t_k, when it names this
+node. The supervisor publishes a hand-over (latched) only when the controller of the next step
+changes: at start-up (stamp 0) and at a switch decided at step k (stamp t_k), after its enable
+calls have been answered. The service says who may command, the hand-over from which step: at a
+switch decided at step k the newest hand-over before t_k names the outgoing controller, so the
+incoming one answers from step k + 1, whatever order its messages, the hand-over and the enable
+call reach it in; and the outgoing one has been disabled before the supervisor publishes the state
+of step k, so before the plant can publish step k + 1. In lockstep that is never two controllers'
+commands for one step. In real time the supervisor may lag behind the plant; the outgoing
+controller then answers the steps it gets until its ``enable(false)`` arrives.
 
 While disabled it keeps receiving, so on ``enable(true)`` it can answer at once: if the newest step
 is complete, handed to it and not yet answered by it, the node answers it in the service callback.
 That is what gives step 0 its command when the supervisor enables the initial controller after the
 plant has published the first step. No other controller can have answered a step handed to this
-one: each state hands the next step to one controller, so the node does not listen to
-``wheel_torque_cmd`` (two deliveries a step fewer).
+one: each hand-over names one controller, so the node does not listen to ``wheel_torque_cmd``,
+nor to the per-step ``supervisor/state`` (four deliveries a step fewer).
 """
 from __future__ import annotations
 
@@ -45,9 +48,9 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (CodecError, decode_odom, decode_path, decode_reference,
-                              decode_wheel_states, leading_stamp_ns,
-                              next_controller, torque_command_bytes)
+from wmr_common.codec import (CodecError, decode_handover, decode_odom, decode_path,
+                              decode_reference, decode_wheel_states, leading_stamp_ns,
+                              torque_command_bytes)
 from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
                                      node_usage, run_node)
 from wmr_common.params import ConfigError
@@ -56,7 +59,7 @@ from wmr_common.shared import SHARED
 from .controllers import controller_schema, controller_values, kinds, make_controller
 
 _NO_STAMP = -1
-_STATES_KEPT = 64  # recent supervisor/state stamps (and whether they name this node)
+_HANDOVERS_KEPT = 64  # recent supervisor/handover stamps (and whether they name this node)
 _REFERENCES_KEPT = 8  # recent references (the newest may be a step ahead of the newest odom)
 
 
@@ -103,15 +106,15 @@ class ControllerNode(Node):
         self._references: dict[int, bytes] = {}
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
         self._answered_ns = _NO_STAMP  # newest stamp this node has answered
-        self._states: dict[int, bool] = {}  # stamp -> whether that state names this node
+        self._handovers: dict[int, bool] = {}  # stamp -> whether that hand-over names this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
                                  raw=True)
         self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS,
                                  raw=True)
-        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
-                                 STEP_QOS, raw=True)
+        self.create_subscription(DiagnosticArray, 'supervisor/handover', self._on_handover,
+                                 LATCHED_QOS)
         if self._needs_path:
             self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -156,19 +159,25 @@ class ControllerNode(Node):
         self._observed_ns = ns
         self._answer()
 
-    def _on_supervisor_state(self, data: bytes) -> None:
-        self._states[leading_stamp_ns(data)] = next_controller(data) == self.get_name()
-        if len(self._states) > _STATES_KEPT:
-            del self._states[min(self._states)]
+    def _on_handover(self, msg: DiagnosticArray) -> None:
+        handover = decode_handover(msg)
+        if handover is None:
+            self.get_logger().warn('supervisor/handover without a handover status naming a '
+                                   'controller: ignored', throttle_duration_sec=5.0)
+            return
+        ns, controller = handover
+        self._handovers[ns] = controller == self.get_name()
+        if len(self._handovers) > _HANDOVERS_KEPT:
+            del self._handovers[min(self._handovers)]
         self._answer()
 
     def _handed(self, ns: int) -> bool:
         """Whether step ``ns`` is handed to this node: step 0 always; a later one when the newest
-        state seen from before it names this node."""
+        hand-over seen from before it names this node."""
         if ns == 0:
             return True
-        earlier = [stamp for stamp in self._states if stamp < ns]
-        return bool(earlier) and self._states[max(earlier)]
+        earlier = [stamp for stamp in self._handovers if stamp < ns]
+        return bool(earlier) and self._handovers[max(earlier)]
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         state = 'enabled' if request.data else 'disabled'

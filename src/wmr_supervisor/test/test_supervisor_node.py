@@ -26,8 +26,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import decode_supervisor_state
-from wmr_common.node_support import STEP_QOS
+from wmr_common.codec import decode_handover, decode_supervisor_state
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
 from wmr_controllers.controllers import controller_values, make_controller
@@ -37,7 +37,7 @@ from wmr_supervisor.supervisor_node import SupervisorNode
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
 from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import hand_over_msg, inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
+from messages import inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_1.yaml')
@@ -89,7 +89,10 @@ class FakePlantGenerator(Node):
         self.commands, self.states = [], []
         self.create_subscription(JointState, 'wheel_torque_cmd', self.commands.append, STEP_QOS)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.states.append, STEP_QOS)
-        self.state_pub = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+        self.handovers = []  # (stamp [ns], controller) of each /supervisor/handover
+        self.create_subscription(DiagnosticArray, 'supervisor/handover',
+                                 lambda msg: self.handovers.append(decode_handover(msg)),
+                                 LATCHED_QOS)
         self.create_service(SetBool, 'trajectory_generator/hold', self._on_hold)
 
     def _on_hold(self, request, response):
@@ -105,10 +108,6 @@ class FakePlantGenerator(Node):
         self.wheels.publish(wheels or wheels_msg(ns))
         self.reference.publish(ref)
 
-    def hand_over(self, ns, controller):
-        """A /supervisor/state of step ``ns`` that only names ``controller`` as next_controller."""
-        self.state_pub.publish(hand_over_msg(ns, controller))
-
     def state_at(self, ns):
         found = [s for s in self.states if ns_of(s.header.stamp) == ns]
         return found[-1] if found else None
@@ -118,8 +117,8 @@ class FakePlantGenerator(Node):
 
 
 def record_publications(supervisor, events):
-    """Record each /supervisor/state at the moment the supervisor publishes it (its publisher
-    exists once the start-up is over)."""
+    """Record each /supervisor/state and /supervisor/handover at the moment the supervisor publishes
+    it (the publishers exist once the start-up is over)."""
     publisher = supervisor._state_publisher
     publish = publisher.publish
 
@@ -129,6 +128,14 @@ def record_publications(supervisor, events):
         publish(data)
 
     publisher.publish = recording
+    handover = supervisor._handover_publisher
+    publish_handover = handover.publish
+
+    def recording_handover(msg):
+        events.append(('handover',) + decode_handover(msg))
+        publish_handover(msg)
+
+    handover.publish = recording_handover
 
 
 def make_graph(events, controllers=('position', 'heading'), hold_succeeds=True, timeout=2.0,
@@ -210,7 +217,7 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     # order -- and only then the state published
     assert events[mark:] == [('enable', 'position_controller', False),
                              ('enable', 'heading_controller', True), ('hold', True),
-                             ('state', t1, 'turn')]
+                             ('handover', t1, 'heading_controller'), ('state', t1, 'turn')]
 
     # step 2: aligned with the new heading and at rest: turn -> track, release
     mark = len(events)
@@ -227,7 +234,7 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     assert kv['mlf.v_end'] == repr(heading.lyapunov(*inputs(odom2, ref2)))
     assert events[mark:] == [('enable', 'heading_controller', False),
                              ('enable', 'position_controller', True), ('hold', False),
-                             ('state', t2, 'track')]
+                             ('handover', t2, 'position_controller'), ('state', t2, 'track')]
 
     # step 3: back in track, no transition
     odom3, ref3 = odom_msg(t3, 0.0, 0.0, math.pi / 2), reference_msg(t3, 0.0, D, math.pi / 2, 0.01)
@@ -247,6 +254,9 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
         assert tuple(commands[0].effort) == controller.torques(*inputs(odom, ref))
     assert [(r.edge, r.source, r.target) for r in supervisor.transitions] == \
         [('corner', 'track', 'turn'), ('aligned', 'turn', 'track')]
+    # a hand-over at start-up (stamp 0) and at each change of controller, none per step
+    assert fake.handovers == [(0, 'position_controller'), (t1, 'heading_controller'),
+                              (t2, 'position_controller')]
     assert not supervisor.supervisor.faulted and supervisor.exit_status() == 0
 
 
@@ -268,9 +278,8 @@ def test_switch_between_modes_of_one_controller_calls_no_enable(events):
                                 reference_msg(t2, D, 0.0, math.pi / 2, 0.005)))
         assert (kv['mode'], kv['next_mode'], kv['transition.edge']) == ('turn', 'settle', 'aligned')
         mark = len(events)
-        # the 600 steps in settle are skipped: a state of the step before t3, as the supervisor
-        # would have published it, hands t3 to the position controller
-        fake.hand_over(t3 - PERIOD_NS, 'position_controller')
+        # the 600 steps in settle are skipped: the supervisor's own hand-over of t2 (turn -> settle,
+        # to the position controller) hands t3 over
         kv = values_of(run_step(graph, fake, t3, odom_msg(t3, 0.0, 0.0, math.pi / 2),
                                 reference_msg(t3, D, 0.0, math.pi / 2, 0.6)))
         assert (kv['mode'], kv['controller'], kv['next_mode'], kv['transition.edge']) == \
@@ -308,7 +317,7 @@ def test_a_switch_takes_a_later_command_of_the_outgoing_controller(scheme1, even
     assert values_of(state)['next_mode'] == 'turn'
     assert events[mark:] == [('enable', 'position_controller', False),
                              ('enable', 'heading_controller', True), ('hold', True),
-                             ('state', t1, 'turn')]
+                             ('handover', t1, 'heading_controller'), ('state', t1, 'turn')]
     assert not supervisor.supervisor.faulted
 
 

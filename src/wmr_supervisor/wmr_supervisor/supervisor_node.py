@@ -43,7 +43,8 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, SupervisorState, decode_odom, decode_path,
-                              decode_reference, encode_supervisor_state, leading_stamp_ns)
+                              decode_reference, encode_handover, encode_supervisor_state,
+                              leading_stamp_ns)
 from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
                                      node_usage, run_node)
 from wmr_common.params import ConfigError
@@ -154,6 +155,7 @@ class SupervisorNode(Node):
         self.crashed: Exception | None = None
         self._held = False
         self.enabled_controller: str | None = None  # the one this node has enabled, if any
+        self._handed_to: str | None = None  # the controller the last /supervisor/handover named
         self._cores: dict[str, object] = {}
         self._signals: SignalComputer | None = None
         self._odom: dict[int, bytes] = {}       # stamp [ns] -> the odom of that step, as received
@@ -192,6 +194,7 @@ class SupervisorNode(Node):
         # /supervisor/state gets its publisher when the start-up is over: the plant starts the first
         # step's timeout only once that topic has a publisher.
         self._state_publisher = None
+        self._handover_publisher = None
         # Taken raw and decoded by the codec: only the numbers the signals need.
         self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
@@ -258,6 +261,10 @@ class SupervisorNode(Node):
 
     async def _run(self) -> None:
         reason = await self._start_up()
+        self._handover_publisher = self.create_publisher(DiagnosticArray, 'supervisor/handover',
+                                                         LATCHED_QOS)
+        # the initial controller, from step 1 on (step 0: its enable alone)
+        self._hand_over(0, self.automaton.initial_mode)
         self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
         self._signals = SignalComputer(self._d, self._period, {
             name: self._cores.get(mode.controller, _Unavailable())
@@ -404,7 +411,17 @@ class SupervisorNode(Node):
             reason = await self._switch(ns, decision)
             if reason is not None:
                 self._fault(reason)
+            self._hand_over(ns, decision.next_mode)
         self._state_publisher.publish(self._state(ns, decision))
+
+    def _hand_over(self, ns: int, mode: str) -> None:
+        """Publish ``/supervisor/handover`` of step ``ns`` if the controller enabled for the next
+        step is not the one the last hand-over named (docs/architecture.md, lockstep step 3)."""
+        controller = self.enabled_controller or 'none'
+        if controller != self._handed_to:
+            self._handover_publisher.publish(
+                encode_handover(ns, mode, controller))
+            self._handed_to = controller
 
     async def _switch(self, ns: int, decision: Decision) -> str | None:
         """Carry out a transition decided at step ``ns``; the reason it failed, or None."""
