@@ -319,6 +319,43 @@ def test_real_time_holds_the_previous_torque_then_zero(tmp_path):
     assert plant.command_timeouts == 0
 
 
+def test_real_time_applies_the_newest_late_command(tmp_path):
+    """Real time at 0.5x: from step 10 on each command comes a step late (stamped with the step
+    before the one just published). Each tick is a deadline miss, but the torque applied is that
+    newest late command, not the held one, and never zero; an older one is refused as stale."""
+    late_from = 10
+    sent = {}
+
+    def late(step, stamp):
+        if step < late_from:
+            return good(step, stamp)
+        previous = step - 1
+        sent[previous] = torque_of(previous)
+        ns = previous * T_NS
+        out = [joint_state(Time(sec=ns // 10**9, nanosec=ns % 10**9),
+                           (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), torque_of(previous))]
+        if step == late_from + 5:  # and one older than the torque held: refused
+            ns = (previous - 3) * T_NS
+            out.append(joint_state(Time(sec=ns // 10**9, nanosec=ns % 10**9),
+                                   (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), (9.0, 9.0)))
+        return out + [supervisor_state(stamp)]
+
+    steps = late_from + 30
+    plant, seen = run(tmp_path, late, steps, timeout=20.0, realtime_factor=0.5,
+                      command_timeout=5 * PERIOD)
+    applied = {(w.header.stamp.sec * 10**9 + w.header.stamp.nanosec) // T_NS: tuple(w.effort)
+               for w in seen.wheels}
+    # the effort published at step k + 1 is the torque applied over step k
+    late_applied = [k for k in range(late_from, steps - 1)
+                    if applied.get(k + 1) == tuple(sent.get(k - 1, (None,)))]
+    assert len(late_applied) >= 20, (late_applied, plant.late_commands)
+    assert all(applied[k + 1] != (0.0, 0.0) for k in range(late_from, steps - 1))
+    assert (9.0, 9.0) not in applied.values()
+    assert plant.late_commands >= 20 and plant.deadline_misses >= 20
+    assert plant.invalid_commands['stale_stamp'] >= 1
+    assert plant.command_timeouts == 0
+
+
 def test_bad_parameters_are_refused_before_anything_runs(tmp_path):
     with pytest.raises(ConfigError, match='physics_substep'):
         graph = Graph(tmp_path, overrides={'plant': {'physics_substep': 0.003}})

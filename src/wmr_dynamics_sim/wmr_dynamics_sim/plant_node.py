@@ -8,8 +8,10 @@ zero torque (counted, warned); after ``lockstep_timeout`` without the supervisor
 proceeds (counted, logged as an error).
 
 Real time (``realtime_factor`` > 0): after the first step, a wall timer of T / realtime_factor
-integrates each step with its command if it has arrived, else holds the previous torque (a
-deadline miss); after ``command_timeout`` of simulated time without a valid command it applies
+integrates each step with its command if it has arrived (else a deadline miss: with the newest
+command that came late, answering an earlier step than the pending one but a later one than the
+torque held, as a robot's drive applies the newest command it has; without one it holds the
+previous torque); after ``command_timeout`` of simulated time without a valid command it applies
 zero torque. It does not wait for the supervisor.
 
 In both modes the first step (t = 0) waits for the graph: its timeout starts once
@@ -55,7 +57,8 @@ TOPICS = ('/clock', '/odom', '/wheel_states')
 class PlantNode(Node):
     """The ``plant`` node. Counters (read by tests and logged on shutdown): ``step`` (k of the
     pending step), ``publish_counts`` (per topic), ``command_timeouts``, ``invalid_commands`` (by
-    reason), ``duplicate_commands``, ``deadline_misses``, ``supervisor_missing``."""
+    reason), ``duplicate_commands``, ``deadline_misses``, ``late_commands`` (real time),
+    ``supervisor_missing``."""
 
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
@@ -75,6 +78,7 @@ class PlantNode(Node):
         self.invalid_commands = dict.fromkeys(INVALID_REASONS, 0)
         self.duplicate_commands = 0
         self.deadline_misses = 0
+        self.late_commands = 0
         self.supervisor_missing = 0
 
         self._pending_ns = 0          # stamp of the pending step [ns]
@@ -83,6 +87,7 @@ class PlantNode(Node):
         self._wait_start = None       # wall time from which the pending step's timeout runs
         self._applied = (0.0, 0.0)    # torque applied over the period that ended at t_k
         self._last_valid_step = 0     # real time: last step that had a valid command
+        self._late = None             # real time: (step, tau) of the newest command that came late
         self._invalid_logged = dict.fromkeys(INVALID_REASONS, -math.inf)
         self._rt_timer = None
         self._created = time.monotonic()
@@ -158,10 +163,14 @@ class PlantNode(Node):
             self._last_valid_step = self.step
         else:
             self.deadline_misses += 1
-            if self.step - self._last_valid_step >= self._timeout_steps:
+            if self._late is not None and self._late[0] > self._last_valid_step:
+                # the newest command, though it answers an earlier step: newer than any held one
+                self._last_valid_step, tau = self._late
+            elif self.step - self._last_valid_step >= self._timeout_steps:
                 tau = (0.0, 0.0)
             else:
                 tau = self._applied
+        self._late = None
         self._step_and_publish(*tau)
 
     def _on_watchdog(self):
@@ -210,6 +219,14 @@ class PlantNode(Node):
         except CodecError as exc:
             return self._refuse(exc.reason, exc.detail)
         if ns != self._pending_ns:
+            step = ns // self._period_ns
+            if (self._realtime and ns < self._pending_ns and ns % self._period_ns == 0
+                    and step > self._last_valid_step
+                    and (self._late is None or step > self._late[0])):
+                # real time: it missed its deadline, but is newer than the torque held
+                self.late_commands += 1
+                self._late = (step, (tau_r, tau_l))
+                return None
             reason = 'stale_stamp' if ns < self._pending_ns else 'future_stamp'
             return self._refuse(reason, f'stamp {ns * 1e-9:.9f} s')
         if self._command is not None:
@@ -245,6 +262,7 @@ class PlantNode(Node):
                 f'invalid commands {invalid}' + (f' ({by_reason})' if by_reason else '') +
                 f'; duplicates {self.duplicate_commands}; deadline misses {self.deadline_misses}'
                 f'; supervisor-missing steps {self.supervisor_missing}; '
+                f'late commands {self.late_commands}; '
                 f'stepping wall {self.stepping_wall():.3f} s')
 
     def stepping_wall(self) -> float:
