@@ -43,6 +43,7 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -59,6 +60,7 @@ from wmr_common.shared import SHARED
 from .controllers import controller_schema, controller_values, kinds, make_controller
 
 _NO_STAMP = -1
+DRAIN_PERIOD = 0.05  # s (wall) between two takes of a disabled controller's inputs
 _HANDOVERS_KEPT = 64  # recent supervisor/handover stamps (and whether they name this node)
 _REFERENCES_KEPT = 8  # recent references (the newest may be a step ahead of the newest odom)
 
@@ -108,11 +110,23 @@ class ControllerNode(Node):
         self._answered_ns = _NO_STAMP  # newest stamp this node has answered
         self._handovers: dict[int, bool] = {}  # stamp -> whether that hand-over names this node
         self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
-        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
-                                 raw=True)
-        self.create_subscription(JointState, 'wheel_states', self._on_wheel_states, STEP_QOS,
-                                 raw=True)
+        # The per-step inputs live on a node of their own (hidden: its name starts with '_'), which
+        # is in the executor only while this node is enabled: a disabled controller is not woken
+        # three times a step, it takes what has arrived every DRAIN_PERIOD (and at enable(true)).
+        # That node takes no command-line arguments (a __node remapping would rename it too);
+        # its topics are this node's, resolved with this node's remappings.
+        self._inputs = Node(f'_{name}_inputs', namespace=self.get_namespace(),
+                            context=self.context, use_global_arguments=False, enable_rosout=False,
+                            start_parameter_services=False)
+        self._in_executor = False
+        self._input_subscriptions = [
+            self._inputs.create_subscription(msg_type, self.resolve_topic_name(topic), callback,
+                                             STEP_QOS, raw=True)
+            for msg_type, topic, callback in (
+                (JointState, 'wheel_states', self._on_wheel_states),
+                (Odometry, 'odom', self._on_odom),
+                (MultiDOFJointTrajectory, 'reference', self._on_reference))]
+        self.create_timer(DRAIN_PERIOD, self._drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(DiagnosticArray, 'supervisor/handover', self._on_handover,
                                  LATCHED_QOS)
         if self._needs_path:
@@ -187,8 +201,26 @@ class ControllerNode(Node):
             return response
         self.enabled = request.data
         response.message = state
+        if self.enabled:
+            self._drain(force=True)  # the observer current, the newest step in
+            self.executor.add_node(self._inputs)  # from now on each message as it comes
+        else:
+            self.executor.remove_node(self._inputs)
+        self._in_executor = self.enabled
         self._answer()  # the pending step, if nobody has answered it yet
         return response
+
+    def _drain(self, force: bool = False) -> None:
+        """Disabled: take every input that has arrived, in order (the observer sees every
+        /wheel_states, the newest /odom and /reference are kept)."""
+        if self._in_executor and not force:
+            return
+        for subscription in self._input_subscriptions:
+            while True:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+                if taken is None:
+                    break
+                subscription.callback(taken[0])
 
     # --- the step --------------------------------------------------------------------------------
     def _answer(self) -> None:
@@ -208,6 +240,12 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         """Destroy the node and log how many commands it published (after the destruction, so
         that the line is printed even when a signal has already shut the context down)."""
+        if self._in_executor and self.executor is not None:
+            try:
+                self.executor.remove_node(self._inputs)
+            except Exception:  # noqa: BLE001 - an executor already shut down holds no node
+                pass
+        self._inputs.destroy_node()
         super().destroy_node()
         self.get_logger().info(f'{self.commands_published} torque commands published')
 
