@@ -9,7 +9,8 @@ default kind of Controller 1 and 2. The node:
 * declares ``kind``, the kind's own schema and the shared robot / limits / period parameters, and
   refuses an unknown kind (or, in the named executables, a kind that is not theirs);
 * feeds every ``wheel_states`` (wheel rates, torque applied over the last period) to the core's
-  disturbance observer -- enabled or not, as the offline runner does for every controller;
+  disturbance observer -- enabled or not (disabled, in batches), as the offline runner does for
+  every controller;
 * keeps the newest ``odom`` and the recent ``reference`` messages by stamp (the reference of
   step k+1 can come before the odom of step k); once it has the reference of the newest odom's
   stamp t_k, the observer has seen that stamp's ``wheel_states`` (only needed with disturbance
@@ -30,8 +31,11 @@ of step k, so before the plant can publish step k + 1. In lockstep that is never
 commands for one step. In real time the supervisor may lag behind the plant; the outgoing
 controller then answers the steps it gets until its ``enable(false)`` arrives.
 
-While disabled it keeps receiving, so on ``enable(true)`` it can answer at once: if the newest step
-is complete, handed to it and not yet answered by it, the node answers it in the service callback.
+While disabled it is not woken by its per-step inputs (they belong to a hidden node,
+``_<name>_inputs``, that is in the executor only while this node is enabled): it takes what has
+arrived every ``DRAIN_PERIOD`` (50 ms), feeding each ``wheel_states`` to the observer in order, and
+once more at ``enable(true)``, so it can answer at once: if the newest step is complete, handed to
+it and not yet answered by it, the node answers it in the service callback.
 That is what gives step 0 its command when the supervisor enables the initial controller after the
 plant has published the first step. No other controller can have answered a step handed to this
 one: each hand-over names one controller, so the node does not listen to ``wheel_torque_cmd``,
