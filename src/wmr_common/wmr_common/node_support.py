@@ -17,10 +17,10 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, ConfigError, Param,
                      load_parameter_files, validate)

@@ -122,7 +122,6 @@ class ControllerNode(Node):
         self._inputs = Node(f'_{name}_inputs', namespace=self.get_namespace(),
                             context=self.context, use_global_arguments=False, enable_rosout=False,
                             start_parameter_services=False)
-        self._in_executor = False
         self._input_subscriptions = [
             self._inputs.create_subscription(msg_type, self.resolve_topic_name(topic), callback,
                                              STEP_QOS, raw=True)
@@ -130,7 +129,8 @@ class ControllerNode(Node):
                 (JointState, 'wheel_states', self._on_wheel_states),
                 (Odometry, 'odom', self._on_odom),
                 (MultiDOFJointTrajectory, 'reference', self._on_reference))]
-        self.create_timer(DRAIN_PERIOD, self._drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(DRAIN_PERIOD, self._on_drain_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(DiagnosticArray, 'supervisor/handover', self._on_handover,
                                  LATCHED_QOS)
         if self._needs_path:
@@ -206,19 +206,20 @@ class ControllerNode(Node):
         self.enabled = request.data
         response.message = state
         if self.enabled:
-            self._drain(force=True)  # the observer current, the newest step in
+            self._take_inputs()  # the observer current, the newest step in
             self.executor.add_node(self._inputs)  # from now on each message as it comes
         else:
             self.executor.remove_node(self._inputs)
-        self._in_executor = self.enabled
         self._answer()  # the pending step, if nobody has answered it yet
         return response
 
-    def _drain(self, force: bool = False) -> None:
-        """Disabled: take every input that has arrived, in order (the observer sees every
-        /wheel_states, the newest /odom and /reference are kept)."""
-        if self._in_executor and not force:
-            return
+    def _on_drain_timer(self) -> None:
+        if not self.enabled:  # enabled, the inputs node is in the executor
+            self._take_inputs()
+
+    def _take_inputs(self) -> None:
+        """Take every input that has arrived, in order (the observer sees every /wheel_states,
+        the newest /odom and /reference are kept)."""
         for subscription in self._input_subscriptions:
             while True:
                 taken = subscription.handle.take_message(subscription.msg_type, True)
@@ -244,7 +245,7 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         """Destroy the node and log how many commands it published (after the destruction, so
         that the line is printed even when a signal has already shut the context down)."""
-        if self._in_executor and self.executor is not None:
+        if self.enabled and self.executor is not None:
             try:
                 self.executor.remove_node(self._inputs)
             except Exception:  # noqa: BLE001 - an executor already shut down holds no node

@@ -163,8 +163,9 @@ class PlantNode(Node):
             self._last_valid_step = self.step
         else:
             self.deadline_misses += 1
-            if self._late is not None and self._late[0] > self._last_valid_step:
-                # the newest command, though it answers an earlier step: newer than any held one
+            if self._late is not None:
+                # the newest command, though it answers an earlier step: newer than the one held
+                # (_on_command keeps only such)
                 self._last_valid_step, tau = self._late
             elif self.step - self._last_valid_step >= self._timeout_steps:
                 tau = (0.0, 0.0)
