@@ -142,8 +142,8 @@ def test_the_batches_of_a_worker_killed_mid_study_are_run_on_the_other(tmp_path,
         if '1/4 runs' in line:
             os.killpg(workers[0].pid, signal.SIGKILL)
             break
-    rest, _ = proc.communicate(timeout=600)
-    assert proc.returncode == 0, ''.join(lines)
+    rest, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, ''.join(lines) + err
     assert workers[0].poll() is not None  # it was killed while the study ran
     study = load_study(str(study_file))
     cfg = load_scenario('polyline', '1', str(config))

@@ -273,14 +273,15 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
         for scheme in study.schemes:
             scenarios[trajectory, scheme] = load_scenario(trajectory, scheme, config_dir)
     futures = {}
-    study_future = client.scatter(study, broadcast=True, hash=False)
+    # The study and the scenario travel with each task (a few kB), not scattered: scattered data
+    # has no recipe, so a worker lost with it could leave the tasks that need it forgotten
+    # (FutureCancelledError) instead of retried on another worker.
     for (trajectory, scheme), cfg in scenarios.items():
-        cfg_future = client.scatter(cfg, broadcast=True, hash=False)
         scalar = unsupported(cfg) is not None
         size, cost = (SCALAR_BATCH, SCALAR_COST) if scalar else (study.batch_size, 1)
         for lo, hi in batches(study.samples, size):
             key = f'wmr-batch-{trajectory}-{scheme}-{lo}-{hi}-{time.time_ns()}'
-            future = client.submit(run_batch, cfg_future, study_future, lo, hi, key=key,
+            future = client.submit(run_batch, cfg, study, lo, hi, key=key,
                                    retries=RETRIES, pure=False)
             futures[future] = (hi - lo, (hi - lo) * cost)
     progress = Progress(sum(n for n, _ in futures.values()),
