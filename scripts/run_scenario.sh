@@ -4,8 +4,8 @@
 # scripts/run_controller.sh), and waits for the scenario monitor's verdict (docs/nodes.md).
 #
 #   scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
-#                           [--realtime-factor F] [--params-file EXTRA.yaml ...] [--fault-grace S]
-#                           [--live-view]
+#                           [--realtime-factor F [--realtime-priority P]]
+#                           [--params-file EXTRA.yaml ...] [--fault-grace S] [--live-view]
 #
 # Writes DIR/scenario.yaml (this run's overrides), DIR/logs/<node>.log and, when the recorder is
 # installed, the bag DIR/bag. Exit status: 0 the monitor reported completion and every node exited
@@ -68,13 +68,18 @@ sys.exit(status)
 '
 
 USAGE="usage: scripts/run_scenario.sh --trajectory NAME --scheme NAME --out DIR
-                              [--realtime-factor F] [--params-file EXTRA.yaml ...] [--namespace NS]
+                              [--realtime-factor F [--realtime-priority P]]
+                              [--params-file EXTRA.yaml ...] [--namespace NS]
                               [--fault-grace S] [--live-view]
   --trajectory NAME      sparse | dense | polyline | circle | figure_eight (config/trajectory.yaml)
   --scheme NAME          the automaton config/supervisor_NAME.yaml: 1 the paper's hybrid automaton,
                          2 Controller 1 only, or another (python -m wmr_supervisor.schemes names)
   --out DIR              run directory: a new or empty directory
   --realtime-factor F    0 (default): lockstep; F > 0: the plant paces itself at F x wall time
+  --realtime-priority P  real time only: run the control loop (plant, trajectory generator,
+                         controllers, supervisor) under SCHED_FIFO priority P (1-98) and the
+                         listeners (recorder, monitor, live view) at P + 1 (chrt; needs root,
+                         CAP_SYS_NICE or an rtprio limit of P + 1)
   --params-file FILE     an extra ROS 2 parameter file given to every node (repeatable)
   --namespace NS         run the whole graph in namespace /NS (-r __ns:=/NS for every node), so
                          several robots can share one ROS domain
@@ -87,7 +92,7 @@ say() { echo "[run_scenario] $*"; }
 usage_error() { echo "[run_scenario] error: $*" >&2; echo "$USAGE" >&2; exit 2; }
 
 # --- arguments -------------------------------------------------------------------------------------
-trajectory='' scheme='' out='' rtf='' namespace='' extras=() live_view=0
+trajectory='' scheme='' out='' rtf='' rt_priority='' namespace='' extras=() live_view=0
 need_value() { [ "$2" -ge 2 ] || usage_error "$1 needs a value"; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -99,6 +104,8 @@ while [ $# -gt 0 ]; do
     --out=*) out="${1#*=}"; shift ;;
     --realtime-factor) need_value "$1" $#; rtf="$2"; shift 2 ;;
     --realtime-factor=*) rtf="${1#*=}"; shift ;;
+    --realtime-priority) need_value "$1" $#; rt_priority="$2"; shift 2 ;;
+    --realtime-priority=*) rt_priority="${1#*=}"; shift ;;
     --params-file) need_value "$1" $#; extras+=("$2"); shift 2 ;;
     --params-file=*) extras+=("${1#*=}"); shift ;;
     --namespace) need_value "$1" $#; namespace="$2"; shift 2 ;;
@@ -117,6 +124,16 @@ if [ -n "$rtf" ]; then
   [[ "$rtf" =~ ^[0-9]+([.][0-9]+)?$ ]] || usage_error "--realtime-factor must be a number >= 0 (got '$rtf')"
   awk -v f="$rtf" 'BEGIN { exit !(f <= 100) }' || usage_error "--realtime-factor must be <= 100 (got '$rtf')"
   [[ "$rtf" == *.* ]] || rtf="$rtf.0"  # a double for the parameter
+fi
+if [ -n "$rt_priority" ]; then
+  [[ "$rt_priority" =~ ^[0-9]+$ ]] && [ "$rt_priority" -ge 1 ] && [ "$rt_priority" -le 98 ] \
+    || usage_error "--realtime-priority must be a whole number from 1 to 98 (got '$rt_priority')"
+  awk -v f="${rtf:-0}" 'BEGIN { exit !(f > 0) }' \
+    || usage_error "--realtime-priority needs --realtime-factor F > 0 (in lockstep no step has a deadline)"
+  command -v chrt >/dev/null 2>&1 \
+    || { echo "[run_scenario] error: --realtime-priority needs chrt (util-linux), which is not installed" >&2; exit 2; }
+  chrt -f "$(( rt_priority + 1 ))" true 2>/dev/null \
+    || { echo "[run_scenario] error: --realtime-priority $rt_priority: SCHED_FIFO priority $(( rt_priority + 1 )) is not permitted here (run as root, give CAP_SYS_NICE, or raise the rtprio limit: ulimit -r)" >&2; exit 2; }
 fi
 namespace="${namespace#/}"; namespace="${namespace%/}"
 if [ -n "$namespace" ] && ! [[ "$namespace" =~ ^[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$ ]]; then
@@ -211,13 +228,27 @@ STARTED=()          # node names in start order
 STOPPING=0
 STOP_WALL=?
 
+# With --realtime-priority P the control loop runs under SCHED_FIFO P and the listeners at P + 1:
+# they take little CPU a step and only listen, and above the loop they never fall behind (a reader
+# whose history is full holds up its writers), so a loop that needs more CPU than the machine has
+# misses deadlines instead of starving the recorder (docs/architecture.md, "Time").
+scheduling() {  # scheduling NAME: the chrt prefix of node NAME, if any
+  [ -n "$rt_priority" ] || return 0
+  case "$1" in
+    recorder|scenario_monitor|live_view) echo chrt -f "$(( rt_priority + 1 ))" ;;
+    *) echo chrt -f "$rt_priority" ;;
+  esac
+}
+
 start() {  # start NAME SCRIPT [ARGS...]: SCRIPT ARGS PARAMS, output to logs/NAME.log
   local name="$1" script="$2"; shift 2
+  local prefix=()
+  read -r -a prefix <<< "$(scheduling "$name")"
   if [ "$name" = scenario_monitor ]; then
-    bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" \
+    "${prefix[@]+"${prefix[@]}"}" bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" \
       > >(trap '' INT TERM; exec tee "$LOGS/$name.log") 2>&1 &
   else
-    bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" > "$LOGS/$name.log" 2>&1 &
+    "${prefix[@]+"${prefix[@]}"}" bash "$SCRIPTS/$script" "$@" "${PARAMS[@]}" > "$LOGS/$name.log" 2>&1 &
   fi
   PID[$name]=$!
   STARTED+=("$name")
@@ -293,7 +324,7 @@ refusal() {  # the one-line message of a node that refused its parameters, or it
   grep -m1 -E '^\[[^]]*\] error: ' "$LOGS/$1.log" 2>/dev/null || tail -n 1 "$LOGS/$1.log" 2>/dev/null
 }
 
-say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }${namespace:+namespace /$namespace, }run directory $OUT"
+say "$trajectory, scheme $scheme, ${rtf:+realtime factor $rtf, }${rt_priority:+SCHED_FIFO $rt_priority (listeners $(( rt_priority + 1 ))), }${namespace:+namespace /$namespace, }run directory $OUT"
 wall_start=$(date +%s%N)
 
 use_recorder=0 no_recorder=''

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+import yaml
 from graph import Graph, write_parameter_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -259,6 +260,23 @@ def odom_sequence(bag) -> list[tuple]:
         out.append((o.header.stamp.sec * NS + o.header.stamp.nanosec, p.x, p.y, q.z, q.w,
                     tw.linear.x, tw.angular.z))
     return sorted(out)
+
+
+def bag_counts(bag: Path) -> dict:
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+
+
+def assert_recorded_every_step(run: ScenarioRun, but_last: int = 0):
+    """The bag is finalized and holds every /odom the plant published, stamps 0, T, 2T, ...
+    (``but_last``: up to that many of the last ones, published as the plant was stopped, may be
+    missing: docs/faults.md, "Limitations")."""
+    assert (run.bag / 'metadata.yaml').exists(), f'bag not finalized: {os.listdir(run.bag)}'
+    published = run.plant_summary()['odom']
+    recorded = bag_counts(run.bag)['/odom']
+    assert published - but_last <= recorded <= published, (recorded, published)
+    stamps = [row[0] for row in odom_sequence(run.bag)]
+    assert stamps == [k * 1_000_000 for k in range(recorded)]
 
 
 class Peer(Graph):

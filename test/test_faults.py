@@ -17,37 +17,19 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenario_process import (NS, Peer, ScenarioRun, alive, domain_id, expected_statuses,  # noqa: E402
-                              odom_sequence)
+from scenario_process import (NS, Peer, ScenarioRun, alive, assert_recorded_every_step,  # noqa: E402
+                              domain_id, expected_statuses, odom_sequence)
 
 pytestmark = pytest.mark.timeout(600)
 NODES = ('recorder', 'plant', 'trajectory_generator', 'position_controller', 'heading_controller',
          'scenario_monitor', 'supervisor')
 
 
-def bag_counts(bag: Path) -> dict:
-    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
-
-
 def finished(run: ScenarioRun, timeout: float = 300.0) -> ScenarioRun:
     run.wait(timeout)
     return run
-
-
-def assert_recorded_every_step(run: ScenarioRun, but_last: int = 0):
-    """The bag is finalized and holds every /odom the plant published, stamps 0, T, 2T, ...
-    (``but_last``: up to that many of the last ones, published as the plant was stopped, may be
-    missing: docs/faults.md, "Limitations")."""
-    assert (run.bag / 'metadata.yaml').exists(), f'bag not finalized: {os.listdir(run.bag)}'
-    published = run.plant_summary()['odom']
-    recorded = bag_counts(run.bag)['/odom']
-    assert published - but_last <= recorded <= published, (recorded, published)
-    stamps = [row[0] for row in odom_sequence(run.bag)]
-    assert stamps == [k * 1_000_000 for k in range(recorded)]
 
 
 class BusyLoad:

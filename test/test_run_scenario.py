@@ -12,6 +12,7 @@ while those modules are missing.
 import importlib.util
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -33,6 +34,8 @@ from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph import Graph, write_parameter_file  # noqa: E402
+from scenario_process import (ScenarioRun, assert_recorded_every_step, domain_id,  # noqa: E402
+                              expected_statuses)
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
@@ -76,6 +79,14 @@ def exit_statuses(output: str) -> dict:
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--params-file'),
      '--params-file needs a value'),
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{full}'), 'is not an empty directory'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-priority', '50'),
+     '--realtime-priority needs --realtime-factor F > 0'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', '0',
+      '--realtime-priority', '50'), '--realtime-priority needs --realtime-factor F > 0'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', '1',
+      '--realtime-priority', '99'), '--realtime-priority must be a whole number from 1 to 98'),
+    (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--realtime-factor', '1',
+      '--realtime-priority', 'high'), '--realtime-priority must be a whole number from 1 to 98'),
 ])
 def test_bad_arguments_are_refused_before_anything_starts(tmp_path, args, message):
     out = tmp_path / 'run'
@@ -87,6 +98,73 @@ def test_bad_arguments_are_refused_before_anything_starts(tmp_path, args, messag
     assert message in result.stderr
     assert 'usage: scripts/run_scenario.sh' in result.stderr
     assert not out.exists()
+
+
+def _fifo_permitted(priority: int) -> bool:
+    return shutil.which('chrt') is not None and subprocess.run(
+        ['chrt', '-f', str(priority), 'true'], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None or not _fifo_permitted(2),
+                    reason='needs setpriv, and SCHED_FIFO permitted here to take the permission away')
+def test_a_realtime_priority_the_process_may_not_have_is_refused_before_anything_starts(tmp_path):
+    """Without CAP_SYS_NICE (and with no rtprio limit) SCHED_FIFO is not permitted: one error
+    line naming the way out, exit 2, nothing started."""
+    out = tmp_path / 'run'
+    result = subprocess.run(
+        ['setpriv', '--inh-caps=-sys_nice', '--bounding-set=-sys_nice', 'bash', str(SCRIPT),
+         '--trajectory', 'dense', '--scheme', '1', '--out', str(out), '--realtime-factor', '1',
+         '--realtime-priority', '1'], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    if 'setpriv:' in result.stderr:
+        pytest.skip(f'setpriv cannot drop CAP_SYS_NICE here: {result.stderr.strip()}')
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert ('--realtime-priority 1: SCHED_FIFO priority 2 is not permitted here' in result.stderr
+            ), result.stderr
+    assert not out.exists()
+
+
+def _scheduling_of_session(session: int) -> dict[str, tuple[int, int]]:
+    """(policy, real-time priority) of each node process of the session, by node name, from
+    /proc/<pid>/stat (fields 41 and 40)."""
+    found = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f'/proc/{entry}/stat').read_text().rsplit(')', 1)[1].split()
+            argv = Path(f'/proc/{entry}/cmdline').read_bytes().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if int(stat[3]) != session or '/lib/wmr_' not in ' '.join(argv[:2]):
+            continue
+        names = [a.split(':=', 1)[1] for a in argv if a.startswith('__node:=')]
+        name = names[-1] if names else argv[1].rsplit('/', 1)[-1]
+        found[name] = (int(stat[38]), int(stat[37]))
+    return found
+
+
+@needs_graph
+@pytest.mark.skipif(not _fifo_permitted(12), reason='SCHED_FIFO is not permitted here')
+def test_realtime_priority_runs_the_loop_under_sched_fifo_and_the_listeners_above_it(tmp_path):
+    """--realtime-priority 11 in real time: the plant, generator, controllers and supervisor run
+    under SCHED_FIFO 11, the recorder and monitor under SCHED_FIFO 12 (as the kernel reports each
+    process); the run completes, every node exits 0 and every step is recorded."""
+    sched_fifo = 1
+    seen = {}
+    with ScenarioRun(tmp_path / 'run', domain_id(),
+                     args=('--realtime-factor', '0.5', '--realtime-priority', '11')) as run:
+        deadline = time.monotonic() + 120
+        while run.returncode is None and time.monotonic() < deadline and len(seen) < 7:
+            seen.update(_scheduling_of_session(run.pid))
+            time.sleep(0.2)
+        run.wait(300)
+    assert run.returncode == 0, run.report()
+    assert seen == {**{name: (sched_fifo, 11) for name in (
+        'plant', 'trajectory_generator', 'position_controller', 'heading_controller', 'supervisor')},
+        'recorder': (sched_fifo, 12), 'scenario_monitor': (sched_fifo, 12)}, seen
+    assert 'real time x0.5 (SCHED_FIFO 11)' in run.log('plant')
+    assert run.statuses() == expected_statuses(run.out / 'logs', run.statuses()), run.report()
+    assert_recorded_every_step(run)
 
 
 def test_help(tmp_path):

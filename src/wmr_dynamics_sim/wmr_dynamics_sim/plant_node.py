@@ -25,6 +25,7 @@ integrated, only counted by reason and logged (at most once a second per reason)
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
@@ -103,7 +104,8 @@ class PlantNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog, clock=self._steady)
 
-        mode = (f'real time x{self.config.realtime_factor:g}' if self._realtime else 'lockstep')
+        mode = (f'real time x{self.config.realtime_factor:g} ({scheduling()})' if self._realtime
+                else 'lockstep')
         self.get_logger().info(
             f'{mode}, T = {self.config.period:g} s ({self.config.substeps} RK4 substeps), '
             f'initial pose ({self.state[0]:g}, {self.state[1]:g}, {self.state[2]:g})')
@@ -274,6 +276,18 @@ class PlantNode(Node):
 def _log_summary(node: PlantNode) -> int:
     print(f'[plant] {node.summary()}', file=sys.stderr, flush=True)
     return 0
+
+
+def scheduling() -> str:
+    """This process's scheduling policy and priority as the kernel has them (``SCHED_FIFO 50``;
+    ``chrt -f 50 ros2 run ...`` or ``run_scenario.sh --realtime-priority 50`` sets it)."""
+    policy = os.sched_getscheduler(0)
+    names = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR',
+             os.SCHED_BATCH: 'SCHED_BATCH', os.SCHED_IDLE: 'SCHED_IDLE'}
+    name = names.get(policy, f'policy {policy}')
+    if policy in (os.SCHED_FIFO, os.SCHED_RR):
+        return f'{name} {os.sched_getparam(0).sched_priority}'
+    return name
 
 
 def main(args=None):
