@@ -12,9 +12,10 @@ Prints, side by side:
 - the ratios of the graph to both floors;
 - the middleware deliveries per step (one subscription callback each): for every topic published
   once per step, the number of subscriptions on it while the multi-process graph runs;
-- real time (``--realtime-factor`` 1 and 0.5, multi-process, recorded): steps, deadline misses and
-  command timeouts from the plant's summary, and the differences of the bag's figures from the
-  lockstep bag's.
+- real time (``--realtime-factor`` 1 and 0.5, multi-process, recorded), each factor with the
+  default scheduling and, where SCHED_FIFO is permitted, with ``--realtime-priority`` 50: steps,
+  deadline misses and command timeouts from the plant's summary, and the differences of the bag's
+  figures from the lockstep bag's.
 
 ``--live-view N`` measures instead the cost of the live view alone: N pairs of lockstep runs, each
 pair one without and one with ``run_scenario.sh --live-view`` and a Foxglove client subscribed to
@@ -171,7 +172,8 @@ class NodeCpu:
 
 
 def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False,
-              live_view: bool = False, trajectory: str = 'dense', params: tuple = ()):
+              live_view: bool = False, trajectory: str = 'dense', params: tuple = (),
+              priority: int = 0):
     """One recorded multi-process run; (plant summary figures, deliveries per topic or None).
     With ``live_view``, also the live view (on any free port) and a client reading everything."""
     command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', trajectory,
@@ -180,6 +182,8 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
         command += ['--params-file', file]
     if realtime_factor:
         command += ['--realtime-factor', f'{realtime_factor:g}']
+    if priority:
+        command += ['--realtime-priority', str(priority)]
     if live_view:
         params = out.rstrip('/') + '.live_view.yaml'
         with open(params, 'w', encoding='utf-8') as f:
@@ -218,6 +222,15 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
             'deadline_misses': misses, 'exit_status': status,
             'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received,
             'live_view_cpu_s': viewer_cpu}, deliveries
+
+
+def fifo_permitted(priority: int) -> bool:
+    """Whether this process may run a program under SCHED_FIFO ``priority`` (chrt)."""
+    try:
+        return subprocess.run(['chrt', '-f', str(priority), 'true'],
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
 
 
 def _cpu_seconds(log: str):
@@ -301,6 +314,9 @@ def main(argv=None) -> int:
     parser.add_argument('--floor-steps', type=int, default=5000)
     parser.add_argument('--realtime-factors', default='1,0.5', metavar='F,F',
                         help='the real-time runs, as realtime_factor values (empty: none)')
+    parser.add_argument('--realtime-priority', type=int, default=50, metavar='P',
+                        help='also run each real-time factor with run_scenario.sh '
+                        '--realtime-priority P, where SCHED_FIFO is permitted (0: not)')
     parser.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
     parser.add_argument('--live-view', type=int, default=0, metavar='PAIRS',
                         help='instead: the live view\'s cost, over PAIRS pairs of runs without and '
@@ -344,10 +360,18 @@ def main(argv=None) -> int:
         if factors:
             base = bag_figures(os.path.join(work, 'multi', 'bag'), config_dir)
         f['realtime'] = []
-        for factor in factors:
-            out = os.path.join(work, f'realtime-{factor:g}')
-            run, _ = graph_run(root, out, realtime_factor=factor)
+        priorities = [0]
+        if args.realtime_priority and factors:
+            if fifo_permitted(args.realtime_priority + 1):
+                priorities.append(args.realtime_priority)
+            else:
+                print(f'[benchmark] SCHED_FIFO {args.realtime_priority + 1} is not permitted here: '
+                      'real time with the default scheduling only', flush=True)
+        for factor, priority in ((x, p) for x in factors for p in priorities):
+            out = os.path.join(work, f'realtime-{factor:g}-{priority}')
+            run, _ = graph_run(root, out, realtime_factor=factor, priority=priority)
             run['realtime_factor'] = factor
+            run['realtime_priority'] = priority
             run['steps_per_wall_s'] = factor * 1e3 / period_ms
             try:
                 figures = bag_figures(os.path.join(out, 'bag'), config_dir)
@@ -383,8 +407,10 @@ def main(argv=None) -> int:
           f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
     for rt in f['realtime']:
         diffs = rt['figure_differences']
+        scheduling = (f"SCHED_FIFO {rt['realtime_priority']}" if rt['realtime_priority']
+                      else 'default scheduling')
         print(f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
-              f"second): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
+              f"second, {scheduling}): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
               f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
               f"command timeouts, completed {rt['completed']} ({rt['verdict']}); differences from "
               "lockstep: " + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None)

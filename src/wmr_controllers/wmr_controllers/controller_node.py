@@ -33,7 +33,8 @@ controller then answers the steps it gets until its ``enable(false)`` arrives.
 
 While disabled it is not woken by its per-step inputs (they belong to a hidden node,
 ``_<name>_inputs``, that is in the executor only while this node is enabled): it takes what has
-arrived every ``DRAIN_PERIOD`` (50 ms), feeding each ``wheel_states`` to the observer in order, and
+arrived every ``DRAIN_PERIOD`` (10 ms: short bursts, which in real time do not hold up the
+loop), feeding each ``wheel_states`` to the observer in order, and
 once more at ``enable(true)``, so it can answer at once: if the newest step is complete, handed to
 it and not yet answered by it, the node answers it in the service callback.
 That is what gives step 0 its command when the supervisor enables the initial controller after the
@@ -64,7 +65,8 @@ from wmr_common.shared import SHARED
 from .controllers import controller_schema, controller_values, kinds, make_controller
 
 _NO_STAMP = -1
-DRAIN_PERIOD = 0.05  # s (wall) between two takes of a disabled controller's inputs
+DRAIN_PERIOD = 0.01  # s (wall) between two takes of a disabled controller's inputs (at 50 ms,
+# its burst of observer updates held up the real-time loop at every take)
 _HANDOVERS_KEPT = 64  # recent supervisor/handover stamps (and whether they name this node)
 _REFERENCES_KEPT = 8  # recent references (the newest may be a step ahead of the newest odom)
 
