@@ -209,16 +209,24 @@ class Scripted(Node):
         self.state.publish(DiagnosticArray(header=_header(t), status=[DiagnosticStatus(
             level=level, name='supervisor', message=mode, values=values)]))
         if progress is not None:
-            ref = MultiDOFJointTrajectory(header=_header(t))
-            point = MultiDOFJointTrajectoryPoint()
-            point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(progress * NS), NS)
-            ref.points = [point]
-            self.reference.publish(ref)
+            self.reference.publish(_reference(t, progress))
         if x is not None:
-            odom = Odometry(header=_header(t))
-            odom.pose.pose.position.x = x
-            odom.pose.pose.orientation.w = 1.0
-            self.odom.publish(odom)
+            self.odom.publish(_odom(t, x))
+
+
+def _reference(t, progress) -> MultiDOFJointTrajectory:
+    ref = MultiDOFJointTrajectory(header=_header(t))
+    point = MultiDOFJointTrajectoryPoint()
+    point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(progress * NS), NS)
+    ref.points = [point]
+    return ref
+
+
+def _odom(t, x) -> Odometry:
+    odom = Odometry(header=_header(t))
+    odom.pose.pose.position.x = x
+    odom.pose.pose.orientation.w = 1.0
+    return odom
 
 
 def _header(t):
@@ -273,6 +281,50 @@ def test_monitor_judges_each_step_in_order_when_the_history_comes_in_bursts(tmp_
         graph.spin_for(0.3)
         for k in range(len(xs)):
             s.step(1.0 + 0.1 * k, progress=1.0)
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_COMPLETE
+    assert '[monitor] complete at t=1.1 s' in capsys.readouterr().out
+
+
+def test_monitor_watching_before_the_end_judges_the_steps_that_came_before_the_end_event(
+        tmp_path, capsys):
+    """Within WATCH_LEAD of the end the monitor subscribes to /odom and /reference (no history).
+    Steps from the end on that arrive before the end event itself are judged once it comes: the
+    run completes at the first of them with P_c at the goal."""
+    graph, s, monitor = monitor_graph(tmp_path)
+    d = 0.01
+    with graph:
+        s.step(0.0)  # t - held = 0 >= duration - WATCH_LEAD: watched from now on
+        graph.spin_for(0.5)
+        s.step(0.9, progress=0.9, x=1.0 - d)   # at the goal, but the reference has not ended
+        s.step(1.0, progress=1.0, x=0.5)
+        s.step(1.1, progress=1.0, x=1.0 - d)   # ended, at the goal: complete here
+        s.step(1.2, progress=1.0, x=1.0 - d)
+        graph.spin_for(0.5)
+        assert monitor.verdict is None  # the end event has not come: nothing judged yet
+        s.event(1.0, 'end')
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_COMPLETE
+    assert '[monitor] complete at t=1.1 s' in capsys.readouterr().out
+
+
+def test_monitor_subscribed_after_the_end_step_takes_the_history(tmp_path, capsys):
+    """Steps 1.0 and 1.1 (the end, and P_c at the goal) are published before the monitor starts
+    watching, so its subscription without history first sees step 1.3: once the end event says
+    the end was step 1.0, it subscribes again with the history and judges 1.0, 1.1, ... in order."""
+    graph, s, monitor = monitor_graph(tmp_path)
+    d = 0.01
+    with graph:
+        for t, x in ((1.0, 0.5), (1.1, 1.0 - d)):
+            s.reference.publish(_reference(t, 1.0))
+            s.odom.publish(_odom(t, x))
+        graph.spin_for(0.3)
+        s.step(1.2, progress=1.0, x=0.5)  # its state starts the watch, after its odom went out
+        graph.spin_for(0.5)
+        s.step(1.3, progress=1.0, x=0.5)
+        graph.spin_for(0.5)
+        assert monitor.verdict is None
+        s.event(1.0, 'end')
         graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
     assert monitor.verdict == EXIT_COMPLETE
     assert '[monitor] complete at t=1.1 s' in capsys.readouterr().out

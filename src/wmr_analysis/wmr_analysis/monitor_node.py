@@ -3,8 +3,16 @@ that says how the run ended (scripts/run_scenario.sh waits for it).
 
 It reads the goal and the trajectory's duration from ``/reference_path`` (the last pose and its
 stamp), the time, the mode, the switches and faults from ``/supervisor/state``, the time held from
-the ``hold``/``release`` events, and, once the ``end`` event has come, the progress from
-``/reference`` (``time_from_start``) and P_c from ``/odom`` (P_o + d (cos yaw, sin yaw)).
+the ``hold``/``release`` events, and, from the ``end`` event on, the progress from ``/reference``
+(``time_from_start``) and P_c from ``/odom`` (P_o + d (cos yaw, sin yaw)).
+
+It subscribes to ``/odom`` and ``/reference`` (volatile: no history) ``WATCH_LEAD`` of simulated
+time before the end can come (the progress is at most t - time held), so that each step from the
+``end`` on reaches it as it is published. If either subscription's first message came after the
+``end`` step (subscribed too late to have seen it), it subscribes again with the history
+(transient local), as it does when the ``end`` event comes first. Subscribing with the history at
+the end made every writer send its last 1000 messages at once, which in real time held up the loop
+for tens of steps.
 
 Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
 
@@ -22,6 +30,8 @@ After a verdict it prints one ``[monitor]`` line, shuts its context down and exi
 """
 from __future__ import annotations
 
+import collections
+import functools
 import math
 import sys
 import time
@@ -30,6 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_path,
@@ -51,6 +62,11 @@ NS = 1_000_000_000
 ERROR_LEVEL = DiagnosticStatus.ERROR[0]
 # Unmatched /odom and /reference messages kept before the older ones are dropped.
 MAX_PENDING = 4000
+# Simulated time before the end can come at which /odom and /reference are subscribed [s].
+WATCH_LEAD = 2.0
+# /odom and /reference from the moment of subscription on (no history)
+_WATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_QOS.depth,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 MONITOR_SCHEMA = (
     Param('wall_timeout', DOUBLE, 600.0, 'wall time without a new simulation step after which '
@@ -115,6 +131,11 @@ class ScenarioMonitorNode(Node):
         self._pending_reference = {}  # stamp [ns] -> progress of a /reference without its /odom
         self._started = False
         self._watching = False        # /odom and /reference subscribed
+        self._durable = False         # ... with their history (transient local)
+        self._end_ns = None           # stamp of the end event [ns]
+        self._first_ns = {}           # topic -> stamp of its first message, volatile subscription
+        self._covered = False         # every step from the end on is coming: judge them
+        self._unjudged = collections.deque(maxlen=MAX_PENDING)  # (ns, progress, P_c) until then
 
         self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_subscription(DiagnosticArray, 'reference_events', self._on_events, LATCHED_QOS)
@@ -170,11 +191,52 @@ class ScenarioMonitorNode(Node):
             elif kind == 'release' and self._hold_start_ns is not None:
                 self._held_ns += ns - self._hold_start_ns
                 self._hold_start_ns = None
-            elif kind == 'end' and not self._watching:
-                self._watching = True
-                self.create_subscription(MultiDOFJointTrajectory, 'reference',
-                                         self._on_reference, STEP_QOS, raw=True)
-                self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
+            elif kind == 'end' and self._end_ns is None:
+                self._end_ns = ns
+                if not self._watching:
+                    self._watch(durable=True)
+                self._check_coverage()
+
+    def _watch(self, durable: bool):
+        """Subscribe to /odom and /reference: with their history (``durable``) or from now on."""
+        self._watching, self._durable = True, durable
+        qos = STEP_QOS if durable else _WATCH_QOS
+        self.create_subscription(MultiDOFJointTrajectory, 'reference',
+                                 functools.partial(self._on_reference, durable=durable), qos,
+                                 raw=True)
+        self.create_subscription(Odometry, 'odom', functools.partial(self._on_odom, durable=durable),
+                                 qos, raw=True)
+
+    def _check_coverage(self):
+        """Once the end has come: judge if every step from it on is coming (subscribed with the
+        history, or both volatile subscriptions began at or before the end step); subscribe with
+        the history if one began after it."""
+        if self._covered or self._end_ns is None:
+            return
+        if self._durable:
+            self._covered = True
+            return
+        if len(self._first_ns) < 2:
+            return  # a first message still to come
+        self._covered = True
+        if max(self._first_ns.values()) <= self._end_ns:
+            for step in [u for u in self._unjudged if u[0] >= self._end_ns]:
+                self._judge(*step)  # the steps from the end on that came before the end event
+        else:
+            self._pending_odom.clear()
+            self._pending_reference.clear()
+            self._watch(durable=True)  # the volatile ones' messages are ignored from now on
+        self._unjudged.clear()
+
+    def _first(self, topic: str, ns: int, durable: bool) -> bool:
+        """Whether a message of ``topic`` stamped ``ns`` is for judging (not from a volatile
+        subscription since replaced); notes the first of each volatile one."""
+        if durable != self._durable:
+            return False
+        if not durable and topic not in self._first_ns:
+            self._first_ns[topic] = ns
+            self._check_coverage()
+        return True
 
     def _on_supervisor(self, msg: DiagnosticArray):
         found = supervisor_status(msg)
@@ -192,6 +254,9 @@ class ScenarioMonitorNode(Node):
         if level >= ERROR_LEVEL:
             self._decide(EXIT_FAULT, f'supervisor fault at t={t:.9g} s: {message}')
         self._check_hold(t)
+        if (not self._watching and self.duration is not None
+                and t - self.held >= self.duration - WATCH_LEAD):
+            self._watch(durable=False)
 
     def _check_hold(self, t: float):
         """A hold longer than the settle time ends the run: the reference is frozen, so the
@@ -204,20 +269,24 @@ class ScenarioMonitorNode(Node):
                          f't={start:.9g} s, {t - start:.3f} s at t={t:.9g} s, longer than the '
                          f'settle time {self._scenario.settle_time:g} s (the turn does not finish)')
 
-    def _on_reference(self, data: bytes):
+    def _on_reference(self, data: bytes, durable: bool = True):
         try:
             progress = reference_progress_ns(data) * 1e-9
         except CodecError:
             return
         ns = leading_stamp_ns(data)
+        if not self._first('reference', ns, durable):
+            return
         centre = self._pending_odom.pop(ns, None)
         if centre is None:
             self._pending_reference[ns] = progress
         else:
             self._judge(ns, progress, centre)
 
-    def _on_odom(self, data: bytes):
+    def _on_odom(self, data: bytes, durable: bool = True):
         ns = leading_stamp_ns(data)
+        if not self._first('odom', ns, durable):
+            return
         self._advance_time(ns * 1e-9)
         centre = decode_odom(data).centre_of_mass(self._d)
         progress = self._pending_reference.pop(ns, None)
@@ -244,6 +313,9 @@ class ScenarioMonitorNode(Node):
         """Judge step ``ns`` by its /odom (P_c = ``centre``) and /reference (``progress``). Each topic
         arrives in order, so the steps are judged in order, also when the history since the end
         arrives in bursts."""
+        if not self._covered:  # not yet known to see every step from the end on: judged then
+            self._unjudged.append((ns, progress, centre))
+            return
         self.progress, self._ref_ns = progress, ns
         if len(self._pending_odom) + len(self._pending_reference) > MAX_PENDING:
             self._pending_odom = {k: v for k, v in self._pending_odom.items() if k > ns}
