@@ -288,14 +288,17 @@ def test_monitor_judges_each_step_in_order_when_the_history_comes_in_bursts(tmp_
 
 def test_monitor_watching_before_the_end_judges_the_steps_that_came_before_the_end_event(
         tmp_path, capsys):
-    """Within WATCH_LEAD of the end the monitor subscribes to /odom and /reference (no history).
+    """Within WATCH_LEAD (0.5 s) of the end the monitor subscribes to /odom and /reference (no
+    history).
     Steps from the end on that arrive before the end event itself are judged once it comes: the
     run completes at the first of them with P_c at the goal."""
     graph, s, monitor = monitor_graph(tmp_path)
     d = 0.01
     with graph:
-        s.step(0.0)  # t - held = 0 >= duration - WATCH_LEAD: watched from now on
-        graph.spin_for(0.5)
+        s.step(0.6)  # t - held >= duration - WATCH_LEAD (1 - 0.5 s): watched from now on
+        graph.spin_until(lambda: s.odom.get_subscription_count() > 0
+                         and s.reference.get_subscription_count() > 0, 5.0, 'the watch')
+        graph.spin_for(0.3)
         s.step(0.9, progress=0.9, x=1.0 - d)   # at the goal, but the reference has not ended
         s.step(1.0, progress=1.0, x=0.5)
         s.step(1.1, progress=1.0, x=1.0 - d)   # ended, at the goal: complete here

@@ -63,7 +63,7 @@ ERROR_LEVEL = DiagnosticStatus.ERROR[0]
 # Unmatched /odom and /reference messages kept before the older ones are dropped.
 MAX_PENDING = 4000
 # Simulated time before the end can come at which /odom and /reference are subscribed [s].
-WATCH_LEAD = 2.0
+WATCH_LEAD = 0.5  # (from then on the monitor takes /odom and /reference every step)
 # /odom and /reference from the moment of subscription on (no history)
 _WATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_QOS.depth,
                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
