@@ -2,7 +2,7 @@
 # The graph's speed: lockstep step time against one middleware round trip (ping-pong) and bare rclpy
 # publish/subscribe in the same topology, deliveries per step, and real time; in one run
 # (multi-process and single-process; docs/results.md, "Performance").
-#   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--json FILE]
+#   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--realtime-priority P] [--json FILE]
 #   scripts/benchmark.sh --live-view PAIRS [--json FILE]   (the live view's cost on the step time)
 #   scripts/benchmark.sh --batch [--json FILE]: the batch runner against the offline runner
 #   (wmr_robustness.bench_batch)
