@@ -12,6 +12,5 @@
       y: 0.0
       yaw: 0.0
     realtime_factor: 0.0       # 0: lockstep; > 0: paced against the wall clock at this factor
-    realtime_start_delay: 0.5  # s of wall time from step 0's command to the first real-time step
     command_timeout: 0.1       # s of simulated time without a valid command before zero torque (real time)
     lockstep_timeout: 5.0      # s of wall time a lockstep step waits for its inputs before zero torque

@@ -11,8 +11,8 @@ time before the end can come (the progress is at most t - time held), so that ea
 ``end`` on reaches it as it is published. If either subscription's first message came after the
 ``end`` step (subscribed too late to have seen it), it subscribes again with the history
 (transient local), as it does when the ``end`` event comes first. Subscribing with the history at
-the end made every writer send its last 1000 messages at once, which in real time held up the loop
-for tens of steps.
+the end made two writers send their last 1000 messages each at once; in real time at 500 steps per
+wall second, 14-31 deadlines around the end event were missed.
 
 Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
 

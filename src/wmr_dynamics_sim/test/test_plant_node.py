@@ -356,29 +356,6 @@ def test_real_time_applies_the_newest_late_command(tmp_path):
     assert plant.command_timeouts == 0
 
 
-@pytest.mark.parametrize('delay', [0.0, 0.6])
-def test_real_time_starts_realtime_start_delay_after_the_first_command(tmp_path, delay):
-    """Real time at 1x: step 0's command is answered at once, but the plant integrates step 0
-    (publishes t = T) only ``realtime_start_delay`` of wall time later; from then on no faster
-    than a step every T of wall time."""
-    import time
-    answered, published = {}, {}
-
-    def timed(step, stamp):
-        published.setdefault(step, time.monotonic())
-        answered.setdefault(step, time.monotonic())
-        return good(step, stamp)
-
-    steps = 200
-    plant, seen = run(tmp_path, timed, steps, timeout=20.0, realtime_factor=1.0,
-                      realtime_start_delay=delay)
-    first = published[1] - answered[0]
-    assert delay <= first < delay + 1.0, first  # (the bound above: a busy machine's slack)
-    pace = (published[steps - 1] - published[1]) / (steps - 2)
-    assert pace > 0.99 * PERIOD, pace  # never ahead of the wall clock
-    assert plant.command_timeouts == 0
-
-
 def test_bad_parameters_are_refused_before_anything_runs(tmp_path):
     with pytest.raises(ConfigError, match='physics_substep'):
         graph = Graph(tmp_path, overrides={'plant': {'physics_substep': 0.003}})

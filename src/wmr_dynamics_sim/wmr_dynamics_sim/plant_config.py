@@ -27,10 +27,6 @@ PLANT_SCHEMA = (
     Param('realtime_factor', DOUBLE, 0.0, '0: lockstep (advance when the step\'s command and '
           'supervisor state have arrived); > 0: pace simulated time at this multiple of wall time',
           '', low=0.0, high=100.0),
-    Param('realtime_start_delay', DOUBLE, 0.5, 'real time: wall time the plant waits once step '
-          "0's command has come, before it integrates step 0 and starts its wall timer (the "
-          "endpoints the supervisor's start-up creates are discovered meanwhile)", 's', low=0.0,
-          high=60.0),
     Param('command_timeout', DOUBLE, 0.1, 'real time: simulated time without a valid command after '
           'which zero torque is applied', 's', low=0.0, low_open=True),
     Param('lockstep_timeout', DOUBLE, 5.0, 'lockstep: wall time a step waits for its command and '
@@ -46,7 +42,6 @@ class PlantConfig:
     substeps: int
     initial: np.ndarray
     realtime_factor: float
-    realtime_start_delay: float
     command_timeout: float
     lockstep_timeout: float
 
@@ -63,8 +58,7 @@ class PlantConfig:
                             values['friction.viscous'], values['friction.coulomb_smoothing'])
         return cls(RobotParams.from_values(values), friction, period, substeps,
                    initial_state(values['initial.x'], values['initial.y'], values['initial.yaw']),
-                   values['realtime_factor'], values['realtime_start_delay'],
-                   values['command_timeout'], values['lockstep_timeout'])
+                   values['realtime_factor'], values['command_timeout'], values['lockstep_timeout'])
 
     def integrator(self) -> Integrator:
         return Integrator(Model(self.robot, self.friction), self.period, self.substeps)

@@ -91,8 +91,6 @@ class PlantNode(Node):
         self._late = None             # real time: (step, tau) of the newest command that came late
         self._invalid_logged = dict.fromkeys(INVALID_REASONS, -math.inf)
         self._rt_timer = None
-        self._rt_start = None            # the one-shot timer of realtime_start_delay
-        self._realtime_starting = False  # step 0's command has come (real time)
         self._created = time.monotonic()
         self._waiting_said = False
 
@@ -154,25 +152,7 @@ class PlantNode(Node):
             self._step_and_publish(*self._command)
 
     def _start_realtime(self):
-        """After ``realtime_start_delay`` of wall time, integrate the first step and pace the
-        following ones on a wall timer. The delay lets the graph settle: the supervisor creates
-        its publishers at the end of its start-up, just before step 0's command can come, and
-        every other node discovers and matches them (the recorder subscribes, with the history)
-        within the next few hundred milliseconds; paced from the first command, those steps
-        missed their deadlines (at 500 steps per wall second, about 50 of them)."""
-        if self._realtime_starting:
-            return
-        self._realtime_starting = True
-        delay = self.config.realtime_start_delay
-        if delay > 0.0:
-            self._rt_start = self.create_timer(delay, self._begin_realtime, clock=self._steady)
-        else:
-            self._begin_realtime()
-
-    def _begin_realtime(self):
-        if self._rt_start is not None:
-            self.destroy_timer(self._rt_start)  # one shot
-            self._rt_start = None
+        """Integrate the first step and pace the following ones on a wall timer."""
         tau = self._command if self._command is not None else (0.0, 0.0)
         self._last_valid_step = 0
         self._step_and_publish(*tau)
@@ -197,7 +177,7 @@ class PlantNode(Node):
         self._step_and_publish(*tau)
 
     def _on_watchdog(self):
-        if self._realtime_starting:
+        if self._rt_timer is not None:
             return
         if self._wait_start is None:  # the first step: wait for the graph to be there
             missing = [what for what, sub in (
