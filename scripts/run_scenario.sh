@@ -22,8 +22,8 @@ signal.signal(signal.SIGINT, signal.SIG_DFL)
 os.execvp("bash", ["bash"] + sys.argv[1:])' "${BASH_SOURCE[0]}" "$@"
 fi
 SCRIPTS="$ROOT/scripts"
-STOP_TIMEOUT=5         # s the plant, the supervisor, then the other nodes together, are given to exit after SIGINT,
-                       # then SIGKILL (a node stops within 0.1 s of SIGINT, node_support.SPIN_SLICE, and
+STOP_TIMEOUT=5         # s the plant, the supervisor, then the other nodes together, are given to exit after SIGTERM,
+                       # then SIGKILL (a node stops within 0.1 s of SIGTERM, node_support.SPIN_SLICE, and
                        # shuts down in about 0.3 s; several seconds on a heavily loaded machine)
 RECORDER_STOP_TIMEOUT=10  # s the recorder, last, is given to write what it still holds and close
                           # the bag
@@ -264,10 +264,13 @@ collect() {  # collect NAME: wait for its exit status (once)
   fi
 }
 
-stop_group() {  # stop_group TIMEOUT NAME...: SIGINT to each, wait up to TIMEOUT s, then SIGKILL
+# A node is stopped with SIGTERM, which it treats as it treats SIGINT (node_support.StopRequest); a
+# process still importing its modules (stopped because another node refused its parameters) ends on
+# it at once and silently, where SIGINT would print a KeyboardInterrupt traceback.
+stop_group() {  # stop_group TIMEOUT NAME...: SIGTERM to each, wait up to TIMEOUT s, then SIGKILL
   local name deadline timeout="$1"
   shift
-  for name in "$@"; do running "$name" && kill -INT "${PID[$name]}" 2>/dev/null; done
+  for name in "$@"; do running "$name" && kill -TERM "${PID[$name]}" 2>/dev/null; done
   deadline=$(( $(date +%s%N) + timeout * 1000000000 ))
   for name in "$@"; do
     [ -n "${PID[$name]:-}" ] || continue
@@ -275,7 +278,7 @@ stop_group() {  # stop_group TIMEOUT NAME...: SIGINT to each, wait up to TIMEOUT
     if running "$name"; then
       kill -KILL "${PID[$name]}" 2>/dev/null
       KILLED[$name]=$timeout
-      echo "[run_scenario] $name did not exit within ${timeout} s of SIGINT: killed" >&2
+      echo "[run_scenario] $name did not exit within ${timeout} s of SIGTERM: killed" >&2
     fi
     collect "$name"
   done
@@ -471,7 +474,7 @@ if [ "$complete" = 1 ] && [ "$failed" = 0 ] && [ "$refused" = 0 ]; then
   [ "$use_recorder" = 1 ] && where+=", bag $OUT/bag"
   say "complete in $wall s of wall time (the graph stopped in ${STOP_WALL} s); $where"
   for name in "${slow[@]+"${slow[@]}"}"; do
-    say "note: $name was slow to stop after the run had completed (killed after ${KILLED[$name]} s of SIGINT); the verdict and the bag stand"
+    say "note: $name was slow to stop after the run had completed (killed after ${KILLED[$name]} s of SIGTERM); the verdict and the bag stand"
   done
   exit 0
 fi

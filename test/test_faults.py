@@ -311,6 +311,22 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
 
 
 # --- SIGINT to the script ----------------------------------------------------------------------------
+@pytest.mark.parametrize('delay', [0.05, 0.3, 0.8])
+def test_a_node_stopped_with_sigterm_while_it_starts_ends_without_a_traceback(tmp_path, delay):
+    """run_scenario.sh stops its nodes with SIGTERM: a node process still starting (importing its
+    modules, as when another node has just refused its parameters) ends at once and prints nothing
+    -- no KeyboardInterrupt traceback -- and one already spinning stops cleanly (status 0)."""
+    from scenario_process import ROOT, ros_env
+    process = subprocess.Popen(['bash', str(ROOT / 'scripts' / 'run_plant.sh')],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=ros_env(domain_id()), start_new_session=True)
+    time.sleep(delay)
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=30)
+    assert process.returncode in (0, -signal.SIGTERM), (process.returncode, out, err)
+    assert 'Traceback' not in out + err, out + err
+
+
 def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path):
     """SIGINT to run_scenario.sh at t = 0.5 s: it signals the plant, then the other nodes, then the
     recorder; each exits within 5 s of its signal with status 0 (the monitor: 5, no verdict), and
