@@ -19,8 +19,9 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenario_process import (NS, Peer, ScenarioRun, alive, assert_recorded_every_step,  # noqa: E402
-                              domain_id, expected_statuses, odom_sequence)
+from scenario_process import (NS, ROOT, Peer, ScenarioRun, alive,  # noqa: E402
+                              assert_recorded_every_step, domain_id, expected_statuses,
+                              odom_sequence, ros_env)
 
 pytestmark = pytest.mark.timeout(600)
 NODES = ('recorder', 'plant', 'trajectory_generator', 'position_controller', 'heading_controller',
@@ -316,7 +317,6 @@ def test_a_node_stopped_with_sigterm_while_it_starts_ends_without_a_traceback(tm
     """run_scenario.sh stops its nodes with SIGTERM: a node process still starting (importing its
     modules, as when another node has just refused its parameters) ends at once and prints nothing
     -- no KeyboardInterrupt traceback -- and one already spinning stops cleanly (status 0)."""
-    from scenario_process import ROOT, ros_env
     process = subprocess.Popen(['bash', str(ROOT / 'scripts' / 'run_plant.sh')],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env=ros_env(domain_id()), start_new_session=True)

@@ -28,6 +28,7 @@ from nav_msgs.msg import Odometry, Path as PathMsg
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from wmr_analysis.benchmark import fifo_permitted
 from wmr_analysis.monitor_node import (EXIT_COMPLETE, EXIT_FAULT, EXIT_NOT_SETTLED,
                                        EXIT_WALL_TIMEOUT, ScenarioMonitorNode)
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
@@ -35,7 +36,7 @@ from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph import Graph, write_parameter_file  # noqa: E402
 from scenario_process import (ScenarioRun, assert_recorded_every_step, domain_id,  # noqa: E402
-                              expected_statuses)
+                              expected_statuses, odom_sequence)
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
@@ -100,12 +101,7 @@ def test_bad_arguments_are_refused_before_anything_starts(tmp_path, args, messag
     assert not out.exists()
 
 
-def _fifo_permitted(priority: int) -> bool:
-    return shutil.which('chrt') is not None and subprocess.run(
-        ['chrt', '-f', str(priority), 'true'], capture_output=True).returncode == 0
-
-
-@pytest.mark.skipif(shutil.which('setpriv') is None or not _fifo_permitted(2),
+@pytest.mark.skipif(shutil.which('setpriv') is None or not fifo_permitted(2),
                     reason='needs setpriv, and SCHED_FIFO permitted here to take the permission away')
 def test_a_realtime_priority_the_process_may_not_have_is_refused_before_anything_starts(tmp_path):
     """Without CAP_SYS_NICE (and with no rtprio limit) SCHED_FIFO is not permitted: one error
@@ -144,7 +140,7 @@ def _scheduling_of_session(session: int) -> dict[str, tuple[int, int]]:
 
 
 @needs_graph
-@pytest.mark.skipif(not _fifo_permitted(12), reason='SCHED_FIFO is not permitted here')
+@pytest.mark.skipif(not fifo_permitted(12), reason='SCHED_FIFO is not permitted here')
 def test_realtime_priority_runs_the_loop_under_sched_fifo_and_the_listeners_above_it(tmp_path):
     """--realtime-priority 11 in real time: the plant, generator, controllers and supervisor run
     under SCHED_FIFO 11, the recorder and monitor under SCHED_FIFO 12 (as the kernel reports each
@@ -431,7 +427,6 @@ def offline_dense_scheme1():
 def test_dense_scheme1_completes_and_every_node_exits_0(dense_scheme1):
     r = dense_scheme1
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
-    from scenario_process import expected_statuses
     statuses = exit_statuses(r.stdout)
     assert statuses == expected_statuses(r.out / 'logs', statuses)
     assert set(NODES) <= set(exit_statuses(r.stdout))
@@ -506,13 +501,11 @@ def test_scheme2_completes_as_separate_processes_never_switches_and_equals_offli
     switches twice): every node exits 0, no switch, and every recorded /odom up to the verdict is
     the offline runner's, bit for bit. (The dense staircase under Scheme 2 is checked step for
     step in one process, test_graph_agreement.py, and as a recorded graph by the main job.)"""
-    from scenario_process import ScenarioRun, domain_id, odom_sequence
     from wmr_analysis.offline_runner import simulate
     from wmr_analysis.scenario import load_scenario
     with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2') as run:
         run.wait(600)
     assert run.returncode == 0, run.report()
-    from scenario_process import expected_statuses
     statuses = run.statuses()
     assert statuses == expected_statuses(run.out / 'logs', statuses), run.report()
     monitor = run.log('scenario_monitor')
@@ -549,7 +542,6 @@ def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
     assert proc.returncode == 130, stdout + stderr
     statuses = exit_statuses(stdout)
     assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    from scenario_process import expected_statuses
     expected = expected_statuses(out / 'logs', statuses)
     assert statuses == expected, stdout + stderr
     assert stderr.count('killed') == list(expected.values()).count('137'), stderr

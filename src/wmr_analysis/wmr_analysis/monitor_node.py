@@ -228,7 +228,7 @@ class ScenarioMonitorNode(Node):
             self._watch(durable=True)  # the volatile ones' messages are ignored from now on
         self._unjudged.clear()
 
-    def _first(self, topic: str, ns: int, durable: bool) -> bool:
+    def _of_current_watch(self, topic: str, ns: int, durable: bool) -> bool:
         """Whether a message of ``topic`` stamped ``ns`` is for judging (not from a volatile
         subscription since replaced); notes the first of each volatile one."""
         if durable != self._durable:
@@ -275,7 +275,7 @@ class ScenarioMonitorNode(Node):
         except CodecError:
             return
         ns = leading_stamp_ns(data)
-        if not self._first('reference', ns, durable):
+        if not self._of_current_watch('reference', ns, durable):
             return
         centre = self._pending_odom.pop(ns, None)
         if centre is None:
@@ -285,7 +285,7 @@ class ScenarioMonitorNode(Node):
 
     def _on_odom(self, data: bytes, durable: bool = True):
         ns = leading_stamp_ns(data)
-        if not self._first('odom', ns, durable):
+        if not self._of_current_watch('odom', ns, durable):
             return
         self._advance_time(ns * 1e-9)
         centre = decode_odom(data).centre_of_mass(self._d)
