@@ -15,11 +15,12 @@ from typing import Any
 import numpy as np
 
 from wmr_bag.errors import BagReadError
-from wmr_bag.reader import iter_messages
+from wmr_bag.reader import deserialize, iter_raw
 from wmr_bag.reader import topics as bag_topics
 from wmr_common.params import ConfigError, load_parameter_files
 from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_reference,
-                              decode_supervisor_state, decode_wheel_states, stamp_ns, stamp_seconds)
+                              decode_supervisor_state, decode_wheel_states, leading_stamp_ns,
+                              stamp_seconds)
 
 from .metrics import RunData
 
@@ -78,30 +79,37 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
     prefix = graph_namespace(bag, namespace)
     odom, ref, states, torque = {}, {}, {}, {}
     path, corners = None, {}
-    for msg in iter_messages(bag, [f'{prefix}/{t}' for t in TOPICS], log_time_order=False):
-        m = msg.message
-        topic = msg.topic[len(prefix):]
-        if topic == '/odom':
-            odom[stamp_ns(m.header.stamp)] = decode_odom(m)
-        elif topic == '/reference':
-            r = decode_reference(m)
-            ref[stamp_ns(m.header.stamp)] = (r.x, r.y, r.progress, r.yaw)
-        elif topic == '/reference_path':
-            path = m
-        elif topic == '/reference_events':
-            for kind, values in decode_events(m):
-                if kind == 'corner':
-                    corners[int(values['index'])] = (values['x'], values['y'])
-        elif topic == '/wheel_states':
-            try:
-                _, applied = decode_wheel_states(m)
-                torque[stamp_ns(m.header.stamp)] = (applied.right, applied.left)
-            except CodecError:
-                torque[stamp_ns(m.header.stamp)] = (math.nan, math.nan)
-        elif topic == '/supervisor/state':
-            state = decode_supervisor_state(m)
-            if state is not None:
-                states[state.stamp_ns] = state
+    for raw in iter_raw(bag, [f'{prefix}/{t}' for t in TOPICS], log_time_order=False):
+        topic, data = raw.topic[len(prefix):], raw.data
+        try:
+            # The per-step topics are read from their CDR bytes with the nodes' own readers: the
+            # same floats, without building the typed messages (most of the reading time).
+            if topic == '/odom':
+                odom[leading_stamp_ns(data)] = decode_odom(data)
+            elif topic == '/reference':
+                r = decode_reference(data)
+                ref[leading_stamp_ns(data)] = (r.x, r.y, r.progress, r.yaw)
+            elif topic == '/wheel_states':
+                try:
+                    _, applied = decode_wheel_states(data)
+                    torque[leading_stamp_ns(data)] = (applied.right, applied.left)
+                except CodecError as exc:
+                    if exc.reason == 'cdr':
+                        raise
+                    torque[leading_stamp_ns(data)] = (math.nan, math.nan)
+            elif topic == '/supervisor/state':
+                state = decode_supervisor_state(data)
+                if state is not None:
+                    states[state.stamp_ns] = state
+            elif topic == '/reference_path':
+                path = deserialize(raw)
+            elif topic == '/reference_events':
+                for kind, values in decode_events(deserialize(raw)):
+                    if kind == 'corner':
+                        corners[int(values['index'])] = (values['x'], values['y'])
+        except CodecError as exc:
+            raise BagReadError(f"'{bag}': a {raw.topic} message that cannot be read "
+                               f'(log time {raw.log_time_ns} ns): {exc}') from None
     if path is None or not path.poses:
         raise BagReadError(f"'{bag}' has no /reference_path: not a run of this graph")
     stamps = sorted(set(odom) & set(ref))

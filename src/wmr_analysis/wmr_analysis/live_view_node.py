@@ -46,7 +46,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from wmr_bag.definitions import message_definition, share_lookup
+from wmr_bag.definitions import installed_lookup, message_definition
 from wmr_bag.errors import BagReadError
 from wmr_bag.reader import message_class
 from wmr_common.codec import CodecError, decode_odom, leading_stamp_ns
@@ -83,14 +83,6 @@ STAMPED_TYPES = frozenset({
     'trajectory_msgs/msg/MultiDOFJointTrajectory', 'diagnostic_msgs/msg/DiagnosticArray',
     'rosgraph_msgs/msg/Clock'})
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
-
-
-def _share_directory(package: str) -> Optional[str]:
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    try:
-        return get_package_share_directory(package)
-    except (PackageNotFoundError, ValueError, LookupError):
-        return None
 
 
 class _Served:
@@ -155,7 +147,7 @@ class LiveViewNode(Node):
         self._tf_topic = expand_topic_name(TF_TOPIC, self.get_name(), namespace)
         self._tf = FrameTransformChannel(self._tf_topic, context=self._fox)
         self._messages = foxglove.messages
-        self._lookup = share_lookup(_share_directory)
+        self._lookup = installed_lookup()
         self._served: dict[str, _Served] = {}
         self._by_channel: dict[int, _Served] = {}
         self._skipped: set[str] = set()

@@ -140,3 +140,17 @@ def share_lookup(share_directory: Callable[[str], Optional[str]]) -> Lookup:
         except OSError:
             return None
     return lookup
+
+
+def installed_share_directory(package: str) -> Optional[str]:
+    """A package's share directory from the ament index (None if it is not installed)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return get_package_share_directory(package)
+    except (PackageNotFoundError, ValueError, LookupError):
+        return None
+
+
+def installed_lookup() -> Lookup:
+    """:func:`share_lookup` over the installed packages (the ament index)."""
+    return share_lookup(installed_share_directory)

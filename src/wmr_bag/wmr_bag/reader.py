@@ -171,6 +171,13 @@ def message_class(type_name: str):
         raise BagReadError(f"message type '{type_name}' is not available here ({exc})") from None
 
 
+def deserialize(raw: RawMessage) -> Any:
+    """The ROS message of one :class:`RawMessage` (``rclpy.serialization``; needs rclpy and the
+    message package)."""
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(raw.data, message_class(raw.type))
+
+
 def iter_messages(path: str, topics: Optional[Iterable[str]] = None,
                   log_time_order: bool = True) -> Iterator[DecodedMessage]:
     """As :func:`iter_raw`, each message deserialized with ``rclpy.serialization``."""

@@ -40,7 +40,7 @@ from wmr_common.node_support import (EXIT_CONFIG, declare_schema, given_paramete
                                      resolve_topic_names, run_node)
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
-from .definitions import MessageDefinition, message_definition, share_lookup
+from .definitions import MessageDefinition, installed_lookup, message_definition
 from .errors import BagFormatError, BagReadError
 from .metadata import DEFAULT_ROS_DISTRO
 from .qos import QosProfile, adapt_request_to_offers
@@ -66,14 +66,6 @@ DRAIN_LIMIT = 2.0           # s, longest drain
 _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-
-
-def _share_directory(package: str) -> Optional[str]:
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    try:
-        return get_package_share_directory(package)
-    except (PackageNotFoundError, ValueError, LookupError):
-        return None
 
 
 def qos_profile_of(qos: QoSProfile) -> QosProfile:
@@ -118,7 +110,7 @@ class RecorderNode(Node):
         except OSError as exc:
             raise ConfigError('output', f"cannot create '{output}': {exc.strerror}",
                               self.get_name()) from None
-        self._lookup = share_lookup(_share_directory)
+        self._lookup = installed_lookup()
         self._definitions: dict[str, MessageDefinition] = {}
         self._recorded: dict[str, object] = {}
         self._lost: dict[str, int] = {}
