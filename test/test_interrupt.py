@@ -112,3 +112,27 @@ def test_a_node_slow_to_stop_after_completion_does_not_fail_the_run(tmp_path):
     assert re.search(r'note: supervisor was slow to stop after the run had completed', run.stdout)
     assert 'complete in' in run.stdout
     assert (run.out / 'bag' / 'metadata.yaml').exists()
+
+
+def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(tmp_path):
+    """The offline runs go two at a time on worker processes; Ctrl-C (SIGINT to the process group,
+    workers included) ends the experiment with one line and 130, and no worker is left running."""
+    out = tmp_path / 'offline'
+    proc = subprocess.Popen([sys.executable, '-m', 'wmr_analysis.experiment', 'offline', '--out',
+                             str(out), '--no-variants'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(1.0)
+    workers = []
+    deadline = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        out_ = subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True, text=True).stdout
+        workers = [int(pid) for pid in out_.split()]
+    assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1].startswith('experiment: interrupted (SIGINT)'), stderr
+    assert 'Traceback' not in stderr
+    time.sleep(0.5)
+    assert not [pid for pid in workers if Path(f'/proc/{pid}').exists()], 'a worker is still running'

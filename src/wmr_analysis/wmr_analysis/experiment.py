@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import signal
 import sys
@@ -48,28 +49,53 @@ def schemes_title(schemes) -> str:
     return ' and '.join([', '.join(names[:-1]), names[-1]] if len(names) > 1 else names)
 
 
-def offline_runs(config_dir: str, extra=(), runs=None, progress=print, variant: str | None = None):
-    """Each of ``runs`` offline with the parameter files ``extra`` after the configuration; a
-    ``variant``'s figures carry its name (``variant``) and, for a run that does not complete, why
-    (``note``)."""
+def _offline_run(job):
+    """One offline run (in a worker): its metrics, data, why it did not complete, wall time."""
+    config_dir, extra, trajectory, scheme = job
+    started = time.perf_counter()
+    cfg = load_scenario(trajectory, scheme, config_dir, extra)
+    m, run = run_metrics(cfg)
+    why = incompletion_reason(run.data, cfg.scenario.goal_tolerance)
+    return m, run.data, why, time.perf_counter() - started
+
+
+def _worker_signals():
+    """A Ctrl-C is the experiment's to handle, not each worker's; the experiment stops its
+    workers with SIGTERM, which ends them at once (not the experiment's own handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def offline_runs(config_dir: str, extra=(), runs=None, progress=print, variant: str | None = None,
+                 workers: int | None = None):
+    """Each of ``runs`` offline with the parameter files ``extra`` after the configuration, on
+    ``workers`` processes (default: one per core; each run is independent and deterministic, so
+    the figures do not depend on it); a ``variant``'s figures carry its name (``variant``) and, for
+    a run that does not complete, why (``note``)."""
     runs = experiment_runs() if runs is None else runs
+    jobs = [(config_dir, tuple(extra), trajectory, scheme) for trajectory, scheme in runs]
+    workers = min(len(jobs), os.cpu_count() or 1) if workers is None else workers
     metrics, data = [], []
     label = f'variant {variant}: ' if variant else ''
-    for trajectory, scheme in runs:
-        started = time.perf_counter()
-        cfg = load_scenario(trajectory, scheme, config_dir, extra)
-        m, run = run_metrics(cfg)
-        why = incompletion_reason(run.data, cfg.scenario.goal_tolerance)
-        if variant:
-            m['variant'] = variant
-        if why:
-            m['note'] = f'not complete: {why}'
-        verdict = (f'complete at t={m["completion_time_s"]:.2f} s' if m['completed']
-                   else f'NOT complete: {why}')
-        progress(f'[offline] {label}{trajectory:6s} scheme {scheme}: {verdict} '
-                 f'({run.data.t[-1]:.2f} s simulated, {time.perf_counter() - started:.1f} s wall)')
-        metrics.append(m)
-        data.append(run.data)
+
+    def collect(results):
+        for (trajectory, scheme), (m, run_data, why, wall) in zip(runs, results):
+            if variant:
+                m['variant'] = variant
+            if why:
+                m['note'] = f'not complete: {why}'
+            verdict = (f'complete at t={m["completion_time_s"]:.2f} s' if m['completed']
+                       else f'NOT complete: {why}')
+            progress(f'[offline] {label}{trajectory:6s} scheme {scheme}: {verdict} '
+                     f'({run_data.t[-1]:.2f} s simulated, {wall:.1f} s wall)')
+            metrics.append(m)
+            data.append(run_data)
+
+    if workers > 1:
+        with multiprocessing.get_context('fork').Pool(workers, _worker_signals) as pool:
+            collect(pool.imap(_offline_run, jobs))  # leaving the block stops the workers
+    else:
+        collect(map(_offline_run, jobs))
     return metrics, data
 
 
@@ -323,6 +349,10 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # the offline experiment (the graph's handles its signals itself)
+        print('experiment: interrupted (SIGINT): nothing written for the runs in progress',
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':
