@@ -2,7 +2,7 @@
 topics as any other run, and two graphs on one DDS domain join into one (every plant's /odom
 reaching every controller, every supervisor calling every enable: docs/faults.md, "Isolation is
 by domain"). So each test session gets its own ROS_DOMAIN_ID, drawn from 1-100 (the multi-process
-tests give each of their graphs one from 101-232), and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+tests give each of their graphs one from 101-232, or from the worker's share of them), and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 keeps discovery on this machine: nothing is seen from, or announced to, other machines.
 scripts/test.sh sets both; this covers a bare `pytest`."""
 import os
@@ -10,6 +10,18 @@ import random
 
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+# scripts/test.sh runs the tests on two worker processes (pytest-xdist). Tests of the two run at
+# the same time, so each worker is a session of its own: its own session domain (the next ones
+# after ROS_DOMAIN_ID, within 1-100) and its own share of 101-232 for the multi-process graphs
+# (WMR_TEST_DOMAINS, read by the tests' domain helpers), so that no two tests share a domain.
+_worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+if _worker.startswith('gw'):
+    _index = int(_worker[2:])
+    _count = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    os.environ['ROS_DOMAIN_ID'] = str((int(os.environ['ROS_DOMAIN_ID']) - 1 + _index) % 100 + 1)
+    _share = 132 // _count
+    os.environ['WMR_TEST_DOMAINS'] = f'{101 + _index * _share}-{100 + (_index + 1) * _share}'
 
 # Property tests (hypothesis): judged by their assertions, not their timing (the machines are shared
 # and busy). By default the examples are derived from each test, the same on every run and machine,

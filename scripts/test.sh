@@ -18,4 +18,8 @@ set -u
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID" >&2
-exec python -m pytest "$@"
+# Two tests at a time on a 2-core machine (pytest-xdist, one worker per logical CPU, at most 4): most tests
+# wait on processes, discovery or real time for much of their run. A file's tests stay on one
+# worker (its module fixtures, such as a shared graph run, run once). conftest.py gives each worker
+# its own domains. `scripts/test.sh -n 0 ...` runs in one process.
+exec python -m pytest -n logical --maxprocesses 4 --dist loadfile "$@"

@@ -22,6 +22,7 @@ import time
 
 SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
 MESSAGE_DATA = 0x01
+RESUBSCRIBE_AFTER = 2.0  # s without a message on a new subscription
 TIME = 0x02
 
 
@@ -36,6 +37,7 @@ class FoxgloveClient:
         self.times: list[int] = []               # server time broadcasts [ns]
         self._pending: list[tuple[str, int, bytes]] = []
         self.closed = False                      # the server closed the connection
+        self._asked: dict[int, tuple[int, float]] = {}  # subscription id -> channel, when asked
 
     def __enter__(self) -> 'FoxgloveClient':
         self.ws = self._connection.__enter__()
@@ -69,6 +71,7 @@ class FoxgloveClient:
             return True
         if frame[0] == MESSAGE_DATA:
             sub_id, log_time = struct.unpack_from('<IQ', frame, 1)
+            self._asked.pop(sub_id, None)
             self._pending.append((self._subscriptions[sub_id], log_time, bytes(frame[13:])))
         elif frame[0] == TIME:
             self.times.append(struct.unpack_from('<Q', frame, 1)[0])
@@ -89,8 +92,26 @@ class FoxgloveClient:
         for topic in topics:
             sub_id = len(self._subscriptions) + 1
             self._subscriptions[sub_id] = topic
-            subscriptions.append({'id': sub_id, 'channelId': self.channels[topic]['id']})
-        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
+            subscriptions.append((sub_id, self.channels[topic]['id']))
+        self._send_subscriptions(subscriptions)
+
+    def _send_subscriptions(self, subscriptions) -> None:
+        """Subscribe: ``subscriptions`` are (subscription id, channel id) pairs."""
+        now = time.monotonic()
+        for sub_id, channel in subscriptions:
+            self._asked[sub_id] = (channel, now)
+        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': sub_id, 'channelId': channel} for sub_id, channel in subscriptions]}))
+
+    def _ask_again(self) -> None:
+        """foxglove-sdk 0.30.3 can advertise a new channel a moment before it accepts subscriptions
+        to it ("attempted to subscribe to unknown channel", seen on a loaded machine): a
+        subscription without a message for RESUBSCRIBE_AFTER seconds is asked for again (a server
+        that has it already ignores the repeat)."""
+        late = [(sub_id, channel) for sub_id, (channel, asked) in self._asked.items()
+                if time.monotonic() - asked > RESUBSCRIBE_AFTER]
+        if late and not self.closed:
+            self._send_subscriptions(late)
 
     def collect(self, until, timeout: float) -> list[tuple[str, int, bytes]]:
         """Receive until ``until(messages)`` holds, the server closes the connection, or
@@ -98,6 +119,7 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while not until(self._pending) and not self.closed and time.monotonic() < deadline:
             self._receive(min(max(deadline - time.monotonic(), 0.01), 0.2))
+            self._ask_again()
         return list(self._pending)
 
 

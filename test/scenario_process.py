@@ -54,8 +54,10 @@ SUMMARY = re.compile(
 
 
 def domain_id() -> int:
-    """A DDS domain for one test's graph alone (101-232: test sessions draw 1-100)."""
-    return random.SystemRandom().randint(101, 232)
+    """A DDS domain for one test's graph alone (101-232, or this worker's share of them:
+    WMR_TEST_DOMAINS, set by conftest.py; test sessions draw 1-100)."""
+    low, high = os.environ.get('WMR_TEST_DOMAINS', '101-232').split('-')
+    return random.SystemRandom().randint(int(low), int(high))
 
 
 def ros_env(domain: int) -> dict:

@@ -13,7 +13,6 @@
   <exec_depend>wmr_trajectory</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -1,6 +1,7 @@
 """The benchmark's floors run and measure something (scripts/benchmark.sh would otherwise fail
 only at its first use): the two-process ping-pong and the same-topology floor in one process,
 each for a few hundred steps over the real middleware."""
+import os
 import random
 
 import pytest
@@ -10,7 +11,8 @@ from wmr_analysis import benchmark
 
 @pytest.fixture(autouse=True)
 def own_domain(monkeypatch):
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(random.SystemRandom().randint(101, 232)))
+    low, high = os.environ.get('WMR_TEST_DOMAINS', '101-232').split('-')  # conftest.py
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(random.SystemRandom().randint(int(low), int(high))))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 

@@ -48,8 +48,10 @@ ROS2 = shutil.which('ros2')
 
 @pytest.fixture
 def domain():
-    """A DDS domain for this test alone (101-232; sessions use 1-100)."""
-    return random.SystemRandom().randint(101, 232)
+    """A DDS domain for this test alone (101-232, or this worker's share: WMR_TEST_DOMAINS;
+    sessions use 1-100)."""
+    low, high = os.environ.get('WMR_TEST_DOMAINS', '101-232').split('-')
+    return random.SystemRandom().randint(int(low), int(high))
 
 
 def stamp(step):
