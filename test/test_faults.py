@@ -313,17 +313,26 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
 
 # --- SIGINT to the script ----------------------------------------------------------------------------
 @pytest.mark.parametrize('delay', [0.05, 0.3, 0.8])
-def test_a_node_stopped_with_sigterm_while_it_starts_ends_without_a_traceback(tmp_path, delay):
-    """run_scenario.sh stops its nodes with SIGTERM: a node process still starting (importing its
-    modules, as when another node has just refused its parameters) ends at once and prints nothing
-    -- no KeyboardInterrupt traceback -- and one already spinning stops cleanly (status 0)."""
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
+def test_a_node_stopped_while_it_starts_ends_without_a_traceback(tmp_path, sig, delay):
+    """A node process still starting (importing its modules: run_scenario.sh's SIGTERM when another
+    node has just refused its parameters, or a user's Ctrl-C on a node started by hand, which
+    reaches the whole process group) ends at once by the signal and prints nothing -- no
+    KeyboardInterrupt traceback -- and one already spinning stops cleanly (status 0). A Ctrl-C
+    before the node's own code runs (the script's first fraction of a second) is ignored: the
+    node starts, and the next Ctrl-C stops it."""
     process = subprocess.Popen(['bash', str(ROOT / 'scripts' / 'run_plant.sh')],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env=ros_env(domain_id()), start_new_session=True)
     time.sleep(delay)
-    process.send_signal(signal.SIGTERM)
-    out, err = process.communicate(timeout=30)
-    assert process.returncode in (0, -signal.SIGTERM), (process.returncode, out, err)
+    os.killpg(process.pid, sig)
+    try:
+        out, err = process.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        assert sig == signal.SIGINT, 'still running 10 s after SIGTERM'
+        os.killpg(process.pid, sig)  # the user's second Ctrl-C
+        out, err = process.communicate(timeout=30)
+    assert process.returncode in (0, -sig), (process.returncode, out, err)
     assert 'Traceback' not in out + err, out + err
 
 

@@ -43,6 +43,12 @@ run_node() {  # run_node PKG EXECUTABLE [OWN_FILE...] -- ARGS...
   done
   [ $# -gt 0 ] && shift  # the --
   script_help "$@"
+  # Until the node's own code runs, SIGINT is ignored (and inherited so through the exec): the
+  # environment scripts (colcon's) and Python's start-up (the ROS wheels' .pth hook) would stop on
+  # a Ctrl-C with a KeyboardInterrupt traceback, and after colcon's the script went on. From its
+  # first line the node ends on SIGINT silently, until it is up and stops on it
+  # (wmr_common.entry); a Ctrl-C in the first fraction of a second is lost.
+  trap '' INT
   node_env
   exec ros2 run "$package" "$executable" --ros-args "${files[@]}" "$@"
 }

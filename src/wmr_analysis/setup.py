@@ -19,10 +19,10 @@ setup(
     entry_points={
         'console_scripts': [
             'offline = wmr_analysis.offline_runner:main',
-            'scenario_monitor = wmr_analysis.monitor_node:main',
+            'scenario_monitor = wmr_common.entry:scenario_monitor',
             'analyze = wmr_analysis.analyze:main',
             'compare = wmr_analysis.compare:main',
-            'live_view = wmr_analysis.live_view_node:main',
+            'live_view = wmr_common.entry:live_view',
         ],
     },
 )

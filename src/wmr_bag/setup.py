@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder = wmr_bag.recorder_node:main',
+            'recorder = wmr_common.entry:recorder',
         ],
     },
 )

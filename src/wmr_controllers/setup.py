@@ -18,9 +18,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = wmr_controllers.controller_node:main',
-            'position_controller = wmr_controllers.controller_node:position_main',
-            'heading_controller = wmr_controllers.controller_node:heading_main',
+            'controller = wmr_common.entry:controller',
+            'position_controller = wmr_common.entry:position_controller',
+            'heading_controller = wmr_common.entry:heading_controller',
         ],
     },
 )

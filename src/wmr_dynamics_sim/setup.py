@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant = wmr_dynamics_sim.plant_node:main',
+            'plant = wmr_common.entry:plant',
         ],
     },
 )

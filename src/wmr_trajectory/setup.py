@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'trajectory_generator = wmr_trajectory.generator_node:main',
+            'trajectory_generator = wmr_common.entry:trajectory_generator',
         ],
     },
 )

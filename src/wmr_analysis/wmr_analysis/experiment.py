@@ -216,7 +216,8 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
     runs = experiment_runs(schemes, trajectories)
     extra = [os.path.abspath(path) for path in extra]
     # The reference's duration of each run, to estimate the time left from the wall time per
-    # simulated second of the runs so far (a run also turns on the spot, so this is a lower bound).
+    # simulated second of the runs so far, each run's analysis included (a run also turns on the
+    # spot, so this is a lower bound).
     expected = [load_scenario(t, s, config_dir, extra).trajectory.duration for t, s in runs]
     scenario = _Scenario()
     simulated = wall_so_far = 0.0
@@ -245,7 +246,7 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
             metrics.append(m)
             data.append(run)
             simulated += float(run.t[-1])
-            wall_so_far += walls[f'{trajectory}-{scheme}']
+            wall_so_far += time.perf_counter() - started
         current = None
         print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
         return _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra)
