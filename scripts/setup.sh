@@ -39,14 +39,12 @@ if [ "$(cat "$VENV/.wmr-requirements" 2>/dev/null)" != "$req_hash" ]; then
     set +u; source /opt/ros/jazzy/setup.bash; set -u
     "$PY" -m venv --system-site-packages "$VENV"
     grep -v '^ros-jazzy' requirements.txt | grep -v '^colcon' > "$VENV/requirements-nonros.txt"
-    "$VENV/bin/pip" install --quiet --no-compile -r "$VENV/requirements-nonros.txt"
+    "$VENV/bin/pip" install --quiet -r "$VENV/requirements-nonros.txt"
   else
     say "creating $VENV and installing the pinned dependencies (about a minute)"
     "$PY" -m venv "$VENV"
     "$VENV/bin/pip" install --quiet --upgrade "pip==23.2.1" >/dev/null 2>&1 || true
-    # --no-compile: Python compiles a module's bytecode when it is first imported, so only what is
-    # used is compiled (the full set took 24 of the install's 63 s here)
-    "$VENV/bin/pip" install --quiet --no-compile -r requirements.txt -c constraints.txt
+    "$VENV/bin/pip" install --quiet -r requirements.txt -c constraints.txt
   fi
   echo "$req_hash" > "$VENV/.wmr-requirements"
 else
