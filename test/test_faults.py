@@ -61,13 +61,29 @@ def baseline(tmp_path_factory):
 
 
 # --- several graphs, load ----------------------------------------------------------------------------
-def graph_node_names(domain: int, expected, timeout: float = 60.0) -> list[str]:
-    """The node names on ``domain``, once each of ``expected`` has been discovered (and 2 s more)."""
-    with Peer(domain, 'census') as peer:
-        names = lambda: [name for name, _ in peer.node.get_node_names_and_namespaces()]  # noqa: E731
-        peer.spin_until(lambda: set(expected) <= set(names()), timeout, f'{expected} on domain {domain}')
-        peer.spin_for(2.0)
-        return names()
+def graph_node_names(domain: int, expected, timeout: float = 60.0, attempt: float = 15.0) -> list[str]:
+    """The node names on ``domain``, once each of ``expected`` has been discovered (and 2 s more).
+
+    Each attempt is a new census participant: once, under the parallel suite, one census saw none
+    of a graph's nodes in 28 s while they ran (the graph itself complete and correct), so a census
+    that has not seen them within ``attempt`` s gives way to a new one, until ``timeout``."""
+    deadline = time.monotonic() + timeout
+    seen: set[str] = set()
+    while True:
+        with Peer(domain, 'census') as peer:
+            names = lambda: [name for name, _ in peer.node.get_node_names_and_namespaces()]  # noqa: E731
+            try:
+                peer.spin_until(lambda: set(expected) <= set(names()),
+                                min(attempt, max(deadline - time.monotonic(), 0.1)),
+                                f'{expected} on domain {domain}')
+            except AssertionError:
+                seen |= set(names())
+                if time.monotonic() >= deadline:
+                    raise AssertionError(f'{sorted(set(expected) - seen)} not seen on domain {domain} '
+                                         f'within {timeout:g} s (seen: {sorted(seen)})') from None
+                continue
+            peer.spin_for(2.0)
+            return names()
 
 
 def completion_stamp(run: ScenarioRun) -> int:
