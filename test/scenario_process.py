@@ -337,8 +337,11 @@ def hung_in_rclpy_teardown(logs: Path, statuses: dict[str, str]) -> set[str]:
     return out
 
 
-def expected_statuses(logs: Path, statuses: dict[str, str]) -> dict[str, str]:
-    """The statuses a clean stop gives: 0 for every node, but 137 for one killed in rclpy's known
-    teardown hang (:func:`hung_in_rclpy_teardown`, docs/faults.md)."""
+def expected_statuses(logs: Path, statuses: dict[str, str],
+                      clean: dict[str, str] | None = None) -> dict[str, str]:
+    """The statuses a clean stop gives: 0 for every node (or its status in ``clean``, e.g. the
+    monitor's 5 when stopped before a verdict), but 137 for one killed in rclpy's known teardown
+    hang (:func:`hung_in_rclpy_teardown`, docs/faults.md)."""
     hung = hung_in_rclpy_teardown(logs, statuses)
-    return {name: ('137' if name in hung else '0') for name in statuses}
+    clean = clean or {}
+    return {name: ('137' if name in hung else clean.get(name, '0')) for name in statuses}

@@ -132,7 +132,7 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
         # one command per step: the newest supervisor state before a step hands it to one
         # controller, also at a switch whose incoming controller lags behind (docs/faults.md, fix 9)
         assert summary['invalid'] == 0 and summary['duplicates'] == 0, summary
-        assert_recorded_every_step(run, but_last=1)  # 14 processes on 2 cores: seen once
+        assert_recorded_every_step(run)
         assert completion_stamp(run) == end
         assert [row[:3] for row in odom_until(odom_sequence(run.bag), end)] == expected
     print('two graphs at once: ' + ', '.join(f'{run.wall:.1f} s' for run in runs))
@@ -165,8 +165,8 @@ def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_p
             run.wait(120)
     assert run.returncode == 130, run.report()
     statuses = run.statuses()
-    assert statuses.pop('scenario_monitor') == '5'
-    assert set(statuses.values()) == {'0'}, run.report()
+    assert statuses == expected_statuses(run.out / 'logs', statuses, {'scenario_monitor': '5'}), \
+        run.report()
     summary = run.plant_summary()
     # the monitor prints t to 0.1 s: when it printed first + 0.5 the plant was at least 0.05 s short
     assert summary['steps'] >= round((first + 0.45) * 1000)
@@ -274,8 +274,8 @@ def killed_run(tmp_path, node: str, at: float, **kwargs) -> ScenarioRun:
     assert run.returncode == 1, run.report()
     statuses = run.statuses()
     assert statuses.pop(node) == '137', run.report()
-    assert statuses.pop('scenario_monitor') == '5', run.report()
-    assert set(statuses.values()) == {'0'}, run.report()
+    assert statuses == expected_statuses(run.out / 'logs', statuses, {'scenario_monitor': '5'}), \
+        run.report()
     assert f'{node} stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
     return run
 
@@ -372,8 +372,7 @@ def test_sigint_mid_run_every_node_exits_0_within_5_s_and_the_bag_opens(tmp_path
         run.wait(60)
     assert run.returncode == 130, run.report()
     statuses = run.statuses()
-    assert statuses.pop('scenario_monitor') == '5'
-    expected = expected_statuses(run.out / 'logs', statuses)
+    expected = expected_statuses(run.out / 'logs', statuses, {'scenario_monitor': '5'})
     assert statuses == expected, run.report()
     hung = {n for n, status in expected.items() if status == '137'}  # killed at 5 s (docs/faults.md)
     assert run.stderr.count('killed') == len(hung), run.report()

@@ -541,9 +541,10 @@ def test_sigint_stops_every_node_and_keeps_the_bag(tmp_path):
     assert took < 40, f'{took:.1f} s to stop:\n{stdout}\n{stderr}'
     assert proc.returncode == 130, stdout + stderr
     statuses = exit_statuses(stdout)
-    assert statuses.pop('scenario_monitor') == '5'  # stopped before a verdict
-    expected = expected_statuses(out / 'logs', statuses)
+    # the monitor: 5, stopped before a verdict
+    expected = expected_statuses(out / 'logs', statuses, {'scenario_monitor': '5'})
     assert statuses == expected, stdout + stderr
+    assert 'stopped before a verdict' in (out / 'logs' / 'scenario_monitor.log').read_text()
     assert stderr.count('killed') == list(expected.values()).count('137'), stderr
     if 'recorder' in statuses:
         assert (out / 'bag' / 'metadata.yaml').exists()

@@ -32,6 +32,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -273,7 +274,20 @@ class PlantNode(Node):
         return self._advance_walls[0] - self._advance_walls[1] if self.step > 1 else 0.0
 
 
+ACK_TIMEOUT = 2.0  # s: how long the stopped plant waits for its last steps to be acknowledged
+
+
 def _log_summary(node: PlantNode) -> int:
+    """At the stop, before the publishers are destroyed: wait, bounded, until every matched reader
+    (the recorder's above all) has acknowledged every step published, so that the last steps
+    reach the bag; then the summary."""
+    deadline = time.monotonic() + ACK_TIMEOUT
+    for publisher in (node._clock_pub, node._odom_pub, node._wheel_pub):
+        left = deadline - time.monotonic()
+        if left <= 0 or not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            node.get_logger().warn(f"'{publisher.topic_name}': not every reader acknowledged the "
+                                   f'last steps within {ACK_TIMEOUT:g} s of the stop')
+            break
     print(f'[plant] {node.summary()}', file=sys.stderr, flush=True)
     return 0
 
