@@ -256,6 +256,18 @@ class PlantNode(Node):
             self._try_advance()
 
     # --- shutdown -------------------------------------------------------------------------------
+    def wait_for_readers(self, timeout: float) -> bool:
+        """Wait, at most ``timeout`` s, until every matched reader (the recorder's above all) has
+        acknowledged every step published, so that the last steps reach the bag; warn if not."""
+        deadline = time.monotonic() + timeout
+        for publisher in (self._clock_pub, self._odom_pub, self._wheel_pub):
+            left = deadline - time.monotonic()
+            if left <= 0 or not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warn(f"'{publisher.topic_name}': not every reader acknowledged "
+                                       f'the last steps within {timeout:g} s of the stop')
+                return False
+        return True
+
     def summary(self) -> str:
         """One line: what the plant did over the run."""
         counts = ', '.join(f'{topic} {n}' for topic, n in self.publish_counts.items())
@@ -278,16 +290,8 @@ ACK_TIMEOUT = 2.0  # s: how long the stopped plant waits for its last steps to b
 
 
 def _log_summary(node: PlantNode) -> int:
-    """At the stop, before the publishers are destroyed: wait, bounded, until every matched reader
-    (the recorder's above all) has acknowledged every step published, so that the last steps
-    reach the bag; then the summary."""
-    deadline = time.monotonic() + ACK_TIMEOUT
-    for publisher in (node._clock_pub, node._odom_pub, node._wheel_pub):
-        left = deadline - time.monotonic()
-        if left <= 0 or not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-            node.get_logger().warn(f"'{publisher.topic_name}': not every reader acknowledged the "
-                                   f'last steps within {ACK_TIMEOUT:g} s of the stop')
-            break
+    """At the stop, before the publishers are destroyed: the last steps delivered, the summary."""
+    node.wait_for_readers(ACK_TIMEOUT)
     print(f'[plant] {node.summary()}', file=sys.stderr, flush=True)
     return 0
 
