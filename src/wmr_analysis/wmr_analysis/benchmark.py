@@ -4,7 +4,9 @@ Prints, side by side:
 
 - the graph's step time and real-time factor (simulated seconds per wall second), multi-process
   (``scripts/run_scenario.sh``: every node its own process, recorder and monitor included) and
-  single-process (every node in one process, one executor; no recorder);
+  single-process (every node in one process, one executor; no recorder), and the control loop
+  and monitor in one process with the recorder in a process of its own (``one_process``), with
+  whether the bag holds every message the plant published;
 - the ping-pong floor (``bench_pingpong``): one round trip between two processes, the least a
   lockstep step of a multi-process loop can cost; measured before and after the graph runs;
 - the same-topology floor (``bench_floor``): bare publish/subscribe with the graph's processes,
@@ -15,7 +17,8 @@ Prints, side by side:
 - real time (``--realtime-factor`` 1 and 0.5, multi-process, recorded), each factor with the
   default scheduling and, where SCHED_FIFO is permitted, with ``--realtime-priority`` 50: steps,
   deadline misses and command timeouts from the plant's summary, and the differences of the bag's
-  figures from the lockstep bag's.
+  figures from the lockstep bag's; and the same factors with the control loop in one process and
+  the recorder its own (default scheduling).
 
 ``--live-view N`` measures instead the cost of the live view alone: N pairs of lockstep runs, each
 pair one without and one with ``run_scenario.sh --live-view`` and a Foxglove client subscribed to
@@ -285,28 +288,113 @@ def bag_figures(bag: str, config_dir: str) -> dict:
     return metrics
 
 
-def graph_single(work: str) -> tuple[float, int]:
-    """Every node in one process (the harness the integration tests use)."""
-    code = f'''
+ONE_PROCESS = '''
+import json, sys
 from pathlib import Path
 from wmr_common.graph import Graph
 from wmr_analysis.monitor_node import ScenarioMonitorNode
 from wmr_controllers.controller_node import ControllerNode
-from wmr_dynamics_sim.plant_node import PlantNode
+from wmr_dynamics_sim.plant_node import ACK_TIMEOUT, PlantNode
 from wmr_supervisor.supervisor_node import SupervisorNode
 from wmr_trajectory.generator_node import TrajectoryGeneratorNode
-with Graph(Path({work!r}), overrides={{'trajectory_generator': {{'trajectory': 'dense'}}}}) as g:
+work, factor, trajectory, record = Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3], sys.argv[4]
+def clock_recorded(plant):  # the recorder takes the other topics once the clock passes 0
+    clock = next(t for t in plant.publish_counts if t.endswith('/clock'))
+    return 'recorder' in {i.node_name for i in plant.get_subscriptions_info_by_topic(clock)}
+with Graph(work, overrides={'trajectory_generator': {'trajectory': trajectory},
+                            'plant': {'realtime_factor': factor}}) as g:
     monitor = g.add(ScenarioMonitorNode, exit_on_verdict=False)
     plant = g.add(PlantNode)
     g.add(TrajectoryGeneratorNode); g.add(ControllerNode, kind='position')
-    g.add(ControllerNode, kind='heading'); g.add(SupervisorNode)
+    g.add(ControllerNode, kind='heading')
+    if record == 'record':  # no step before the supervisor: it joins once the recorder has the clock
+        g.spin_until(lambda: clock_recorded(plant), 60.0, what="the recorder's clock subscription")
+    g.add(SupervisorNode)
     g.spin_until(lambda: monitor.verdict is not None, 3600.0)
-    print(plant.step, plant.stepping_wall())
+    plant.wait_for_readers(ACK_TIMEOUT)
+    print(json.dumps({'steps': plant.step, 'wall': plant.stepping_wall(),
+                      'deadline_misses': plant.deadline_misses,
+                      'command_timeouts': plant.command_timeouts, 'verdict': monitor.verdict,
+                      'published': plant.publish_counts}))
 '''
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=3600,
-                         check=True).stdout.split()
-    steps, wall = int(out[-2]), float(out[-1])
-    return 1e3 * wall / (steps - 1), steps
+
+
+def _wait_for_line(path: str, text: str, process: subprocess.Popen, timeout: float) -> None:
+    """Wait until the log ``path`` of ``process`` holds ``text``; RuntimeError if the process
+    ends first or ``timeout`` s pass."""
+    deadline = time.monotonic() + timeout
+    while True:
+        with open(path, encoding='utf-8') as f:
+            if text in f.read():
+                return
+        if process.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f'the recorder did not start (log: {path})')
+        time.sleep(0.1)
+
+
+def _loop(command: list, work: str) -> str:
+    """Run the one-process loop; its standard output. Its output and log go to work/loop.log."""
+    done = subprocess.run(command, capture_output=True, text=True, timeout=3600)
+    log = os.path.join(work, 'loop.log')
+    with open(log, 'w', encoding='utf-8') as f:
+        f.write(done.stdout + done.stderr)
+    if done.returncode != 0:
+        raise RuntimeError(f'the one-process loop exited {done.returncode} (log: {log})')
+    return done.stdout
+
+
+def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool = False,
+                trajectory: str = 'dense') -> dict:
+    """The control loop and the monitor in one process, one executor (the harness the
+    integration tests use); with ``record``, the recorder in a process of its own
+    (``scripts/run_recorder.sh``, started first, stopped last; the supervisor, without which no
+    step is taken, joins once the recorder has subscribed to the clock, as in ``run_scenario.sh``
+    where it starts last), its bag in ``work/bag``. The plant's figures, and with ``record`` the bag's message counts."""
+    os.makedirs(work, exist_ok=True)
+    bag, log_path = os.path.join(work, 'bag'), os.path.join(work, 'recorder.log')
+    command = [sys.executable, '-c', ONE_PROCESS, work, repr(realtime_factor), trajectory,
+               'record' if record else 'alone']
+    if not record:
+        out = _loop(command, work)
+    else:
+        with open(log_path, 'w', encoding='utf-8') as log:
+            recorder = subprocess.Popen(['bash', os.path.join(root, 'scripts', 'run_recorder.sh'),
+                                         '--ros-args', '-p', f'recorder:output:={bag}'],
+                                        stdout=log, stderr=subprocess.STDOUT)
+            try:
+                _wait_for_line(log_path, 'recording ', recorder, 30.0)
+                out = _loop(command, work)
+            finally:
+                recorder.terminate()
+                recorder.wait(timeout=60)
+    run = json.loads(out.strip().splitlines()[-1])
+    run['step_ms'] = 1e3 * run['wall'] / (run['steps'] - 1)
+    run['verdict'] = f"monitor status {run['verdict']}"
+    if record:
+        from wmr_bag.reader import message_counts
+        counts = message_counts(bag)
+        run['recorded'] = {t: counts.get(t, 0) for t in run['published']}
+    return run
+
+
+def graph_single(root: str, work: str) -> tuple[float, int]:
+    """Every node in one process, no recorder: (ms per lockstep step, steps)."""
+    run = one_process(root, os.path.join(work, 'single'))
+    return run['step_ms'], run['steps']
+
+
+def _against_lockstep(base: dict, bag: str, config_dir: str, factor: float) -> dict:
+    """Whether the run in ``bag`` completed, and its figures' differences from the lockstep
+    bag's figures ``base``."""
+    try:
+        figures = bag_figures(bag, config_dir)
+    except Exception as exc:  # noqa: BLE001 - a run that failed may leave no usable bag
+        figures = None
+        print(f'[benchmark] real time x{factor:g}: no figures ({exc})', flush=True)
+    return {'completed': bool(figures and figures['completed']),
+            'figure_differences': {} if figures is None else {
+                k: (None if base[k] is None or figures[k] is None else abs(figures[k] - base[k]))
+                for k in FIGURES}}
 
 
 def main(argv=None) -> int:
@@ -354,7 +442,10 @@ def main(argv=None) -> int:
         f['graph_steps'] = lockstep['steps']
         f['deliveries_per_step'] = sum(deliveries.values())
         measured('deliveries_by_topic', deliveries)
-        measured('graph_single_ms', graph_single(work)[0])
+        measured('graph_single_ms', graph_single(root, work)[0])
+        recorded = one_process(root, os.path.join(work, 'one-process'), record=True)
+        measured('graph_one_process_recorded_ms', recorded['step_ms'])
+        f['one_process_recorded_all'] = recorded['recorded'] == recorded['published']
         measured('pingpong_after_ms', pingpong(args.floor_steps))
         factors = [float(x) for x in args.realtime_factors.split(',') if x.strip()]
         if factors:
@@ -373,17 +464,19 @@ def main(argv=None) -> int:
             run['realtime_factor'] = factor
             run['realtime_priority'] = priority
             run['steps_per_wall_s'] = factor * 1e3 / period_ms
-            try:
-                figures = bag_figures(os.path.join(out, 'bag'), config_dir)
-            except Exception as exc:  # noqa: BLE001 - a run that failed may leave no usable bag
-                figures = None
-                print(f'[benchmark] real time x{factor:g}: no figures ({exc})', flush=True)
-            run['completed'] = bool(figures and figures['completed'])
-            run['figure_differences'] = {} if figures is None else {
-                k: (None if base[k] is None or figures[k] is None else abs(figures[k] - base[k]))
-                for k in FIGURES}
+            run.update(_against_lockstep(base, os.path.join(out, 'bag'), config_dir, factor))
             print(f'[benchmark] real time x{factor:g}: {json.dumps(run)}', flush=True)
             f['realtime'].append(run)
+        f['realtime_one_process'] = []
+        for factor in factors:
+            out = os.path.join(work, f'one-process-{factor:g}')
+            run = one_process(root, out, factor, record=True)
+            run['realtime_factor'] = factor
+            run['steps_per_wall_s'] = factor * 1e3 / period_ms
+            run.update(_against_lockstep(base, os.path.join(out, 'bag'), config_dir, factor))
+            print(f'[benchmark] real time x{factor:g}, loop in one process: {json.dumps(run)}',
+                  flush=True)
+            f['realtime_one_process'].append(run)
     f['pingpong_ms'] = 0.5 * (f['pingpong_before_ms'] + f['pingpong_after_ms'])
     for kind in ('multi', 'single'):
         f[f'ratio_{kind}'] = f[f'graph_{kind}_ms'] / f[f'floor_{kind}_ms']
@@ -405,20 +498,31 @@ def main(argv=None) -> int:
           f"({', '.join(f'{n} {us}' for n, us in cpu.items())})")
     print(f"deliveries per step (multi-process): {f['deliveries_per_step']} "
           f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
+    print(f"control loop and monitor in one process, recorder its own: "
+          f"{f['graph_one_process_recorded_ms']:.3f} ms/step (RTF "
+          f"{period_ms / f['graph_one_process_recorded_ms']:.3f}), every message recorded: "
+          f"{'yes' if f['one_process_recorded_all'] else 'NO'}")
     for rt in f['realtime']:
-        diffs = rt['figure_differences']
         scheduling = (f"SCHED_FIFO {rt['realtime_priority']}" if rt['realtime_priority']
                       else 'default scheduling')
-        print(f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
-              f"second, {scheduling}): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
-              f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
-              f"command timeouts, completed {rt['completed']} ({rt['verdict']}); differences from "
-              "lockstep: " + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None)
-                             or 'n/a'))
+        print(_realtime_line(rt, f'every node its own process, {scheduling}'))
+    for rt in f['realtime_one_process']:
+        print(_realtime_line(rt, 'loop and monitor in one process, recorder its own') +
+              f"; every message recorded: {'yes' if rt['recorded'] == rt['published'] else 'NO'}")
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:
             json.dump(f, out, indent=2)
     return 0
+
+
+def _realtime_line(rt: dict, how: str) -> str:
+    diffs = rt['figure_differences']
+    return (f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
+            f"second, {how}): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
+            f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
+            f"command timeouts, completed {rt['completed']} ({rt['verdict']}); differences from "
+            "lockstep: " + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None)
+                           or 'n/a'))
 
 
 def _main_interruptible(argv=None) -> int:
