@@ -332,6 +332,15 @@ def _wait_for_line(path: str, text: str, process: subprocess.Popen, timeout: flo
         time.sleep(0.1)
 
 
+def _warnings(*paths: str) -> list[str]:
+    """The first 20 warning and error lines of the logs ``paths``."""
+    lines = []
+    for path in paths:
+        with open(path, encoding='utf-8') as f:
+            lines += [line.strip() for line in f if 'WARN' in line or 'ERROR' in line]
+    return lines[:20]
+
+
 def _loop(command: list, work: str) -> str:
     """Run the one-process loop; its standard output. Its output and log go to work/loop.log."""
     done = subprocess.run(command, capture_output=True, text=True, timeout=3600)
@@ -374,6 +383,8 @@ def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool
         from wmr_bag.reader import message_counts
         counts = message_counts(bag)
         run['recorded'] = {t: counts.get(t, 0) for t in run['published']}
+        if run['recorded'] != run['published']:  # what the loop and the recorder said of it
+            run['warnings'] = _warnings(os.path.join(work, 'loop.log'), log_path)
     return run
 
 
