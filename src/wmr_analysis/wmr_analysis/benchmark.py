@@ -307,7 +307,7 @@ with Graph(work, overrides={'trajectory_generator': {'trajectory': trajectory},
     plant = g.add(PlantNode)
     g.add(TrajectoryGeneratorNode); g.add(ControllerNode, kind='position')
     g.add(ControllerNode, kind='heading')
-    if record == 'record':  # no step before the supervisor: it joins once the recorder has the clock
+    if record == 'record':  # no step without the supervisor: it joins once the clock is recorded
         g.spin_until(lambda: clock_recorded(plant), 60.0, what="the recorder's clock subscription")
     g.add(SupervisorNode)
     g.spin_until(lambda: monitor.verdict is not None, 3600.0)
@@ -319,13 +319,13 @@ with Graph(work, overrides={'trajectory_generator': {'trajectory': trajectory},
 '''
 
 
-def _wait_for_line(path: str, text: str, process: subprocess.Popen, timeout: float) -> None:
-    """Wait until the log ``path`` of ``process`` holds ``text``; RuntimeError if the process
-    ends first or ``timeout`` s pass."""
+def _wait_for_recorder(path: str, process: subprocess.Popen, timeout: float) -> None:
+    """Wait until the recorder ``process`` says in its log ``path`` that it records (as
+    ``run_scenario.sh`` does); RuntimeError if it ends first or ``timeout`` s pass."""
     deadline = time.monotonic() + timeout
     while True:
         with open(path, encoding='utf-8') as f:
-            if text in f.read():
+            if 'recording ' in f.read():
                 return
         if process.poll() is not None or time.monotonic() > deadline:
             raise RuntimeError(f'the recorder did not start (log: {path})')
@@ -358,7 +358,8 @@ def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool
     integration tests use); with ``record``, the recorder in a process of its own
     (``scripts/run_recorder.sh``, started first, stopped last; the supervisor, without which no
     step is taken, joins once the recorder has subscribed to the clock, as in ``run_scenario.sh``
-    where it starts last), its bag in ``work/bag``. The plant's figures, and with ``record`` the bag's message counts."""
+    where it starts last), its bag in ``work/bag``. The plant's figures, and with ``record`` the
+    bag's message counts."""
     os.makedirs(work, exist_ok=True)
     bag, log_path = os.path.join(work, 'bag'), os.path.join(work, 'recorder.log')
     command = [sys.executable, '-c', ONE_PROCESS, work, repr(realtime_factor), trajectory,
@@ -371,7 +372,7 @@ def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool
                                          '--ros-args', '-p', f'recorder:output:={bag}'],
                                         stdout=log, stderr=subprocess.STDOUT)
             try:
-                _wait_for_line(log_path, 'recording ', recorder, 30.0)
+                _wait_for_recorder(log_path, recorder, 30.0)
                 out = _loop(command, work)
             finally:
                 recorder.terminate()
