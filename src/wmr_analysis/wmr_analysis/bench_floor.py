@@ -10,10 +10,11 @@ graph's nodes do, and waits for the same inputs before it answers, so a step has
   supervisor/state of step k; then step k+1;
 - generator: publishes the reference of step k+1 on supervisor/state of step k, or of step k on
   clock k if that comes first;
-- controller (enabled / disabled): on odom + wheel_states + reference of a stamp, once the
-  supervisor/state of the step before has come (the hand-over; step 0 without), publishes
-  wheel_torque_cmd if enabled;
-- supervisor: on odom + reference publishes supervisor/state;
+- controller, enabled: on odom + wheel_states + reference of a stamp publishes wheel_torque_cmd
+  (the graph's hand-over is latched and comes only at a switch, of which the floor has none);
+- controller, disabled: its three inputs on a node outside the executor, taken every
+  ``DRAIN_PERIOD`` (the graph's disabled controller);
+- supervisor: on odom + reference publishes supervisor/state; takes wheel_torque_cmd;
 - sink (recorder, monitor): the recorder takes every topic raw, the monitor supervisor/state.
 
 ``python -m wmr_analysis.bench_floor --roles plant,generator,... --steps N`` runs the given roles in
@@ -41,6 +42,7 @@ from wmr_common.codec import (SupervisorState, clock_bytes, encode_supervisor_st
                               odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes)
 from wmr_common.conventions import Reference
 from wmr_common.node_support import STEP_QOS
+from wmr_controllers.controller_node import DRAIN_PERIOD
 
 PERIOD_NS = 1_000_000
 
@@ -119,6 +121,10 @@ class Generator(Node):
         self.pub.publish(reference_bytes(ns, ns, _REFERENCE))
 
 
+_CONTROLLER_INPUTS = [('odom', Odometry, True), ('wheel_states', JointState, True),
+                      ('reference', MultiDOFJointTrajectory, True)]
+
+
 class Joiner(Node):
     """Calls ``answer(stamp)`` once every topic of ``topics`` has a message of that stamp."""
 
@@ -140,30 +146,33 @@ class Joiner(Node):
 
 
 class Controller(Joiner):
-    def __init__(self, name, enabled):
-        super().__init__(name, [('odom', Odometry, True), ('wheel_states', JointState, True),
-                                ('reference', MultiDOFJointTrajectory, True)])
-        self.enabled = enabled
+    def __init__(self, name):
+        super().__init__(name, _CONTROLLER_INPUTS)
         self.pub = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
-        self.newest_state, self.ready = -1, set()  # newest state stamp; stamps with all inputs
-        self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
-                                 raw=True)
-
-    def on_state(self, data):
-        self.newest_state = max(self.newest_state, _key(data))
-        for key in sorted(k for k in self.ready if k <= self.newest_state + PERIOD_NS):
-            self.ready.discard(key)
-            self.command(key)
 
     def answer(self, key):
-        if key == 0 or key <= self.newest_state + PERIOD_NS:
-            self.command(key)
-        else:
-            self.ready.add(key)
+        self.pub.publish(torque_command_bytes(key, 0.0, 0.0))
 
-    def command(self, key):
-        if self.enabled:
-            self.pub.publish(torque_command_bytes(key, 0.0, 0.0))
+
+class DisabledController(Node):
+    def __init__(self, name):
+        super().__init__(name)
+        self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
+        self.inputs = Node(f'_{name}_inputs', context=self.context, enable_rosout=False,
+                           start_parameter_services=False)
+        self.subscriptions_taken = [
+            self.inputs.create_subscription(kind, topic, lambda data: None, STEP_QOS, raw=raw)
+            for topic, kind, raw in _CONTROLLER_INPUTS]
+        self.create_timer(DRAIN_PERIOD, self.drain)
+
+    def drain(self):
+        for subscription in self.subscriptions_taken:
+            while subscription.handle.take_message(subscription.msg_type, True) is not None:
+                pass
+
+    def destroy_node(self):
+        self.inputs.destroy_node()
+        super().destroy_node()
 
 
 class Supervisor(Joiner):
@@ -198,9 +207,9 @@ def build(role: str, steps: int, settle: float) -> Node:
     if role == 'generator':
         return Generator()
     if role == 'controller_enabled':
-        return Controller('floor_position_controller', True)
+        return Controller('floor_position_controller')
     if role == 'controller_disabled':
-        return Controller('floor_heading_controller', False)
+        return DisabledController('floor_heading_controller')
     if role == 'supervisor':
         return Supervisor()
     if role == 'sink_recorder':
