@@ -204,6 +204,24 @@ class _Scenario:
 
 
 
+def graph_time_left(remaining: list[tuple[str, float]], done: list[tuple[str, float, float]],
+                    wall_so_far: float) -> float:
+    """Wall seconds the runs ``remaining`` ((trajectory, reference duration)) should take, from
+    the runs ``done`` ((trajectory, reference duration, simulated time to completion)), which took
+    ``wall_so_far`` together, their analysis included. A run simulates more than its reference's
+    duration (the time held in turns, the settling): each remaining run is stretched as the done
+    runs of its trajectory were on average, or as all done runs were, and costs the done runs'
+    wall time per simulated second."""
+    simulated = sum(sim for _, _, sim in done)
+    overall = simulated / sum(duration for _, duration, _ in done)
+    stretch = {}
+    for trajectory in {t for t, _, _ in done}:
+        ratios = [sim / duration for t, duration, sim in done if t == trajectory]
+        stretch[trajectory] = sum(ratios) / len(ratios)
+    return sum(duration * stretch.get(t, overall) for t, duration in remaining) * (
+        wall_so_far / simulated)
+
+
 def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES,
               extra=(), trajectories=TRAJECTORIES) -> int:
     """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags. SIGINT
@@ -215,20 +233,22 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
     metrics, data, failures, walls = [], [], [], {}
     runs = experiment_runs(schemes, trajectories)
     extra = [os.path.abspath(path) for path in extra]
-    # The reference's duration of each run, to estimate the time left from the wall time per
-    # simulated second of the runs so far, each run's analysis included (a run also turns on the
-    # spot, so this is a lower bound).
+    # The reference's duration of each run, for the time left (graph_time_left).
     expected = [load_scenario(t, s, config_dir, extra).trajectory.duration for t, s in runs]
+    done: list[tuple[str, float, float]] = []  # (trajectory, reference duration, simulated time)
     scenario = _Scenario()
-    simulated = wall_so_far = 0.0
+    wall_so_far = 0.0
     current = None
     try:
         for i, (trajectory, scheme) in enumerate(runs, 1):
             run_dir = os.path.join(out, f'{trajectory}-scheme{scheme}')
             left = ''
-            if simulated > 0:
-                left = sum(expected[i - 1:]) * wall_so_far / simulated
-                left = f'; about {format_duration(left)} left for the whole job'
+            if done:
+                seconds = graph_time_left(
+                    [(t, d) for (t, _), d in zip(runs[i - 1:], expected[i - 1:])], done,
+                    wall_so_far)
+                left = (f'; about {format_duration(seconds)} left for the graph runs, then the '
+                        'offline comparison and the report')
             print(f'[experiment] run {i}/{len(runs)}: {trajectory}, scheme {scheme} -> {run_dir}'
                   f'{left}', flush=True)
             current = (i, trajectory, scheme, run_dir)
@@ -245,7 +265,7 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
             m['mlf_verified'], _ = check_mlf(run.transitions, *mlf_tolerances(config_dir, scheme))
             metrics.append(m)
             data.append(run)
-            simulated += float(run.t[-1])
+            done.append((trajectory, expected[i - 1], float(run.t[-1])))
             wall_so_far += time.perf_counter() - started
         current = None
         print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
