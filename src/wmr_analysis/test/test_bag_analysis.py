@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from wmr_analysis.bag_analysis import load_run
+from wmr_common.codec import event_status
 from wmr_bag.definitions import installed_lookup, message_definition
 from wmr_bag.errors import BagReadError
 from wmr_bag.writer import BagWriter
@@ -23,7 +24,8 @@ from wmr_bag.writer import BagWriter
 NS = 1_000_000  # 1 ms steps
 TYPES = {'/odom': 'nav_msgs/msg/Odometry', '/reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
          '/reference_path': 'nav_msgs/msg/Path', '/wheel_states': 'sensor_msgs/msg/JointState',
-         '/supervisor/state': 'diagnostic_msgs/msg/DiagnosticArray'}
+         '/supervisor/state': 'diagnostic_msgs/msg/DiagnosticArray',
+         '/reference_events': 'diagnostic_msgs/msg/DiagnosticArray'}
 
 
 def stamped(msg, k):
@@ -113,6 +115,15 @@ def test_a_bag_of_typed_messages_reads_back_number_for_number(tmp_path):
     assert run.mode == ['track', 'track', 'turn']
     assert list(run.lyapunov['turn']) == [0.0, 2.0, 4.0]
     assert run.goal == (3.0, 4.0) and run.length == 5.0 and run.duration == 2.0
+
+
+def test_the_path_length_is_the_end_events_not_the_sum_of_the_chords(tmp_path):
+    """A curve's /reference_path is its chords, a pose every 0.05 m, shorter than the curve; the
+    end event carries the exact length, which the average speed divides."""
+    end = DiagnosticArray(status=[event_status('end', 'the reference reached the goal', {
+        'progress': 2.0, 'duration': 2.0, 'x': 3.0, 'y': 4.0, 'length': 5.25})])
+    write(tmp_path / 'bag', steps(3) + [('/reference_events', end)])
+    assert load_run(str(tmp_path / 'bag'), d=0.1).length == 5.25  # the chords: 5.0
 
 
 def test_a_damaged_message_is_refused_naming_its_topic(tmp_path):

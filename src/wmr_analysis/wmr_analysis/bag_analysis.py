@@ -2,7 +2,7 @@
 
 Read without the graph running: ``/odom`` (pose and twist of P_o), ``/reference`` (reference point
 and progress), ``/reference_path`` (the path, its goal and duration), ``/reference_events``
-(corners), ``/wheel_states`` (torques applied) and ``/supervisor/state`` (mode, V_i, transitions).
+(corners; the path's exact length from ``end``, else the sum of the path's chords), ``/wheel_states`` (torques applied) and ``/supervisor/state`` (mode, V_i, transitions).
 Every float is read as the float64 the nodes published, through the same conversions as the nodes,
 so the figures of a lockstep bag equal those of the offline run of the same scenario.
 """
@@ -79,6 +79,7 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
     prefix = graph_namespace(bag, namespace)
     odom, ref, states, torque = {}, {}, {}, {}
     path, corners = None, {}
+    length = None  # the path's exact length, from the end event (bags before it: the chords)
     for raw in iter_raw(bag, [f'{prefix}/{t}' for t in TOPICS], log_time_order=False):
         topic, data = raw.topic[len(prefix):], raw.data
         try:
@@ -107,6 +108,8 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
                 for kind, values in decode_events(deserialize(raw)):
                     if kind == 'corner':
                         corners[int(values['index'])] = (values['x'], values['y'])
+                    elif kind == 'end' and 'length' in values:
+                        length = float(values['length'])
         except CodecError as exc:
             raise BagReadError(f"'{bag}': a {raw.topic} message that cannot be read "
                                f'(log time {raw.log_time_ns} ns): {exc}') from None
@@ -145,5 +148,6 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
         omega=o[:, 4], ref=r[:, :2], progress=r[:, 2], mode=modes, lyapunov=lyapunov, tau=tau,
         transitions=transitions, path=xy, corners=[corners[i] for i in sorted(corners)],
         goal=(float(xy[-1, 0]), float(xy[-1, 1])),
-        length=float(np.sum(np.hypot(*np.diff(xy, axis=0).T))), duration=stamp_seconds(last),
+        length=length if length is not None else float(np.sum(np.hypot(*np.diff(xy, axis=0).T))),
+        duration=stamp_seconds(last),
         faults=faults, ref_yaw=r[:, 3])

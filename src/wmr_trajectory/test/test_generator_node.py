@@ -208,6 +208,9 @@ def test_corner_and_end_events(tmp_path):
             assert stamp >= corner.progress * NS > stamp - T_NS
         end_stamp = statuses[2][0]
         assert end_stamp >= (traj.duration - END_TOLERANCE) * NS > end_stamp - T_NS
+        end = {kv.key: kv.value for kv in statuses[2][1].values}
+        assert end['length'] == repr(0.30000000000000004)  # 0.1 + 0.1 + 0.1: three legs, exact
+        assert (end['x'], end['y'], end['duration']) == (repr(0.2), repr(0.1), repr(traj.duration))
         # past the end the reference is the goal at rest
         last = fields(h.driver.references[-1])
         assert (last[0], last[1]) == traj.goal and last[6:] == (0.0,) * 6

@@ -14,7 +14,8 @@ of the reference (docs/architecture.md).
   with zero velocity and acceleration) written with ``reference_fields``, and ``time_from_start``
   is the progress.
 * ``/reference_events`` (latched): ``corner`` when the progress passes a corner, ``hold`` and
-  ``release`` when ``~/hold`` changes the state, ``end`` once the progress reaches the duration.
+  ``release`` when ``~/hold`` changes the state, ``end`` once the progress reaches the duration
+  (with the path's exact length: ``/reference_path`` samples a curve every 0.05 m).
 * ``~/hold`` (std_srvs/SetBool): true holds the progress, false releases it; idempotent, always
   successful, the answer's message says the state.
 * parameter ``corner_rate`` (set at run time with ``~/set_parameters``; the supervisor's rate
@@ -168,7 +169,8 @@ class TrajectoryGeneratorNode(Node):
             gx, gy = self.trajectory.goal
             events.append(event_status(
                 'end', f'the reference reached the goal ({gx:g}, {gy:g})',
-                {'progress': progress, 'duration': self.trajectory.duration, 'x': gx, 'y': gy}))
+                {'progress': progress, 'duration': self.trajectory.duration, 'x': gx, 'y': gy,
+                 'length': self.trajectory.length}))
         return events
 
     def _publish_events(self, statuses: list[DiagnosticStatus]):
