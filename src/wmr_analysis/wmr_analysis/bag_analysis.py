@@ -2,7 +2,8 @@
 
 Read without the graph running: ``/odom`` (pose and twist of P_o), ``/reference`` (reference point
 and progress), ``/reference_path`` (the path, its goal and duration), ``/reference_events``
-(corners; the path's exact length from ``end``, else the sum of the path's chords), ``/wheel_states`` (torques applied) and ``/supervisor/state`` (mode, V_i, transitions).
+(corners; the path's exact length from ``end``, else the sum of the path's chords),
+``/wheel_states`` (torques applied) and ``/supervisor/state`` (mode, V_i, transitions).
 Every float is read as the float64 the nodes published, through the same conversions as the nodes,
 so the figures of a lockstep bag equal those of the offline run of the same scenario.
 """

@@ -384,7 +384,8 @@ def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool
         from wmr_bag.reader import message_counts
         counts = message_counts(bag)
         run['recorded'] = {t: counts.get(t, 0) for t in run['published']}
-        if run['recorded'] != run['published']:  # what the loop and the recorder said of it
+        run['recorded_all'] = run['recorded'] == run['published']
+        if not run['recorded_all']:  # what the loop and the recorder said of it
             run['warnings'] = _warnings(os.path.join(work, 'loop.log'), log_path)
     return run
 
@@ -457,7 +458,7 @@ def main(argv=None) -> int:
         measured('graph_single_ms', graph_single(root, work)[0])
         recorded = one_process(root, os.path.join(work, 'one-process'), record=True)
         measured('graph_one_process_recorded_ms', recorded['step_ms'])
-        f['one_process_recorded_all'] = recorded['recorded'] == recorded['published']
+        f['one_process_recorded_all'] = recorded['recorded_all']
         measured('pingpong_after_ms', pingpong(args.floor_steps))
         factors = [float(x) for x in args.realtime_factors.split(',') if x.strip()]
         if factors:
@@ -520,7 +521,7 @@ def main(argv=None) -> int:
         print(_realtime_line(rt, f'every node its own process, {scheduling}'))
     for rt in f['realtime_one_process']:
         print(_realtime_line(rt, 'loop and monitor in one process, recorder its own') +
-              f"; every message recorded: {'yes' if rt['recorded'] == rt['published'] else 'NO'}")
+              f"; every message recorded: {'yes' if rt['recorded_all'] else 'NO'}")
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:
             json.dump(f, out, indent=2)
