@@ -2,8 +2,9 @@
 topics as any other run, and two graphs on one DDS domain join into one (every plant's /odom
 reaching every controller, every supervisor calling every enable: docs/faults.md, "Isolation is
 by domain"). So each test session gets its own ROS_DOMAIN_ID, drawn from 1-100 (the multi-process
-tests give each of their graphs one from 101-232, or from the worker's share of them), and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-keeps discovery on this machine: nothing is seen from, or announced to, other machines.
+tests give each of their graphs one from 101-232, or from the worker's share of them), and
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST keeps discovery on this machine: nothing is seen from, or
+announced to, other machines.
 scripts/test.sh sets both; this covers a bare `pytest`."""
 import os
 import random

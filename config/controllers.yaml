@@ -1,8 +1,12 @@
 # Outer loops nu = y_r'' - K_d e' - K_p e of the input-output linearised controllers (eqs. 8, 9, 11).
 # The supervisor reads these gains from the controller nodes for its Lyapunov functions.
+# Every controller node also has supervisor_timeout: the simulated time without a new supervisor state
+# after which it stops commanding (the plant then applies zero torque after its command_timeout;
+# docs/faults.md, "Fail-safe").
 /**/position_controller:       # Controller 1, output Y = (x_c, y_c)
   ros__parameters:
     kind: position
+    supervisor_timeout: 0.5    # s (simulated), 500 steps without a new supervisor state
     kp: [4.0, 4.0]             # 1/s^2, x and y
     kd: [4.0, 4.0]             # 1/s    (critically damped, omega_n = 2 rad/s; with omega_n >= 3 the
                                #         loop saturated at a corner of Scheme 2 winds up and the
@@ -10,6 +14,7 @@
 /**/heading_controller:        # Controller 2, output Y = (eta, phi)
   ros__parameters:
     kind: heading
+    supervisor_timeout: 0.5    # s (simulated), 500 steps without a new supervisor state
     kp: [100.0, 25.0]          # 1/s^2, eta and phi
     kd: [20.0, 10.0]           # 1/s    (critically damped, omega_n = 10 and 5 rad/s: the robot
                                #         stops at the corner before it has turned much)
@@ -24,6 +29,7 @@
 /**/nav2_peer_controller:
   ros__parameters:
     kind: nav2_peer
+    supervisor_timeout: 0.5    # s (simulated), 500 steps without a new supervisor state
     controller_frequency: 20.0          # Hz, controller server default
     plan_update_frequency: 1.0          # Hz, the default behaviour tree replans at 1 Hz
     xy_goal_tolerance: 0.01             # m (SimpleGoalChecker default 0.25): P_o within 1 cm puts P_c

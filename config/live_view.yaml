@@ -7,8 +7,9 @@
     # What the layout docs/foxglove/wmr_layout.json reads. Each per-step topic served costs the
     # graph one more delivery per step (docs/results.md, "Live view"); []: every topic of the
     # graph's namespace, as the recorder.
-    topics: [odom, wheel_states, supervisor/state, reference_path, reference_events]
+    topics: [odom, wheel_states, supervisor/state, reference_path, reference_events, robot_description]
     max_rate: 20.0             # Hz of wall time: this often the newest message of each topic is
                                # taken and sent (no work per step); 0: every message of every
                                # topic, by a callback each (slower for the graph: docs/results.md)
-    latched_topics: [reference_path, reference_events]   # reliable, transient local, every message
+    latched_topics: [reference_path, reference_events, robot_description]   # reliable, transient
+                                                                            # local, every message

@@ -14,3 +14,12 @@
     realtime_factor: 0.0       # 0: lockstep; > 0: paced against the wall clock at this factor
     command_timeout: 0.1       # s of simulated time without a valid command before zero torque (real time)
     lockstep_timeout: 5.0      # s of wall time a lockstep step waits for its inputs before zero torque
+    failsafe:                  # real time: what stops the robot (zero torque; once at rest the plant
+                               # ends the run as failed, one line saying why; docs/faults.md)
+      max_consecutive_misses: 200  # steps: more deadlines missed in a row (no newer command, or
+                                   # a tick of the loop late by that many periods); 0: no limit
+                                   # (0.2 s simulated; stalls of 0.33 s wall seen on the shared
+                                   # 2-core machine, 167 periods at 0.5x)
+      max_speed: 3.0           # m/s, |v| of P_o: three times limits.max_speed
+      max_rate: 20.0           # rad/s, |omega|
+      max_distance: 1000.0     # m, P_o from its initial position

@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # The main job: the experiment on the node graph. Sets the workspace up first, then runs every
 # scheme of config/experiment.yaml (experiment.schemes: the paper's 1 and 2, Scheme 3 and the Nav2
-# peer) on both staircases, each as a separate multi-process graph recorded to a bag
+# peer) on both staircases, each as a node graph of its own recorded to a bag
 # (scripts/run_scenario.sh, run directories DIR/<trajectory>-scheme<NAME>), and writes the report
 # (report.md, results.json, table.md, figures) into the folder it prints:
-#   scripts/experiment.sh [--scheme NAME ...] [--trajectory NAME ...] [--params-file FILE ...] [DIR]
-#                                              (default DIR: runs/<timestamp>)
+#   scripts/experiment.sh [--scheme NAME ...] [--trajectory NAME ...] [--params-file FILE ...]
+#                         [--layout composed|processes] [DIR]     (default DIR: runs/<timestamp>)
+# --layout composed (default): the control loop of each run in one process, the recorder and the
+# monitor in their own; processes: every node its own process.
+# DIR must be new or empty and writable: otherwise one line and exit 2, before anything runs.
 # --scheme NAME (repeatable) runs the scheme config/supervisor_NAME.yaml instead of those;
 # --trajectory NAME (repeatable) runs on that trajectory instead of the two staircases;
 # --params-file FILE (repeatable) gives every node of every run a further parameter file.
@@ -21,12 +24,12 @@ out='' options=()
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
-    --scheme|--trajectory|--params-file)
+    --scheme|--trajectory|--params-file|--layout)
       [ $# -ge 2 ] || { echo "experiment.sh: error: $1 needs a value" >&2; exit 2; }
       value="$2"; [ "$1" = --params-file ] && value="$(absolute "$2")"
       options+=("$1" "$value"); shift 2 ;;
     --params-file=*) options+=(--params-file "$(absolute "${1#*=}")"); shift ;;
-    --scheme=*|--trajectory=*) options+=("${1%%=*}" "${1#*=}"); shift ;;
+    --scheme=*|--trajectory=*|--layout=*) options+=("${1%%=*}" "${1#*=}"); shift ;;
     -*) echo "experiment.sh: error: unknown option '$1'" >&2; usage >&2; exit 2 ;;
     *) [ -z "$out" ] || { echo "experiment.sh: error: one DIR only (got '$out' and '$1')" >&2; exit 2; }
        out="$(absolute "$1")"; shift ;;

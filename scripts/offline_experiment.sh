@@ -8,7 +8,7 @@
 # config/supervisor_NAME.yaml yet is skipped with one line); --scheme NAME (repeatable) runs
 # those instead. Scheme 3's corner-rate sweep (experiment.pareto) runs beside the experiment, on
 # the second core; with --trajectory or --params-file (another experiment than the configured
-# one) the sweep and the front are left out.
+# one) the sweep and the front are left out. DIR must be new or empty (else one line, exit 2).
 set -euo pipefail
 # shellcheck disable=SC1091
 source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
@@ -45,8 +45,10 @@ fi
 mkdir -p "$out"
 python -m wmr_analysis.pareto sweep --out "$out" --workers 1 > "$out/pareto_sweep.log" 2>&1 &
 sweep=$!
+echo "[offline_experiment] the Pareto sweep runs beside the experiment (its log: $out/pareto_sweep.log)" >&2
 status=0
-python -m wmr_analysis.experiment offline "${args[@]}" || status=$?
+# --check found $out empty; the sweep started above writes into it beside the experiment.
+python -m wmr_analysis.experiment offline --allow-nonempty-out "${args[@]}" || status=$?
 if ! wait "$sweep"; then
   echo "offline_experiment: the Pareto sweep failed ($out/pareto_sweep.log):" >&2
   tail -n 5 "$out/pareto_sweep.log" >&2

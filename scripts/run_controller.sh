@@ -17,4 +17,4 @@ if [[ ! "$name" =~ ^[A-Za-z_][A-Za-z0-9_]*$ ]]; then
   exit 2
 fi
 shift
-run_node wmr_controllers controller controllers.yaml -- -r "__node:=$name" "$@"
+run_node "$name" -- -r "__node:=$name" "$@"

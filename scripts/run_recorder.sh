@@ -7,4 +7,4 @@
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
-run_node wmr_bag recorder recorder.yaml -- "$@"
+run_node recorder -- "$@"

@@ -14,9 +14,4 @@ case "${1:-}" in
   --scheme) scheme="${2:-}"; shift 2 || shift ;;
   --scheme=*) scheme="${1#--scheme=}"; shift ;;
 esac
-node_env
-file="$(python -m wmr_supervisor.schemes file "$scheme" --config "$WMR_CONFIG" 2>&1)" || {
-  echo "run_supervisor.sh: error: --scheme: ${file#schemes: error: }" >&2
-  exit 2
-}
-run_node wmr_supervisor supervisor "$file" -- "$@"
+run_node supervisor "$scheme" -- "$@"

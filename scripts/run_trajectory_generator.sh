@@ -6,4 +6,4 @@
 # Extra arguments are appended: `-p name:=value`, `--params-file more.yaml` (later files win).
 set -eo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib/run_node.sh"
-run_node wmr_trajectory trajectory_generator trajectory.yaml -- "$@"
+run_node trajectory_generator -- "$@"

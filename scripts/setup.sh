@@ -3,7 +3,9 @@
 #   1. a virtual environment in .venv with the pinned dependencies (requirements.txt, constraints.txt);
 #      on a machine with a full ROS 2 Jazzy install (/opt/ros/jazzy) the venv sees the system's
 #      ROS packages and only the non-ROS dependencies are installed from PyPI;
-#   2. `colcon build --symlink-install` of the packages under src/.
+#   2. `colcon build --symlink-install` of the packages under src/ and examples/;
+#   3. `npm ci` in test/foxglove_js: Foxglove's own protocol client for the live view's tests
+#      (pinned in its package-lock.json; needs Node.js >= 18 and npm, else one line says so).
 # Each step is skipped when its inputs have not changed since it last succeeded.
 # Afterwards: `source scripts/env.sh`.
 #   scripts/setup.sh   (WMR_VENV: another venv directory; WMR_PYTHON: another Python 3.11)
@@ -53,7 +55,7 @@ fi
 
 # colcon build: only when the package set or its metadata changed (symlink-install makes
 # Python source changes visible without a rebuild).
-build_hash="$(find src -maxdepth 2 \( -name package.xml -o -name setup.py -o -name setup.cfg \) | sort | xargs cat | sha256sum | cut -c1-16)-$req_hash"
+build_hash="$(find src examples -maxdepth 2 \( -name package.xml -o -name setup.py -o -name setup.cfg \) | sort | xargs cat | sha256sum | cut -c1-16)-$req_hash"
 if [ "$(cat install/.wmr-build 2>/dev/null)" != "$build_hash" ]; then
   say "colcon build --symlink-install"
   (
@@ -63,9 +65,9 @@ if [ "$(cat install/.wmr-build 2>/dev/null)" != "$build_hash" ]; then
     source "$VENV/bin/activate"
     set -u
     export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-    mkdir -p log; colcon --log-base log build --symlink-install --base-paths src >log/colcon-build.txt 2>&1 \
+    mkdir -p log; colcon --log-base log build --symlink-install --base-paths src examples >log/colcon-build.txt 2>&1 \
       || { mkdir -p log; cat log/colcon-build.txt >&2; exit 1; }
-    kinds="$(colcon list --base-paths src)"
+    kinds="$(colcon list --base-paths src examples)"
     if echo "$kinds" | grep -v '(ros.ament_python)' | grep -q .; then
       say "colcon did not recognise every package as ros.ament_python:"; echo "$kinds" >&2; exit 1
     fi
@@ -73,4 +75,22 @@ if [ "$(cat install/.wmr-build 2>/dev/null)" != "$build_hash" ]; then
   echo "$build_hash" > install/.wmr-build
 else
   say "workspace build up to date (install/)"
+fi
+
+# Foxglove's protocol client for test/test_live_view.py: only when its lock file changed.
+JS=test/foxglove_js
+js_hash="$(hash_of "$JS/package.json" "$JS/package-lock.json")"
+if [ "$(cat "$JS/node_modules/.wmr-npm" 2>/dev/null)" = "$js_hash" ]; then
+  say "test client up to date ($JS/node_modules)"
+elif command -v npm >/dev/null 2>&1; then
+  say "npm ci in $JS (Foxglove's protocol client for the live view's tests)"
+  mkdir -p log
+  if (cd "$JS" && npm ci --no-audit --no-fund --loglevel=error) >log/npm-ci.txt 2>&1; then
+    echo "$js_hash" > "$JS/node_modules/.wmr-npm"
+  else
+    cat log/npm-ci.txt >&2
+    say "npm ci failed (log/npm-ci.txt): the live view's test with Foxglove's client will fail"
+  fi
+else
+  say "no npm on PATH: $JS not installed, the live view's test with Foxglove's client will fail"
 fi

@@ -3,9 +3,10 @@
 JSON ``serverInfo``, ``advertise`` and ``subscribe``, binary ``Message Data`` (opcode 1: uint32
 subscription id, uint64 log time [ns], payload, little endian) and ``Time`` (opcode 2).
 
-It offers the subprotocols ``foxglove.sdk.v1`` (what the server of foxglove-sdk 0.30.3 accepts, and
-the Foxglove app offers) and ``foxglove.websocket.v1`` (the protocol's first name, which that
-server refuses with HTTP 400); the messages above are the same under both names.
+By default it offers the subprotocols ``foxglove.sdk.v1`` (what the server of foxglove-sdk 0.30.3
+accepts, and the Foxglove app offers) and ``foxglove.websocket.v1`` (the protocol's first name,
+which the live view accepts too: wmr_analysis.ws_subprotocol); ``subprotocols=`` offers others.
+The messages above are the same under both names.
 
     with FoxgloveClient('ws://127.0.0.1:8765') as client:
         channels = client.wait_for_channels({'/odom'}, timeout=10)
@@ -27,9 +28,9 @@ TIME = 0x02
 
 
 class FoxgloveClient:
-    def __init__(self, url: str, open_timeout: float = 10.0):
+    def __init__(self, url: str, open_timeout: float = 10.0, subprotocols=SUBPROTOCOLS):
         from websockets.sync.client import connect
-        self._connection = connect(url, subprotocols=list(SUBPROTOCOLS),
+        self._connection = connect(url, subprotocols=list(subprotocols),
                                    open_timeout=open_timeout, max_size=None)
         self.channels: dict[str, dict] = {}     # topic -> advertised channel
         self.server_info: dict | None = None
@@ -139,6 +140,7 @@ def protobuf_fields(data: bytes) -> dict[int, list]:
     length-delimited as bytes (a nested message or a string)."""
     out: dict[int, list] = {}
     pos = 0
+    value: int | float | bytes
     while pos < len(data):
         key, pos = _varint(data, pos)
         number, wire = key >> 3, key & 7

@@ -1,6 +1,6 @@
-"""Multi-process helpers for the fault and bad-input tests: one ``scripts/run_scenario.sh`` run as a
-process of its own (on a DDS domain of its own), the node processes it started, their logs and the
-figures the plant prints on shutdown.
+"""Multi-process helpers for the fault and bad-input tests: one ``scripts/run_scenario.sh`` run (the
+bring-up, ``ros2 run wmr_bringup run``) as a process of its own on a DDS domain of its own, in
+either layout, the processes it started, their logs and its ``run.json``.
 
     from scenario_process import ScenarioRun, domain_id
     with ScenarioRun(tmp_path / 'run', domain_id(), params={...}) as run:  # stop() on leaving
@@ -15,6 +15,7 @@ To import it from a test in this folder (pytest runs with ``--import-mode=import
 """
 from __future__ import annotations
 
+import json
 import os
 import random
 import re
@@ -25,7 +26,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
-from graph import Graph, write_parameter_file
+from wmr_common.graph import Graph, write_parameter_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'run_scenario.sh'
@@ -68,8 +69,8 @@ def ros_env(domain: int) -> dict:
 def short_run_parameters(**sections: Mapping[str, Any]) -> dict:
     """The parameter sections of a short run: the short polyline, progress lines every 0.1 s
     (the tests watch the simulated time in them), plus ``sections`` (node -> {name: value})."""
-    out = {'trajectory_generator': {'polyline.waypoints': SHORT_PATH},
-           'scenario_monitor': {'progress_period': 0.1}}
+    out: dict[str, dict] = {'trajectory_generator': {'polyline.waypoints': SHORT_PATH},
+                              'scenario_monitor': {'progress_period': 0.1}}
     for node, values in sections.items():
         out.setdefault(node, {}).update(values)
     return out
@@ -80,8 +81,8 @@ def parse_summary(text: str) -> dict | None:
     m = SUMMARY.search(text)
     if m is None:
         return None
-    out = {k: (float(v) if k == 'sim' else int(v)) for k, v in m.groupdict().items()
-           if k != 'reasons'}
+    out: dict[str, Any] = {k: (float(v) if k == 'sim' else int(v)) for k, v in m.groupdict().items()
+                           if k != 'reasons'}
     out['reasons'] = {r: int(n) for r, n in
                       (item.rsplit(' ', 1) for item in (m.group('reasons') or '').split(', ') if item)}
     return out
@@ -110,22 +111,29 @@ def alive(pid: int) -> bool:
     return state != 'Z'
 
 
+LOOP_NODES = ('plant', 'trajectory_generator', 'supervisor')  # and the controllers
+
+
 class ScenarioRun:
-    """``scripts/run_scenario.sh --trajectory polyline --scheme N --out DIR --params-file P`` in a
-    new session on DDS domain ``domain``, P being the short-run parameters plus ``params``
-    (node -> {name: value}). stdout and stderr go to DIR.stdout / DIR.stderr beside DIR."""
+    """``scripts/run_scenario.sh --trajectory polyline --scheme N --out DIR --layout L
+    --params-file P`` in a new session on DDS domain ``domain``, P being the short-run parameters
+    plus ``params`` (node -> {name: value}). stdout and stderr go to DIR.stdout / DIR.stderr beside
+    DIR."""
 
     def __init__(self, out: Path, domain: int, params: Mapping[str, Mapping[str, Any]] | None = None,
-                 scheme: str = '1', args: tuple = (), trajectory: str = 'polyline'):
+                 scheme: str = '1', args: tuple = (), trajectory: str = 'polyline',
+                 layout: str = 'processes'):
         self.out = Path(out)
         self.domain = domain
+        self.layout = layout
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self.params_file = write_parameter_file(self.out.parent / f'{self.out.name}.params.yaml',
                                                 short_run_parameters(**(params or {})))
         self.stdout_path = self.out.parent / f'{self.out.name}.stdout'
         self.stderr_path = self.out.parent / f'{self.out.name}.stderr'
         command = ['bash', str(SCRIPT), '--trajectory', trajectory, '--scheme', str(scheme),
-                   '--out', str(self.out), '--params-file', str(self.params_file), *map(str, args)]
+                   '--out', str(self.out), '--layout', layout, '--params-file',
+                   str(self.params_file), *map(str, args)]
         with open(self.stdout_path, 'w') as stdout, open(self.stderr_path, 'w') as stderr:
             self.process = subprocess.Popen(command, stdout=stdout, stderr=stderr, cwd=ROOT,
                                             env=ros_env(domain), start_new_session=True)
@@ -137,10 +145,22 @@ class ScenarioRun:
         return self.process.pid
 
     def log(self, node: str) -> str:
+        """The log of ``node``'s process (the composed loop's for a loop node)."""
         try:
-            return (self.out / 'logs' / f'{node}.log').read_text(errors='replace')
+            return (self.out / 'logs' / f'{self.process_of(node)}.log').read_text(errors='replace')
         except OSError:
             return ''
+
+    def process_of(self, node: str) -> str:
+        listeners = ('recorder', 'scenario_monitor', 'live_view')
+        return 'loop' if self.layout == 'composed' and node not in listeners else node
+
+    def record(self) -> dict:
+        """The run's run.json ({} before it exists)."""
+        try:
+            return json.loads((self.out / 'run.json').read_text())
+        except (OSError, ValueError):
+            return {}
 
     def progress(self) -> tuple[float, str]:
         """The newest simulated time and mode the monitor has printed ((-1, '?') before)."""
@@ -165,8 +185,12 @@ class ScenarioRun:
         self.wait_until(lambda: self.sim_time() >= t, timeout, f'simulated time {t:g} s')
 
     def node_pids(self) -> dict[str, int]:
-        """Node name -> PID of each node process the script started (`ros2 run` execs the node's
-        executable in the process the script started, so these are the nodes themselves)."""
+        """Node name -> PID of the process each node runs in: from run.json once every process
+        has started, else from the bring-up's child processes."""
+        record = self.record()
+        if record:
+            return {node: record['processes'][info['process']]['pid']
+                    for node, info in record['nodes'].items()}
         out = {}
         for child in _children(self.pid):
             try:
@@ -235,14 +259,24 @@ class ScenarioRun:
         return self.stderr_path.read_text(errors='replace')
 
     def statuses(self) -> dict[str, str]:
-        lines = re.findall(r'\[run_scenario\] exit status:(.*)', self.stdout)
-        assert lines, self.report()
-        return dict(item.split('=') for item in lines[-1].split())
+        """Process name -> its exit status, from run.json (as strings, as a shell prints them)."""
+        record = self.record()
+        assert record.get('state') == 'ended', self.report()
+        return {name: str(p['exit_status']) for name, p in record['processes'].items()}
 
     def plant_summary(self) -> dict:
-        summary = parse_summary(self.log('plant'))
-        assert summary is not None, f'no summary line in logs/plant.log:\n{self.log("plant")[-3000:]}'
-        return summary
+        """The plant's figures, from run.json (the names of the plant's summary line)."""
+        plant = self.record().get('plant')
+        assert plant, f'no plant report in run.json:\n{self.report()}'
+        published = plant['published']
+        topic = lambda name: next(n for t, n in published.items() if t.endswith('/' + name))
+        reasons = {r: n for r, n in plant['invalid_commands'].items() if n}
+        return {'steps': plant['steps'], 'sim': plant['sim_time_s'], 'clock': topic('clock'),
+                'odom': topic('odom'), 'wheels': topic('wheel_states'),
+                'command_timeouts': plant['command_timeouts'], 'invalid': sum(reasons.values()),
+                'reasons': reasons, 'duplicates': plant['duplicate_commands'],
+                'deadline_misses': plant['deadline_misses'],
+                'supervisor_missing': plant['supervisor_missing']}
 
     def report(self) -> str:
         return (f'--- stdout (tail)\n{self.stdout[-3000:]}\n--- stderr (tail)\n{self.stderr[-3000:]}')

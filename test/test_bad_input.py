@@ -21,8 +21,10 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import CONFIG, write_parameter_file  # noqa: E402
-from scenario_process import (ROOT, Peer, ScenarioRun, domain_id, parse_summary, ros_env,  # noqa: E402
+from wmr_common.graph import write_parameter_file
+from wmr_common.params import default_config_dir
+CONFIG = Path(default_config_dir())
+from scenario_process import (ROOT, Peer, ScenarioRun, domain_id, parse_summary, ros_env,
                               start_node, stop_node)
 
 # --- parameter files refused by each node ------------------------------------------------------------
@@ -84,8 +86,19 @@ NODE_CASES = [
      'plant', 'lockstep_timeout', r'must be > 0'),
     ('realtime-factor-negative', 'run_plant.sh', {'plant': {'realtime_factor': -1.0}},
      'plant', 'realtime_factor', r'must be >= 0'),
+    ('max-consecutive-misses-negative', 'run_plant.sh',
+     {'plant': {'failsafe': {'max_consecutive_misses': -1}}},
+     'plant', 'failsafe.max_consecutive_misses', r'must be >= 0'),
+    ('failsafe-max-speed-not-a-number', 'run_plant.sh', {'plant': {'failsafe': {'max_speed': 'fast'}}},
+     'plant', 'failsafe.max_speed', r'must be of type double'),
+    ('failsafe-max-distance-zero', 'run_plant.sh', {'plant': {'failsafe': {'max_distance': 0.0}}},
+     'plant', 'failsafe.max_distance', r'must be > 0'),
+    ('supervisor-timeout-zero', 'run_position_controller.sh',
+     {'position_controller': {'supervisor_timeout': 0.0}},
+     'position_controller', 'supervisor_timeout', r'must be > 0'),
     ('unknown-trajectory', 'run_trajectory_generator.sh', {'trajectory_generator': {'trajectory': 'zigzag'}},
-     'trajectory_generator', 'trajectory', r"must be one of sparse, dense, polyline, circle, figure_eight \(got 'zigzag'\)"),
+     'trajectory_generator', 'trajectory',
+     r"must be one of sparse, dense, polyline, circle, figure_eight \(got 'zigzag'\)"),
     ('speed-zero', 'run_trajectory_generator.sh', {'trajectory_generator': {'speed': 0.0}},
      'trajectory_generator', 'speed', r'must be > 0'),
     ('goal-tolerance-zero', 'run_scenario_monitor.sh', {'/**': {'scenario.goal_tolerance': 0.0}},
@@ -200,15 +213,17 @@ def test_supervisor_refuses_a_bad_automaton_with_one_line(refusals, case_id, val
 
 # --- the same through run_scenario.sh ----------------------------------------------------------------
 # (id, extra parameter sections, the nodes that must be named, the parameter, exit status)
+# The loop nodes' values are checked by the bring-up with the nodes' own schemas before anything
+# starts (status 2, one line, no run directory); a listener's by the node itself (status 3).
 SCENARIO_CASES = [
-    ('plant-wrong-type', {'plant': {'lockstep_timeout': 'fast'}}, ['plant'], 'lockstep_timeout', 3),
+    ('plant-wrong-type', {'plant': {'lockstep_timeout': 'fast'}}, ['plant'], 'lockstep_timeout', 2),
     ('shared-d-zero', {'/**': {'robot.d': 0.0}},
      ['plant', 'trajectory_generator', 'position_controller', 'heading_controller', 'scenario_monitor'],
-     'robot.d', 3),
+     'robot.d', 2),
     ('controller-negative-gain', {'position_controller': {'kp': [-4.0, 4.0]}},
-     ['position_controller'], 'kp', 3),
+     ['position_controller'], 'kp', 2),
     ('supervisor-edge-to-unknown-mode', {'supervisor': {'automaton.edge.corner.to': 'spin'}},
-     ['supervisor'], 'automaton.edge.corner.to', 3),
+     ['supervisor'], 'automaton.edge.corner.to', 2),
     ('recorder-bad-compression', {'recorder': {'compression': 'brotli'}}, ['recorder'], 'compression', 3),
 ]
 
@@ -238,30 +253,34 @@ def test_run_scenario_names_the_node_that_refused_and_leaves_no_bag(scenario_ref
                                                                     sections, nodes, parameter, status):
     run = scenario_refusals[case_id]
     assert run.returncode == status, run.report()
+    assert 'Traceback' not in run.stderr + run.stdout
+    assert not run.bag.exists(), 'a bag was left behind'
+    if status == 2:  # refused before anything started: one line, nothing written
+        node = '|'.join(nodes)
+        assert re.fullmatch(rf"\[run\] error: parameter '{re.escape(parameter)}' of node "
+                            rf"'({node})': .*\n", run.stderr), run.report()
+        assert not run.out.exists()
+        return
     # The first refusal stops the graph: of several nodes that would refuse, those still starting
     # are stopped (status 0, or 130 when SIGINT lands while Python is exiting) and not named.
     refused = [node for node, st in run.statuses().items() if st == '2']
     assert refused and set(refused) <= set(nodes), run.report()
     for node in refused:
-        assert re.search(rf"\[run_scenario\] {node} refused its parameters: \[{node}\] error: "
+        assert re.search(rf"\[run\] {node} refused its parameters: \[{node}\] error: "
                          rf"parameter '{re.escape(parameter)}' of node '{node}': ", run.stderr), run.report()
-    assert 'Traceback' not in run.stderr + run.stdout
-    assert not run.bag.exists(), 'a bag was left behind'
     assert 'failed: a node refused its parameters' in run.stdout
 
 
 def test_run_scenario_refuses_an_automaton_naming_a_controller_without_a_kind(scenario_refusals):
-    """run_scenario.sh starts one controller process per controller the automaton names; a name
-    with no section in config/controllers.yaml (here ``ghost_controller``) has no ``kind``, so that
-    process refuses its parameters: exit 3, naming the node and the parameter, and no bag."""
+    """An automaton naming a controller node with no section in config/controllers.yaml (here
+    ``ghost_controller``) has no ``kind``: refused before anything starts, naming the node and
+    the parameter, exit 2, no run directory."""
     run = scenario_refusals['absent-controller']
-    assert run.returncode == 3, run.report()
-    assert run.statuses()['ghost_controller'] == '2'
-    assert re.search(r"\[run_scenario\] ghost_controller refused its parameters: \[ghost_controller\] "
-                     r"error: parameter 'kind' of node 'ghost_controller': required", run.stderr), \
-        run.report()
+    assert run.returncode == 2, run.report()
+    assert re.fullmatch(r"\[run\] error: parameter 'kind' of node 'ghost_controller': required.*\n",
+                        run.stderr), run.report()
     assert 'Traceback' not in run.stderr + run.stdout
-    assert not run.bag.exists(), 'a bag was left behind'
+    assert not run.out.exists()
 
 
 # --- torque commands to a plant process --------------------------------------------------------------
@@ -281,7 +300,8 @@ class CommandPeer:
 
         from wmr_common.node_support import STEP_QOS
         self.script, self.states = script, states
-        self.odom, self.wheels = {}, {}
+        self.odom: dict = {}
+        self.wheels: dict = {}
         node = peer.node
         self.command_pub = node.create_publisher(JointState, '/wheel_torque_cmd', STEP_QOS)
         self.state_pub = node.create_publisher(DiagnosticArray, '/supervisor/state', STEP_QOS)
@@ -330,8 +350,7 @@ def hostile(step: int, stamp_ns: int) -> list:
            command(stamp_ns, ('right_wheel', 'left_wheel'), (5.0, 5.0)),  # joints
            command(stamp_ns, (JOINTS[0], JOINTS[0]), (5.0, 5.0)),          # joints
            command(stamp_ns, JOINTS + ('caster',), (5.0, 5.0, 0.0)),       # joints
-           command(stamp_ns, JOINTS, (5.0,)),                           # effort
-           command(stamp_ns + 1_000_000_000, JOINTS, (5.0, 5.0))]        # future_stamp
+           command(stamp_ns, JOINTS, (5.0,))]                           # effort
     if step >= 1:
         out.append(command(stamp_ns - 1_000_000, JOINTS, (5.0, 5.0)))     # stale_stamp
     return out
@@ -362,7 +381,7 @@ def fields_of(msg):
 @pytest.mark.timeout(240)
 def test_lockstep_plant_process_never_integrates_invalid_commands(tmp_path):
     """Every step gets one of each invalid command (NaN, inf, wrong names, three joints, one
-    effort, a future and a stale stamp) before its valid one; step SILENT gets only the invalid
+    effort, a stale stamp) before its valid one; step SILENT gets only the invalid
     ones: it waits lockstep_timeout and is integrated with zero torque. /odom equals the model
     integrated with the valid torques alone; the summary counts every refusal by reason."""
     steps, silent, timeout = 30, 12, 0.3
@@ -394,10 +413,10 @@ def test_lockstep_plant_process_never_integrates_invalid_commands(tmp_path):
     summary = parse_summary(log)
     assert summary is not None, log
     assert summary['reasons'] == {'joints': 3 * steps, 'effort': steps, 'not_finite': 2 * steps,
-                                  'stale_stamp': steps - 1, 'future_stamp': steps}
-    assert summary['invalid'] == 8 * steps - 1
+                                  'stale_stamp': steps - 1}
+    assert summary['invalid'] == 7 * steps - 1
     assert summary['command_timeouts'] >= 1 and summary['duplicates'] == 0
-    for reason in ('joints', 'effort', 'not_finite', 'stale_stamp', 'future_stamp'):
+    for reason in ('joints', 'effort', 'not_finite', 'stale_stamp'):
         assert re.search(rf'invalid /wheel_torque_cmd \({reason}: .*: not integrated', log), reason
     assert (f'no valid /wheel_torque_cmd for t = {silent * 0.001:.3f} s within {timeout:g} s: '
             'zero torque for this step') in log
@@ -468,3 +487,110 @@ def test_enable_and_hold_of_running_nodes_are_idempotent_for_any_caller(tmp_path
                                             'disabled', 'already disabled']
     assert ['unchanged' in h.message for h in holds] == [True, False, True, False, True]
     assert ['held' in h.message for h in holds] == [False, True, True, False, False]
+
+
+# --- files and output folders of the three jobs (issue 25, items 3 and 4) ----------------------------
+# A parameter or study file that is binary or not YAML, an output folder that cannot be created
+# (a path under a regular file; the tests run as root, for whom permissions do not refuse) or that
+# already holds files: one line naming the file or folder and the problem, exit 2, and nothing run
+# or written (no cluster started, no folder created, the existing folder left as it was).
+BINARY = bytes(range(128, 256)) * 4  # not UTF-8 from its first byte
+NOT_YAML = 'plant:\n  ros__parameters: {mass: [1.0,\n'
+
+
+def _bad_file(tmp_path: Path, kind: str) -> Path:
+    """``tmp_path/bad.yaml`` holding bytes that are not UTF-8 (``binary``) or text that is not YAML."""
+    bad = tmp_path / 'bad.yaml'
+    if kind == 'binary':
+        bad.write_bytes(BINARY)
+    else:
+        bad.write_text(NOT_YAML)
+    return bad
+
+
+def _job(job: str, out: Path, params: Path | None = None) -> list[str]:
+    if job == 'experiment':
+        return ['bash', str(ROOT / 'scripts' / 'experiment.sh')] + (
+            ['--params-file', str(params)] if params else []) + [str(out)]
+    if job == 'offline_experiment':
+        return ['bash', str(ROOT / 'scripts' / 'offline_experiment.sh'), '--out', str(out)] + (
+            ['--params-file', str(params)] if params else [])
+    study = params or CONFIG / 'studies' / 'robustness.yaml'
+    return ['bash', str(ROOT / 'scripts' / 'monte_carlo.sh'), '--study', str(study), '--out', str(out)]
+
+
+JOB_FILE_CASES = [  # (id, job, what the file holds, the problem's words)
+    (f'{job}-{kind}', job, kind, reason)
+    for job in ('experiment', 'offline_experiment', 'monte_carlo')
+    for kind, reason in (('binary', r'not a text file \(byte 0 is not UTF-8\)'),
+                         ('not-yaml', r'not valid YAML \(.* at line 3, column 1\)$'))]
+JOB_OUT_CASES = [(f'{job}-{kind}', job, kind)
+                 for job in ('experiment', 'offline_experiment', 'monte_carlo')
+                 for kind in ('under-a-file', 'not-empty')]
+
+
+def _one_refusal(result, prefix: str) -> str:
+    lines = [line for line in (result.stdout + result.stderr).splitlines()
+             if line.strip() and not line.startswith('[setup]')]  # experiment.sh sets up first
+    assert result.returncode == 2, f'status {result.returncode}:\n{result.stdout}{result.stderr}'
+    assert len(lines) == 1, f'expected one line:\n{result.stdout}{result.stderr}'
+    assert lines[0].startswith(prefix), lines[0]
+    assert 'Traceback' not in result.stdout + result.stderr
+    assert '[monte_carlo] ' not in result.stderr  # no cluster started (it names its workers)
+    return lines[0]
+
+
+@pytest.mark.parametrize('case_id, job, kind, reason', JOB_FILE_CASES, ids=[c[0] for c in JOB_FILE_CASES])
+def test_a_job_refuses_a_binary_or_non_yaml_file_with_one_line(tmp_path, case_id, job, kind, reason):
+    bad = _bad_file(tmp_path, kind)
+    out = tmp_path / 'out'
+    result = subprocess.run(_job(job, out, bad), capture_output=True, text=True, timeout=180,
+                            env=ros_env(domain_id()))
+    prefix = 'monte_carlo: error: study ' if job == 'monte_carlo' else 'experiment: error: parameter file '
+    line = _one_refusal(result, prefix + str(bad) + ': ')
+    assert re.search(reason, line), line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize('case_id, job, kind', JOB_OUT_CASES, ids=[c[0] for c in JOB_OUT_CASES])
+def test_a_job_refuses_an_output_folder_it_cannot_write_or_that_holds_files(tmp_path, case_id, job,
+                                                                            kind):
+    if kind == 'under-a-file':
+        (tmp_path / 'file').write_text('a file, not a folder\n')
+        out, problem = tmp_path / 'file' / 'out', f'cannot create the folder ({tmp_path / "file"} is a file'
+    else:
+        out = tmp_path / 'out'
+        (out / 'dense-scheme1').mkdir(parents=True)
+        (out / 'report.md').write_text('an earlier report\n')
+        problem = 'the folder is not empty (2 entries: dense-scheme1, report.md)'
+    result = subprocess.run(_job(job, out), capture_output=True, text=True, timeout=180,
+                            env=ros_env(domain_id()))
+    what = {'experiment': 'experiment: error: report folder',
+            'offline_experiment': 'experiment: error: report folder',
+            'monte_carlo': 'monte_carlo: error: --out'}[job]
+    line = _one_refusal(result, f'{what} {out}: ')
+    assert problem in line, line
+    if kind == 'not-empty':  # left as it was
+        assert sorted(p.name for p in out.iterdir()) == ['dense-scheme1', 'report.md']
+        assert (out / 'report.md').read_text() == 'an earlier report\n'
+
+
+@pytest.mark.parametrize('kind, reason', [('binary', r'not a text file \(byte 0 is not UTF-8\)'),
+                                          ('not-yaml', r'not valid YAML \(.* at line 3, column 1\)')])
+def test_run_scenario_refuses_a_binary_or_non_yaml_params_file_with_one_line(tmp_path, kind,
+                                                                             reason):
+    """The bring-up reads every --params-file before anything starts: one line naming the file and
+    the problem (not an option it does not concern), exit 2, no run directory, no job-control
+    noise."""
+    bad = _bad_file(tmp_path, kind)
+    out = tmp_path / 'out'
+    result = subprocess.run(['bash', str(ROOT / 'scripts' / 'run_scenario.sh'), '--trajectory',
+                             'dense', '--scheme', '1', '--out', str(out), '--params-file', str(bad)],
+                            capture_output=True, text=True, timeout=180, env=ros_env(domain_id()))
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and not result.stdout, result.stdout + result.stderr
+    assert lines[0].startswith(f'[run] error: parameter file {bad}: '), lines[0]
+    assert re.search(reason, lines[0]), lines[0]
+    assert '--scheme' not in lines[0] and 'Traceback' not in result.stderr
+    assert not out.exists()

@@ -16,13 +16,16 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import CONFIG, assert_graph_equals_offline, run_in_one_process  # noqa: E402
+from wmr_bringup.inprocess import assert_graph_equals_offline, run_in_one_process
+from wmr_common.params import default_config_dir
+CONFIG = Path(default_config_dir())
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE  # noqa: E402
-from wmr_analysis.offline_runner import run_metrics  # noqa: E402
-from wmr_analysis.scenario import load_scenario  # noqa: E402
-from wmr_common.params import DOUBLE, Param  # noqa: E402
-from wmr_controllers.controllers import PositionController, kinds, register  # noqa: E402
+from wmr_analysis.monitor_node import EXIT_COMPLETE
+from wmr_analysis.offline_runner import run_metrics
+from wmr_analysis.scenario import load_scenario
+from wmr_common.params import DOUBLE, Param
+from wmr_controllers.controllers import PositionController
+from wmr_controllers.registry import kinds, register
 
 # A short polyline: one corner, so that all three modes and their edges are used.
 WAYPOINTS = [0.0, 0.0, 1.5, 0.0, 1.5, 1.0]
@@ -74,8 +77,12 @@ def test_a_registered_kind_runs_offline_in_its_own_mode(tmp_path):
     config, extra = toy_config(tmp_path, 1.0)
     toy_metrics, toy = offline(config, extra, 'toy')
     base_metrics, base = offline(config, extra, 'three_mode')
-    assert toy_metrics['completed'] and toy_metrics['switch_count'] == 3  # track-turn-settle-track
-    assert [t['target'] for t in toy.data.transitions] == ['turn', 'settle', 'track']
+    # track-turn-settle-track through the corner; after the goal, where the robot (6 cm past it)
+    # turns round to come back to rest, its heading error trips the corner edge again
+    assert toy_metrics['completed'] and toy_metrics['switch_count'] >= 3
+    reached = toy_metrics['goal_reached_time_s']
+    assert [t['target'] for t in toy.data.transitions if t['stamp'] <= reached] == \
+        ['turn', 'settle', 'track']
     assert 'settle' in toy.data.mode
     np.testing.assert_array_equal(np.column_stack([toy.data.x, toy.data.y]),
                                   np.column_stack([base.data.x, base.data.y]))

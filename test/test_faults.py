@@ -9,6 +9,7 @@ min, the file 4.5-6 min (measured; the machine is shared).
 from __future__ import annotations
 
 import os
+import math
 import re
 import signal
 import subprocess
@@ -19,7 +20,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenario_process import (NS, ROOT, Peer, ScenarioRun, alive,  # noqa: E402
+from scenario_process import (NS, ROOT, Peer, ScenarioRun, alive,
                               assert_recorded_every_step, domain_id, expected_statuses,
                               odom_sequence, ros_env)
 
@@ -71,7 +72,7 @@ def graph_node_names(domain: int, expected, timeout: float = 60.0, attempt: floa
     seen: set[str] = set()
     while True:
         with Peer(domain, 'census') as peer:
-            names = lambda: [name for name, _ in peer.node.get_node_names_and_namespaces()]  # noqa: E731
+            names = lambda: [name for name, _ in peer.node.get_node_names_and_namespaces()]
             try:
                 peer.spin_until(lambda: set(expected) <= set(names()),
                                 min(attempt, max(deadline - time.monotonic(), 0.1)),
@@ -138,6 +139,50 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
     print('two graphs at once: ' + ', '.join(f'{run.wall:.1f} s' for run in runs))
 
 
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, baseline, layout):
+    """A run started on a domain where a graph with the same node names already runs in the same
+    namespace refuses before anything of it starts: one line naming the domain and the namespace
+    with both remedies, exit 2, nothing left in its run directory. The running graph is unharmed:
+    it completes with the /odom of a solo run, bit for bit."""
+    domain = domain_id()
+    with ScenarioRun(tmp_path / 'first', domain, layout=layout) as first:
+        first.wait_for_sim_time(0.2)
+        second = ScenarioRun(tmp_path / 'second', domain, layout=layout)
+        status = second.wait(120)
+        first.wait(300)
+    assert status == 2, second.report()
+    line = second.stderr.strip()
+    assert len(line.splitlines()) == 1, second.stderr
+    assert (f'a graph already runs on ROS_DOMAIN_ID {domain} in namespace /' in line
+            and '--namespace' in line and 'ROS_DOMAIN_ID' in line), line
+    assert not second.out.exists()
+    assert first.returncode == 0, first.report()
+    end = completion_stamp(baseline)
+    assert completion_stamp(first) == end
+    assert odom_until(odom_sequence(first.bag), end) == odom_until(baseline.odom, end)
+
+
+def test_a_plant_that_sees_another_graphs_clock_stops_its_run(tmp_path):
+    """A second publisher of the plant's clock topic on its domain and namespace (a graph that
+    started too close to be refused, or a stray simulator): the plant stops the run as failed with
+    one line saying so, and run.json gives it as the reason."""
+    from rosgraph_msgs.msg import Clock
+    domain = domain_id()
+    with Peer(domain, 'stray_clock') as peer:
+        with ScenarioRun(tmp_path / 'run', domain, layout='composed') as run:
+            run.wait_for_sim_time(0.1)
+            peer.node.create_publisher(Clock, '/clock', 10)
+            peer.spin_for(0.5)
+            status = run.wait(120)
+    assert status == 1, run.report()
+    record = run.record()
+    assert 'another graph runs on ROS_DOMAIN_ID' in record['verdict']['reason'], record['verdict']
+    assert '2 publishers of /clock' in record['verdict']['reason']
+    assert '2 publishers of /clock' in run.log('plant')
+    assert (run.bag / 'metadata.yaml').exists()  # what was recorded is kept
+
+
 def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
     """A busy loop per core beside the graph: lockstep only takes longer; the /odom of every step
     is the unloaded run's, bit for bit."""
@@ -152,12 +197,42 @@ def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
     assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
 
 
+@pytest.mark.parametrize('node', ['position_controller', 'supervisor'])
+def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node):
+    """Lockstep; at t >= 0.3 s the active controller, or the supervisor, is SIGSTOPped (alive, its
+    DDS participant too, but stuck) for 2 s of wall time, less than lockstep_timeout (5 s), then
+    SIGCONT: the plant waits for it, so the run completes with the /odom of the unloaded run, bit
+    for bit, and no step timed out (docs/faults.md: in lockstep a stuck node is safe, only slow)."""
+    with ScenarioRun(tmp_path / 'run', domain_id()) as run:
+        run.wait_for_sim_time(0.3)
+        pid = run.pid_of(node)
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            time.sleep(2.0)
+            stopped_mid_run = run.process.poll() is None
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        run.wait(300)
+    assert stopped_mid_run, 'the run ended while the node was stopped'
+    assert run.returncode == 0, run.report()
+    summary = run.plant_summary()
+    assert summary['command_timeouts'] == 0 and summary['supervisor_missing'] == 0, summary
+    end = completion_stamp(run)
+    assert end == completion_stamp(baseline)
+    assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
+    print(f'{node} stopped 2 s in lockstep: {run.wall:.1f} s of wall time against '
+          f'{baseline.wall:.1f} s unstopped')
+
+
 def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_path):
     """Real time at 1x (a step every 1 ms of wall time) with a busy loop per core: the plant misses
     deadlines (it holds the previous torque, then zero after command_timeout), counts them in its
     shutdown summary, never runs ahead of the wall clock, and keeps stepping until it is stopped."""
     with BusyLoad():
-        with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '1.0')) as run:
+        # the fail-safe off: this measures the misses of a loop that cannot hold 1 kHz here (with
+        # it on, the plant stops the robot once 200 go by in a row: test_a_starved_...)
+        with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '1.0'),
+                         params={'plant': {'failsafe.max_consecutive_misses': 0}}) as run:
             run.wait_for_sim_time(1.0)
             first = run.sim_time()
             run.wait_until(lambda: run.sim_time() >= first + 0.5, 120, 'simulated time going on')
@@ -178,80 +253,12 @@ def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_p
     assert_recorded_every_step(run)
 
 
-# --- a process killed --------------------------------------------------------------------------------
-def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_path):
-    """Real time at 0.1x; the heading controller is SIGKILLed while the robot turns on the spot.
-    The plant holds the last torque for command_timeout (20 ms simulated here), then applies zero
-    torque and friction brings the robot to rest; the supervisor sees the controller's enable
-    service vanish when DDS drops the dead participant (its lease, about 20 s of wall time) and
-    enters its fault mode, published at level ERROR; the recorder records all of it; the monitor
-    reports the fault and run_scenario.sh exits 1 naming the controller and the fault."""
-    from wmr_bag import reader as bag_reader
-    with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.1'),
-                     params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001}}) as run:
-        with Peer(run.domain, 'speedometer') as peer:  # the robot's speed, live from /odom
-            from nav_msgs.msg import Odometry
-            from rclpy.qos import qos_profile_sensor_data
-            latest = []
-            peer.node.create_subscription(Odometry, '/odom', lambda m: latest.append(m.twist.twist),
-                                          qos_profile_sensor_data)
-
-            def turning_on_the_spot():
-                peer.executor.spin_once(timeout_sec=0.05)
-                return (run.progress()[1] == 'turn' and latest and abs(latest[-1].linear.x) < 0.03
-                        and abs(latest[-1].angular.z) > 0.2)
-            run.wait_until(turning_on_the_spot, 240, 'the turn on the spot')
-        run.kill('heading_controller')
-        killed_at = time.monotonic()
-        run.wait(180)
-        took = time.monotonic() - killed_at
-    assert run.returncode == 1, run.report()
-    statuses = run.statuses()
-    assert (statuses['heading_controller'], statuses['supervisor'], statuses['scenario_monitor']) == (
-        '137', '1', '1'), run.report()
-    assert all(statuses[n] == '0' for n in ('plant', 'recorder', 'position_controller',
-                                            'trajectory_generator')), run.report()
-    assert ('heading_controller stopped during the run (status 137 (killed by SIGKILL))'
-            in run.stderr)
-    assert 'scenario_monitor: the supervisor reported a fault' in run.stderr
-    fault = re.search(r'fault: (.*heading_controller.*) -- no further switching', run.log('supervisor'))
-    assert fault, run.log('supervisor')
-    assert fault.group(1) in run.stderr  # the report quotes it
-    assert took < 60, f'{took:.0f} s from the kill to the end of the run'
-    print(f'kill -> end of run: {took:.1f} s; fault: {fault.group(1)}')
-
-    # the recorder kept recording: every step, finalized, the fault states in it
-    assert_recorded_every_step(run)
-    states = [(m.message.header.stamp, m.message.status[0]) for m in
-              bag_reader.iter_messages(str(run.bag), ['/supervisor/state'])]
-    errors = [s for _, s in states if s.level in (2, b'\x02')]
-    assert errors and all('heading_controller' in s.message for s in errors)
-    assert states[-1][1].level in (2, b'\x02')
-
-    # the torques: held for command_timeout after the last command, then zero to the end; friction
-    # takes the kinetic energy out until the robot is at rest
-    commands = [stamp_ns(m.message) for m in bag_reader.iter_messages(str(run.bag), ['/wheel_torque_cmd'])]
-    applied = {stamp_ns(m.message) // 1_000_000 - 1: tuple(m.message.effort)  # over [t_k, t_k+1)
-               for m in bag_reader.iter_messages(str(run.bag), ['/wheel_states'])}
-    last_command = max(commands) // 1_000_000
-    last_step = max(applied)
-    zero_from = last_command + TIMEOUT_STEPS + 1
-    print(f'last command at step {last_command}, zero torque from step {zero_from} to {last_step}')
-    assert last_step - zero_from > 300, 'the run ended too soon after the kill to see the robot stop'
-    assert all(applied[k] == (0.0, 0.0) for k in range(zero_from, last_step + 1))
-    odom = odom_sequence(run.bag)
-    energy = [kinetic_energy(row[5], row[6]) for row in odom[zero_from:]]
-    assert energy[0] > 1e-3, f'the robot was not moving when the controller died: {odom[last_command]}'
-    assert all(b <= a * (1 + 1e-9) + 1e-15 for a, b in zip(energy, energy[1:])), 'energy rose without torque'
-    v, omega = odom[-1][5], odom[-1][6]
-    print(f'at zero torque: E = {energy[0]:.3g} J (v {odom[zero_from][5]:.3g} m/s, omega '
-          f'{odom[zero_from][6]:.3g} rad/s); at the end E = {energy[-1]:.3g} J (v {v:.2g}, omega {omega:.2g})')
-    assert abs(v) < 1e-3 and abs(omega) < 1e-3, (v, omega)
-
-
-# The plant's command_timeout in the controller-kill run [steps of 1 ms]; and the robot (config/robot.yaml)
-TIMEOUT_STEPS = 20
+# --- a process killed, stopped or starved ----------------------------------------------------------
+# The robot (config/robot.yaml) and what "at rest" means (config/scenario.yaml): the contract the
+# fail-safe is judged by, not the plant's own output.
 MASS, INERTIA, D = 5.0, 0.01, 0.01
+REST_SPEED, REST_RATE = 0.01, 0.05
+LOG_LINE = r'^\[(?:INFO|WARN|ERROR)\] \[(?P<t>\d+\.\d+)\] \[{node}\]: {text}'
 
 
 def kinetic_energy(v: float, omega: float) -> float:
@@ -261,6 +268,291 @@ def kinetic_energy(v: float, omega: float) -> float:
 
 def stamp_ns(msg) -> int:
     return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+
+
+def logged_at(run: ScenarioRun, node: str, text: str) -> float | None:
+    """The wall time (s since the epoch) of ``node``'s first log line matching ``text``."""
+    m = re.search(LOG_LINE.format(node=node, text=text), run.log(node), re.M)
+    return float(m.group('t')) if m else None
+
+
+def applied_torques(bag) -> dict[int, tuple]:
+    """Step k -> the torque the plant applied over [t_k, t_k+1) (the effort of /wheel_states k+1)."""
+    from wmr_bag import reader as bag_reader
+    return {stamp_ns(m.message) // 1_000_000 - 1: tuple(m.message.effort)
+            for m in bag_reader.iter_messages(str(bag), ['/wheel_states'])}
+
+
+def assert_stopped_without_torque(run: ScenarioRun, zero_from: int, rest: bool = True) -> list:
+    """From step ``zero_from`` to the end: zero torque, the kinetic energy never rising (friction
+    only takes it out), the state finite and (``rest``) the robot at rest at the end. The odom
+    rows."""
+    applied = applied_torques(run.bag)
+    last_step = max(applied)
+    assert zero_from <= last_step, (zero_from, last_step)
+    assert all(applied[k] == (0.0, 0.0) for k in range(zero_from, last_step + 1))
+    odom = odom_sequence(run.bag)
+    assert all(all(map(math.isfinite, row[1:])) for row in odom), 'a state that is not finite'
+    energy = [kinetic_energy(row[5], row[6]) for row in odom[zero_from:]]
+    assert all(b <= a * (1 + 1e-9) + 1e-15 for a, b in zip(energy, energy[1:])), \
+        'energy rose without torque'
+    v, omega = odom[-1][5], odom[-1][6]
+    assert not rest or (abs(v) < REST_SPEED and abs(omega) < REST_RATE), (v, omega)
+    print(f'zero torque from step {zero_from} to {last_step}: E {energy[0]:.3g} J -> '
+          f'{energy[-1]:.3g} J (v {v:.2g} m/s, omega {omega:.2g} rad/s); final pose '
+          f'({odom[-1][1]:.3f}, {odom[-1][2]:.3f})')
+    return odom
+
+
+def test_controller_killed_mid_turn_robot_stops_supervisor_faults_run_fails(tmp_path):
+    """Real time at 0.5x; the heading controller is SIGKILLed while the robot turns on the spot.
+    The bring-up sees the process exit (it polls every 50 ms) and says so on /graph_events; the
+    supervisor enters its fault mode naming the controller soon after the kill, the plant
+    applies zero torque (at the latest command_timeout, 20 ms simulated here, after the last
+    command) and friction brings the robot to rest; then the plant ends the run as failed. The
+    run ends within seconds of the kill (not at the DDS lease), the recorder records all of it,
+    and run_scenario.sh exits 1 naming the controller and the fault."""
+    from wmr_bag import reader as bag_reader
+    with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', FACTOR),
+                     params={'plant': {'command_timeout': TIMEOUT_STEPS * 0.001,
+                                       # this test is about the kill, not a loop stalled by the
+                                       # machine's load (which this limit would stop)
+                                       'failsafe.max_consecutive_misses': 2000}}) as run:
+        with Peer(run.domain, 'speedometer') as peer:  # the robot's speed, live from /odom
+            from nav_msgs.msg import Odometry
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            latest = []
+            newest = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+            peer.node.create_subscription(
+                Odometry, '/odom', lambda m: latest.append((m.pose.pose, m.twist.twist)), newest)
+
+            def turning_on_the_spot():  # at the corner (1, 0), nearly still, turning, as /odom
+                # says it; or the supervisor in its turn mode, as the monitor prints it (a loaded
+                # machine may let the peer's best-effort /odom miss the turn's few wall seconds)
+                for _ in range(5):
+                    peer.executor.spin_once(timeout_sec=0.005)
+                if not latest:
+                    return run.progress()[1] == 'turn'
+                pose, twist = latest[-1]
+                if run.progress()[1] == 'turn' and abs(twist.linear.x) < 0.1:
+                    return True
+                return (pose.position.x > 0.9 and pose.position.y < 0.2
+                        and abs(twist.linear.x) < 0.1 and abs(twist.angular.z) > 0.5)
+            run.wait_until(turning_on_the_spot, 240, 'the turn on the spot')
+        killed_at = time.time()
+        run.kill('heading_controller')
+        run.wait(180)
+        took = time.time() - killed_at
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert (statuses['heading_controller'], statuses['supervisor'], statuses['plant']) == (
+        '137', '1', '1'), run.report()
+    assert statuses['scenario_monitor'] in ('1', '5'), run.report()  # its verdict, or stopped first
+    assert all(statuses[n] == '0' for n in ('recorder', 'position_controller',
+                                            'trajectory_generator')), run.report()
+    assert ('heading_controller stopped during the run (status 137 (killed by SIGKILL))'
+            in run.stderr)
+    fault = re.search(r'fault: (.*heading_controller.*) -- no further switching', run.log('supervisor'))
+    assert fault, run.log('supervisor')
+    assert 'graph_events' in fault.group(1)
+    faulted = logged_at(run, 'supervisor', r'fault: .*heading_controller')
+    detected = faulted - killed_at
+    record = run.record()
+    told = record['processes']['heading_controller']['exit_told_at']
+    ended = record['ended_at'] - killed_at
+    assert 'heading_controller gone' in record['verdict']['reason'], record['verdict']
+    print(f'kill -> exit told {told - killed_at:.3f} s, -> supervisor fault {detected:.3f} s, -> end '
+          f'of run {ended:.2f} s, -> run_scenario.sh exit {took:.1f} s; fault: {fault.group(1)}; '
+          f'{record["verdict"]["reason"]}')
+    # from the exit (the kernel's SIGCHLD, once the killed process is torn down: 1-110 ms in
+    # these runs, about 1 s now and then on this machine) to the supervisor's fault: 2-40 ms and
+    # 1.0-2.5 s to the end of the run on a machine at load 5-10 (docs/faults.md). The bounds here
+    # are wall time on a machine that also runs the other tests (6.3 s to the end seen there):
+    # they leave that room and still fail the DDS lease's 21.6-22.8 s that graph_events replaces
+    assert faulted - told < 3.0, f'{faulted - told:.3f} s from the exit to the supervisor\'s fault'
+    assert ended < 15.0, f'{ended:.2f} s from the kill to the end of the run'
+
+    # the recorder kept recording: every step, finalized, the fault states in it
+    assert_recorded_every_step(run)
+    states = [(m.message.header.stamp, m.message.status[0]) for m in
+              bag_reader.iter_messages(str(run.bag), ['/supervisor/state'])]
+    errors = [s for _, s in states if s.level in (2, b'\x02')]
+    assert errors and all('heading_controller' in s.message for s in errors)
+    assert states[-1][1].level in (2, b'\x02')
+
+    # the torques: zero from command_timeout after the last command at the latest, to the end;
+    # friction takes the kinetic energy out until the robot is at rest
+    commands = [stamp_ns(m.message) for m in bag_reader.iter_messages(str(run.bag), ['/wheel_torque_cmd'])]
+    last_command = max(commands) // 1_000_000
+    odom = assert_stopped_without_torque(run, last_command + TIMEOUT_STEPS + 1)
+    assert kinetic_energy(odom[last_command][5], odom[last_command][6]) > 1e-3, \
+        f'the robot was not moving when the controller died: {odom[last_command]}'
+
+
+# The plant's command_timeout in the controller-kill run [steps of 1 ms], and its real-time factor
+TIMEOUT_STEPS = 20
+FACTOR = '0.5'
+
+
+def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
+    """Lockstep; the supervisor is SIGKILLed at t >= 0.3 s, once the recorder records its state.
+    /graph_events tells the plant within a few steps: it stops waiting for the supervisor's state
+    (lockstep_timeout 5 s is never waited out), paces itself at real time 1x, applies no torque from
+    the supervisor's last state plus command_timeout (50 ms here) on, and ends the run 1 s of wall
+    time after the zero torque began (lockstep: the coast that follows is the plant's free motion).
+    The run ends within seconds of the kill, failed (1), naming the supervisor; the monitor, without
+    supervisor states, has no verdict (5)."""
+    from wmr_bag import reader as bag_reader
+    timeout = 0.05
+    with ScenarioRun(tmp_path / 'run', domain_id(), params={'plant': {'command_timeout': timeout}},
+                     ) as run:
+        run.wait_for_sim_time(0.3)
+        # the recorder subscribes to a topic once it sees its publisher (every 0.1 s of wall time)
+        # and gets its history then: a supervisor killed before that leaves no state in the bag;
+        # and the bring-up, which sees the publisher in its own time, treats a node that stops
+        # before it has as a failed start-up (the run ends at once, not by the plant)
+        run.wait_until(lambda: "subscribed to '/supervisor/state'" in run.log('recorder')
+                       and '[run] stepping: ' in run.stdout, 60,
+                       "the recorder's subscription to /supervisor/state, and the bring-up's")
+        time.sleep(0.2)  # the recorder's history delivered
+        killed_at = time.time()
+        run.kill('supervisor')
+        run.wait(300)
+    assert run.returncode == 1, run.report()
+    statuses = run.statuses()
+    assert (statuses.pop('supervisor'), statuses.pop('plant')) == ('137', '1'), run.report()
+    assert statuses == expected_statuses(run.out / 'logs', statuses, {'scenario_monitor': '5'}), \
+        run.report()
+    assert 'supervisor stopped during the run (status 137 (killed by SIGKILL))' in run.stderr
+    record = run.record()
+    ended = record['ended_at'] - killed_at
+    assert 'supervisor gone' in record['verdict']['reason'], record['verdict']
+    summary = run.plant_summary()
+    assert summary['command_timeouts'] == 0 and summary['supervisor_missing'] == 0, summary
+    last_state = max(stamp_ns(m.message) for m in
+                     bag_reader.iter_messages(str(run.bag), ['/supervisor/state']))
+    since = round(record['plant']['failsafe_since_s'] * 1e9)
+    steps = (since - last_state) // 1_000_000
+    detected = logged_at(run, 'plant', r'graph_events: supervisor gone') - killed_at
+    print(f'supervisor killed: seen by the plant {detected:.3f} s after the kill, {steps} steps '
+          f'after its last state (t = {last_state * 1e-9:.3f} s); the run ended {ended:.2f} s after '
+          f'the kill; {record["verdict"]["reason"]}')
+    assert steps <= 5 + 2, steps
+    # wall time, with the room a machine running the other tests needs (the end comes 1 s of wall
+    # time after the zero torque; 1.7-1.8 s after the kill on a quiet machine, docs/faults.md)
+    assert ended < 10.0, f'{ended:.2f} s from the kill to the end of the run'
+    # no torque over any step from the supervisor's last state plus command_timeout on; the last
+    # state or two the killed supervisor sent can reach the plant and not the recorder (seen once:
+    # the bag's last state a step before the plant's), hence 2 steps' leeway
+    zero_from = (last_state + round(timeout * 1e9)) // 1_000_000 + 2
+    assert_stopped_without_torque(run, zero_from, rest=False)
+    assert_recorded_every_step(run)
+
+
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_a_starved_real_time_loop_stops_the_robot_at_rest(tmp_path, layout):
+    """Real time at 0.5x; once the robot runs along the first leg, the process that holds the plant
+    (composed: the whole loop) is stopped (SIGSTOP) for 0.5 s of wall time, then continued: 250
+    periods missed at once, more than failsafe.max_consecutive_misses (200). The plant applies zero
+    torque from then on; the state stays finite, the energy never rises, and once the robot is at
+    rest the plant ends the run as failed with one line saying why."""
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout,
+                     args=('--realtime-factor', '0.5')) as run:
+        run.wait_for_sim_time(0.5)
+        pid = run.pid_of('plant')
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(pid, signal.SIGCONT)
+        continued = time.time()
+        run.wait(180)
+    assert run.returncode == 1, run.report()
+    record = run.record()
+    reason = record['verdict']['reason']
+    assert 'deadlines missed in a row' in reason and 'at rest' in reason, record['verdict']
+    assert reason in run.log('plant')
+    ended = record['ended_at'] - continued
+    since = round(record['plant']['failsafe_since_s'] * 1e9) // 1_000_000
+    print(f'{layout}: starved 0.5 s; fail-safe from step {since}; the run ended {ended:.2f} s '
+          f'after SIGCONT; {reason}')
+    assert_stopped_without_torque(run, since)
+    assert_recorded_every_step(run)
+
+
+@pytest.mark.parametrize('node', ['position_controller', 'supervisor'])
+def test_a_stopped_node_in_real_time_stops_the_robot(tmp_path, node):
+    """Real time at 0.5x, every node its own process; on the first leg the active controller, or the
+    supervisor, is stopped (SIGSTOP: alive, its DDS participant too, but stuck). A controller
+    stopped: no command reaches the plant, which holds the torque for command_timeout (0.1 s) and
+    then applies zero. The supervisor stopped: the controller receives no new state and stops
+    commanding after supervisor_timeout (0.5 s simulated), then the same. Either way more than
+    failsafe.max_consecutive_misses (200) steps go without a command, the plant's fail-safe
+    holds zero torque until the robot is at rest and ends the run as failed."""
+    with ScenarioRun(tmp_path / 'run', domain_id(), args=('--realtime-factor', '0.5')) as run:
+        run.wait_for_sim_time(0.5)
+        pid = run.pid_of(node)
+        stopped_at = time.time()
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            run.wait_until(lambda: 'fail-safe at' in run.log('plant'), 120, "the plant's fail-safe")
+            failsafe_at = logged_at(run, 'plant', r'fail-safe at') - stopped_at
+        finally:
+            os.kill(pid, signal.SIGCONT)  # let it stop when the bring-up says so
+        run.wait(180)
+    assert run.returncode == 1, run.report()
+    record = run.record()
+    reason = record['verdict']['reason']
+    # no command for 200 steps, or the plant's loop blocked that long (its reliable publishes to
+    # the stuck reader: seen with the supervisor stopped)
+    assert 'deadlines missed in a row' in reason and 'at rest' in reason, reason
+    statuses = run.statuses()
+    assert statuses['plant'] == '1', run.report()
+    since = round(record['plant']['failsafe_since_s'] * 1e9) // 1_000_000
+    ended = record['ended_at'] - stopped_at
+    print(f'{node} stopped at t >= 0.5 s: fail-safe from step {since} ({failsafe_at:.2f} s of wall '
+          f'time after SIGSTOP), the run ended {ended:.2f} s after it; {reason}')
+    # (the last command in the bag says nothing here: one the stopped process was sending goes
+    # out after its SIGCONT, unheeded)
+    assert_stopped_without_torque(run, since)
+    assert_recorded_every_step(run)
+
+
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_plant_killed_every_node_is_told_at_once(tmp_path, layout):
+    """Lockstep; the process holding the plant (composed: the whole loop) is SIGKILLed at t = 0.3 s.
+    /graph_events names it (and, composed, every node of the loop) at once, as a
+    node that subscribes late also gets it (latched); the run ends at once, failed, naming it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from wmr_common.codec import decode_graph_events
+    from wmr_common.node_support import LATCHED_QOS
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout) as run:
+        with Peer(run.domain, 'listener') as peer:
+            events = []
+            peer.node.create_subscription(DiagnosticArray, '/graph_events',
+                                          lambda m: events.append((time.time(), m)), LATCHED_QOS)
+            run.wait_for_sim_time(0.3)
+            peer.spin_for(0.5)
+            killed_at = time.time()
+            run.kill('plant')
+            peer.spin_until(lambda: events, 5.0, 'graph_events')
+            seen = events[0][0] - killed_at
+            gone = {g.node: g for g in decode_graph_events(events[0][1])}
+        run.wait(120)
+    assert run.returncode == 1, run.report()
+    process = 'loop' if layout == 'composed' else 'plant'
+    assert f'{process} stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
+    expected = ({'plant', 'trajectory_generator', 'position_controller', 'heading_controller',
+                 'supervisor'} if layout == 'composed' else {'plant'})
+    assert set(gone) == expected, gone
+    assert all(g.exit_status == 137 and g.process == process and g.loop for g in gone.values())
+    told = {n: logged_at(run, n, r'graph_events: plant gone') for n in
+            ('supervisor', 'position_controller', 'heading_controller')} if layout == 'processes' else {}
+    print(f'{layout}: plant killed, /graph_events seen {seen:.3f} s later; ' + ', '.join(
+        f'{n} {t - killed_at:.3f} s' if t else f'{n} stopped first' for n, t in told.items()))
+    # 0.034-0.057 s on a quiet machine (docs/faults.md); a machine running the other tests stalls
+    # a process for a second now and then (1.0-1.2 s seen there), and the DDS lease took 20 s
+    assert seen < 3.0, f'{seen:.3f} s from the kill to /graph_events'
+    assert all(t - killed_at < 3.0 for t in told.values() if t), {
+        n: t - killed_at for n, t in told.items() if t}
 
 
 def killed_run(tmp_path, node: str, at: float, **kwargs) -> ScenarioRun:
@@ -278,25 +570,6 @@ def killed_run(tmp_path, node: str, at: float, **kwargs) -> ScenarioRun:
         run.report()
     assert f'{node} stopped before the end of the run (status 137 (killed by SIGKILL))' in run.stderr
     return run
-
-
-def test_supervisor_killed_plant_steps_on_and_the_run_fails_clearly(tmp_path):
-    """Lockstep; the supervisor is SIGKILLed. The plant does not wait for its state forever: each
-    step proceeds after lockstep_timeout (1.5 s here) with the controller's command (the newest
-    state it saw named it), counted as a supervisor-missing step. No supervisor state means no
-    verdict from the monitor; the run ends at the end of --fault-grace with status 1, naming the
-    supervisor."""
-    run = killed_run(tmp_path, 'supervisor', 0.3, params={'plant': {'lockstep_timeout': 1.5}},
-                     args=('--fault-grace', '8'))
-    assert 'supervisor stopped during the run (status 137 (killed by SIGKILL))' in run.stderr
-    assert 'no verdict within 8 s of supervisor stopping: stopping the graph' in run.stderr
-    summary = run.plant_summary()
-    print(f'supervisor killed: {summary}')
-    assert summary['supervisor_missing'] >= 3, summary
-    assert summary['command_timeouts'] == 0  # the position controller commanded every step
-    assert re.search(r'no /supervisor/state for t = [\d.]+ s within 1.5 s: proceeding without it',
-                     run.log('plant'))
-    assert_recorded_every_step(run)
 
 
 def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):

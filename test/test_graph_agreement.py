@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import assert_graph_equals_offline, run_in_one_process  # noqa: E402
+from wmr_bringup.inprocess import assert_graph_equals_offline, run_in_one_process
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE  # noqa: E402
-from wmr_analysis.offline_runner import run_metrics  # noqa: E402
-from wmr_analysis.scenario import load_scenario  # noqa: E402
+from wmr_analysis.monitor_node import EXIT_COMPLETE
+from wmr_analysis.offline_runner import run_metrics
+from wmr_analysis.scenario import load_scenario
 
 
 @pytest.fixture(scope='module')

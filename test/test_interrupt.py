@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import write_parameter_file  # noqa: E402
-from scenario_process import ROOT, ScenarioRun, domain_id, ros_env, short_run_parameters  # noqa: E402
+from wmr_common.graph import write_parameter_file
+from scenario_process import ROOT, ScenarioRun, alive, domain_id, ros_env, short_run_parameters
 
 EXPERIMENT = ROOT / 'scripts' / 'experiment.sh'
 
@@ -136,3 +136,61 @@ def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(
     assert 'Traceback' not in stderr
     time.sleep(0.5)
     assert not [pid for pid in workers if Path(f'/proc/{pid}').exists()], 'a worker is still running'
+
+
+@pytest.mark.parametrize('layout', ['processes', 'composed'])
+def test_a_bring_up_killed_outright_leaves_no_node_running(tmp_path, layout):
+    """SIGKILL to the bring-up itself gives it no chance to stop its children: the kernel sends
+    each node SIGTERM as its starter dies (``PR_SET_PDEATHSIG``, wmr_common.entry), every node
+    stops as on any SIGTERM within seconds, and the recorder closes its bag."""
+    with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2', layout=layout) as run:
+        run.wait_for_sim_time(0.5)
+        pids = run.node_pids()
+        assert {'recorder', 'scenario_monitor'} <= set(pids), pids
+        os.kill(run.pid, signal.SIGKILL)
+        run.process.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(alive(p) for p in pids.values()):
+            time.sleep(0.1)
+        assert not [n for n, p in pids.items() if alive(p)], processes_naming(run.out)
+    assert (run.out / 'bag' / 'metadata.yaml').exists()
+
+
+
+def test_a_node_waits_at_its_start_gate_and_ends_without_joining_the_domain_when_it_closes():
+    """The bring-up starts its processes behind start gates while it looks for another graph
+    (wmr_common.entry.wait_at_gate): a node waits there imported, off the domain, joins it when
+    one byte opens its gate, and ends with status 0, having joined nothing, when the gate closes
+    without one (a refused run)."""
+    from rclpy.node import Node
+
+    from wmr_bringup.run import executable
+    from wmr_bringup.spec import RunConfig, graph_of
+    from wmr_common.graph import Graph
+    plant = graph_of(RunConfig('', '1', str(ROOT / 'config'))).node('plant')
+    domain = domain_id()
+
+    def start():
+        read_end, gate = os.pipe()
+        env = dict(ros_env(domain), WMR_START_GATE=str(read_end))
+        process = subprocess.Popen([executable(plant.package, plant.executable),
+                                    *plant.ros_arguments()], env=env, pass_fds=(read_end,),
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        os.close(read_end)
+        return process, gate
+
+    closed, closed_gate = start()
+    opened, opened_gate = start()
+    with Graph(domain_id=domain) as graph:
+        watcher = graph.add(Node, node_name='gate_watcher')
+        graph.spin_for(4.0)  # imported by now, and discovered if it had joined
+        assert closed.poll() is None and opened.poll() is None
+        assert 'plant' not in watcher.get_node_names()
+        os.close(closed_gate)
+        assert closed.wait(timeout=30) == 0
+        assert 'lockstep' not in closed.stdout.read()  # the node was never built
+        os.write(opened_gate, b'1')
+        os.close(opened_gate)
+        graph.spin_until(lambda: 'plant' in watcher.get_node_names(), 30.0, 'the plant on the graph')
+        opened.send_signal(signal.SIGTERM)
+        assert opened.wait(timeout=30) == 0

@@ -16,17 +16,18 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import Graph, OdomLog, config_files  # noqa: E402
+from wmr_common.graph import Graph, config_files
+from wmr_bringup.inprocess import OdomLog
 
-from wmr_analysis.bag_analysis import load_run  # noqa: E402
-from wmr_analysis.offline_runner import simulate  # noqa: E402
-from wmr_analysis.scenario import load_scenario  # noqa: E402
-from wmr_bag.reader import topics as bag_topics  # noqa: E402
-from wmr_bag.recorder_node import RecorderNode  # noqa: E402
-from wmr_controllers.controller_node import ControllerNode  # noqa: E402
-from wmr_dynamics_sim.plant_node import PlantNode  # noqa: E402
-from wmr_supervisor.supervisor_node import SupervisorNode  # noqa: E402
-from wmr_trajectory.generator_node import TrajectoryGeneratorNode  # noqa: E402
+from wmr_analysis.bag_analysis import load_run
+from wmr_analysis.offline_runner import simulate
+from wmr_analysis.scenario import load_scenario
+from wmr_bag.reader import topics as bag_topics
+from wmr_bag.recorder_node import RecorderNode
+from wmr_controllers.controller_node import ControllerNode
+from wmr_dynamics_sim.plant_node import PlantNode
+from wmr_supervisor.supervisor_node import SupervisorNode
+from wmr_trajectory.generator_node import TrajectoryGeneratorNode
 
 STEPS = 1200
 ROBOTS = {'robot1': 'dense', 'robot2': 'sparse'}
@@ -82,7 +83,9 @@ def test_run_scenario_runs_a_whole_graph_in_a_namespace(tmp_path):
     import json
     import subprocess
 
-    from graph import ROOT, write_parameter_file
+    from wmr_common.graph import write_parameter_file
+    from wmr_common.params import default_config_dir
+    ROOT = Path(default_config_dir()).parent
     from scenario_process import SHORT_PATH, domain_id, ros_env
 
     params = write_parameter_file(tmp_path / 'short.yaml', {

@@ -11,17 +11,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import CONFIG, Graph, OdomLog, assert_graph_equals_offline, config_files  # noqa: E402
+from wmr_common.graph import Graph, config_files
+from wmr_bringup.inprocess import OdomLog, assert_graph_equals_offline
+from wmr_common.params import default_config_dir
+CONFIG = Path(default_config_dir())
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode  # noqa: E402
-from wmr_analysis.offline_runner import run_metrics  # noqa: E402
-from wmr_analysis.scenario import load_scenario  # noqa: E402
-from wmr_common.codec import decode_supervisor_state  # noqa: E402
-from wmr_common.node_support import STEP_QOS  # noqa: E402
-from wmr_controllers.controller_node import ControllerNode  # noqa: E402
-from wmr_dynamics_sim.plant_node import PlantNode  # noqa: E402
-from wmr_supervisor.supervisor_node import SupervisorNode  # noqa: E402
-from wmr_trajectory.generator_node import TrajectoryGeneratorNode  # noqa: E402
+from wmr_analysis.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode
+from wmr_analysis.offline_runner import run_metrics
+from wmr_analysis.scenario import load_scenario
+from wmr_common.codec import decode_supervisor_state
+from wmr_common.node_support import STEP_QOS
+from wmr_controllers.controller_node import ControllerNode
+from wmr_dynamics_sim.plant_node import PlantNode
+from wmr_supervisor.supervisor_node import SupervisorNode
+from wmr_trajectory.generator_node import TrajectoryGeneratorNode
 
 WAYPOINTS = [0.0, 0.0, 1.0, 0.0, 1.0, 0.6]  # one 90-degree corner, 1.6 m
 

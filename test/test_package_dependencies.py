@@ -1,6 +1,7 @@
 """Every package's package.xml declares exactly the packages its modules import.
 
-The packages are those of src/*/package.xml, so a new package is checked without a change here.
+The packages are those of src/*/package.xml and examples/*/package.xml, so a new package is
+checked without a change here.
 For each, the imports of its Python files outside test/ (setup.py excepted: setuptools builds the
 package, it is no run-time dependency) are collected with ``ast``, inside functions too. Each
 imported top-level module that is neither the standard library (``sys.stdlib_module_names``) nor
@@ -14,14 +15,16 @@ instead.
 from __future__ import annotations
 
 import ast
+import re
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / 'src'
-PACKAGE_XMLS = sorted(SRC.glob('*/package.xml'))
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / 'src'
+PACKAGE_XMLS = sorted(SRC.glob('*/package.xml')) + sorted((ROOT / 'examples').glob('*/package.xml'))
 
 # Imported top-level module -> rosdep key, for the libraries that are not ROS packages; None for
 # a library without a key (rosdep's lists have mcap-ros2-support but not mcap itself:
@@ -44,20 +47,21 @@ RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 
 
 def package_name(package_xml: Path) -> str:
-    return ET.parse(package_xml).getroot().findtext('name').strip()
+    return ET.parse(package_xml).getroot().findtext('name').strip()  # type: ignore[union-attr]  # a package has one
 
 
 def comments(package_xml: Path) -> str:
     """The text of every comment of package.xml, joined."""
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     root = ET.parse(package_xml, parser=parser).getroot()
-    return '\n'.join(element.text or '' for element in root.iter(ET.Comment))
+    return '\n'.join(element.text or '' for element in root.iter(ET.Comment))  # type: ignore[arg-type]  # ET.Comment
 
 
 def declared_run_dependencies(package_xml: Path) -> set[str]:
     """The keys of the ``<depend>`` and ``<exec_depend>`` entries."""
     root = ET.parse(package_xml).getroot()
-    return {element.text.strip() for tag in RUN_DEPEND_TAGS for element in root.findall(tag)}
+    return {element.text.strip()  # type: ignore[union-attr]  # an entry has its key
+            for tag in RUN_DEPEND_TAGS for element in root.findall(tag)}
 
 
 def module_files(package_dir: Path) -> list[Path]:
@@ -67,15 +71,24 @@ def module_files(package_dir: Path) -> list[Path]:
                   and path != package_dir / 'setup.py')
 
 
+# A string 'package.module:Class' names a class a module imports at run time (importlib, as the
+# bring-up resolves the node classes it composes).
+IMPORT_TARGET = re.compile(r'^([a-z_]\w*)(\.\w+)+:[A-Z]\w*(\.\w+)*$')
+
+
 def imported_top_level(path: Path) -> set[str]:
     """Top-level names of the absolute imports of one file (relative imports are the package's
-    own modules)."""
+    own modules), and of the 'module:Class' strings it resolves at run time."""
     names = set()
     for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'), filename=str(path))):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            target = IMPORT_TARGET.match(node.value)
+            if target:
+                names.add(target.group(1))
+        elif isinstance(node, ast.Import):
             names.update(alias.name.split('.')[0] for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
-            names.add(node.module.split('.')[0])
+            names.add(node.module.split('.')[0])  # type: ignore[union-attr]  # level 0: a module
     return names
 
 
@@ -98,6 +111,7 @@ def test_the_packages_are_found():
             'wmr_supervisor', 'wmr_analysis'} <= names
     for package_xml in PACKAGE_XMLS:
         assert package_name(package_xml) == package_xml.parent.name
+    assert {'wmr_nav2_peer', 'wmr_kanayama'} <= names
 
 
 @pytest.mark.parametrize('package_xml', PACKAGE_XMLS, ids=lambda p: p.parent.name)
@@ -122,5 +136,7 @@ def test_the_import_scan_sees_imports_inside_functions_and_skips_relative_ones(t
     source = tmp_path / 'module.py'
     source.write_text('import os.path\nimport numpy as np\nfrom . import sibling\n'
                       'from nav_msgs.msg import Odometry\n'
-                      'def late():\n    from mcap.writer import Writer\n', encoding='utf-8')
-    assert imported_top_level(source) == {'os', 'numpy', 'nav_msgs', 'mcap'}
+                      'def late():\n    from mcap.writer import Writer\n'
+                      "NODE = 'wmr_bag.recorder_node:RecorderNode'\n"
+                      "TEXT = 'not: an import'\n", encoding='utf-8')
+    assert imported_top_level(source) == {'os', 'numpy', 'nav_msgs', 'mcap', 'wmr_bag'}

@@ -10,6 +10,7 @@ The multi-process tests need the controller and supervisor nodes; they are skipp
 while those modules are missing.
 """
 import importlib.util
+import json
 import os
 import re
 import shutil
@@ -28,14 +29,13 @@ from nav_msgs.msg import Odometry, Path as PathMsg
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_analysis.benchmark import fifo_permitted
 from wmr_analysis.monitor_node import (EXIT_COMPLETE, EXIT_FAULT, EXIT_NOT_SETTLED,
                                        EXIT_WALL_TIMEOUT, ScenarioMonitorNode)
-from wmr_common.node_support import LATCHED_QOS, STEP_QOS
+from wmr_common.node_support import LATCHED_QOS, STEP_QOS, fifo_permitted
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph import Graph, write_parameter_file  # noqa: E402
-from scenario_process import (ScenarioRun, assert_recorded_every_step, domain_id,  # noqa: E402
+from wmr_common.graph import Graph, write_parameter_file
+from scenario_process import (ScenarioRun, assert_recorded_every_step, domain_id,
                               expected_statuses, odom_sequence)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +55,8 @@ def run_script(*args, timeout=60.0):
 
 
 def exit_statuses(output: str) -> dict:
-    line = re.findall(r'\[run_scenario\] exit status:(.*)', output)[-1]
+    """Process name -> exit status, from the run's `exit status:` line."""
+    line = re.findall(r'^\[run\] exit status:(.*)', output, re.M)[-1]
     return {name: value for name, value in (item.split('=') for item in line.split())}
 
 
@@ -75,6 +76,10 @@ def exit_statuses(output: str) -> dict:
      '--realtime-factor must be <= 100'),
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--params-file', '/no/such.yaml'),
      "is not a readable file"),
+    (('--trajectory', 'dense', '--scheme-file', '/no/such.yaml', '--out', '{out}'),
+     "--scheme-file '/no/such.yaml' is not a readable file"),
+    (('--trajectory', 'dense', '--scheme', '1', '--scheme-file', '/no/such.yaml', '--out', '{out}'),
+     '--scheme and --scheme-file exclude each other'),
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--frobnicate'),
      "unknown argument '--frobnicate'"),
     (('--trajectory', 'dense', '--scheme', '1', '--out', '{out}', '--params-file'),
@@ -97,7 +102,7 @@ def test_bad_arguments_are_refused_before_anything_starts(tmp_path, args, messag
     result = run_script(*(a.format(out=out, full=full) for a in args))
     assert result.returncode == 2, result.stdout + result.stderr
     assert message in result.stderr
-    assert 'usage: scripts/run_scenario.sh' in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr  # one line, no usage
     assert not out.exists()
 
 
@@ -119,10 +124,9 @@ def test_a_realtime_priority_the_process_may_not_have_is_refused_before_anything
     assert not out.exists()
 
 
-def _scheduling_of_session(session: int) -> dict[str, tuple[int, int]]:
-    """(policy, real-time priority) of each node process of the session, by node name, from
-    /proc/<pid>/stat (fields 41 and 40)."""
-    found = {}
+def _session_processes(session: int):
+    """(node name, pid, /proc/<pid>/stat fields after the name) of each node process of the
+    session (the bring-up itself left out)."""
     for entry in os.listdir('/proc'):
         if not entry.isdigit():
             continue
@@ -131,36 +135,82 @@ def _scheduling_of_session(session: int) -> dict[str, tuple[int, int]]:
             argv = Path(f'/proc/{entry}/cmdline').read_bytes().decode(errors='replace').split('\0')
         except OSError:
             continue
-        if int(stat[3]) != session or '/lib/wmr_' not in ' '.join(argv[:2]):
+        if (int(stat[3]) != session or '/lib/wmr_' not in ' '.join(argv[:2])
+                or '/lib/wmr_bringup/run' in ' '.join(argv[:2])):
             continue
         names = [a.split(':=', 1)[1] for a in argv if a.startswith('__node:=')]
-        name = names[-1] if names else argv[1].rsplit('/', 1)[-1]
-        found[name] = (int(stat[38]), int(stat[37]))
-    return found
+        yield (names[-1] if names else argv[1].rsplit('/', 1)[-1]), int(entry), stat
+
+
+def _scheduling_of_session(session: int) -> dict[str, tuple[int, int]]:
+    """(policy, real-time priority) of each node process of the session, by node name, from
+    /proc/<pid>/stat (fields 41 and 40)."""
+    return {name: (int(stat[38]), int(stat[37])) for name, _, stat in _session_processes(session)}
 
 
 @needs_graph
 @pytest.mark.skipif(not fifo_permitted(12), reason='SCHED_FIFO is not permitted here')
-def test_realtime_priority_runs_the_loop_under_sched_fifo_and_the_listeners_above_it(tmp_path):
-    """--realtime-priority 11 in real time: the plant, generator, controllers and supervisor run
-    under SCHED_FIFO 11, the recorder and monitor under SCHED_FIFO 12 (as the kernel reports each
-    process); the run completes, every node exits 0 and every step is recorded."""
+@pytest.mark.parametrize('layout', ['processes', 'composed'])
+def test_realtime_priority_runs_the_loop_under_sched_fifo_and_the_listeners_above_it(tmp_path,
+                                                                                    layout):
+    """--realtime-priority 11 in real time: the loop runs under SCHED_FIFO 11 (every node process;
+    composed: the loop thread, the main thread of the loop process), the recorder and monitor
+    under SCHED_FIFO 12 (as the kernel reports each process); the run completes, every process
+    exits 0 and every step is recorded."""
     sched_fifo = 1
+    loop = (('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
+             'supervisor') if layout == 'processes' else ('loop',))
+    expected = {**{name: (sched_fifo, 11) for name in loop},
+                'recorder': (sched_fifo, 12), 'scenario_monitor': (sched_fifo, 12)}
     seen = {}
-    with ScenarioRun(tmp_path / 'run', domain_id(),
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout,
                      args=('--realtime-factor', '0.5', '--realtime-priority', '11')) as run:
         deadline = time.monotonic() + 120
-        while run.returncode is None and time.monotonic() < deadline and len(seen) < 7:
+        while run.returncode is None and time.monotonic() < deadline and seen != expected:
             seen.update(_scheduling_of_session(run.pid))
             time.sleep(0.2)
         run.wait(300)
     assert run.returncode == 0, run.report()
-    assert seen == {**{name: (sched_fifo, 11) for name in (
-        'plant', 'trajectory_generator', 'position_controller', 'heading_controller', 'supervisor')},
-        'recorder': (sched_fifo, 12), 'scenario_monitor': (sched_fifo, 12)}, seen
-    assert 'real time x0.5 (SCHED_FIFO 11)' in run.log('plant')
+    assert seen == expected, seen
+    assert run.record()['plant']['scheduling'] == 'SCHED_FIFO 11'
     assert run.statuses() == expected_statuses(run.out / 'logs', run.statuses()), run.report()
     assert_recorded_every_step(run)
+
+
+def _affinity_of_session(session: int) -> dict[str, set[int]]:
+    """The cores each node process of the session (its main thread: the composed loop's thread)
+    may run on, by node name."""
+    found = {}
+    for name, pid, _ in _session_processes(session):
+        try:
+            found[name] = os.sched_getaffinity(pid)
+        except OSError:
+            continue
+    return found
+
+
+@needs_graph
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='--cpu needs two cores or more')
+@pytest.mark.parametrize('layout', ['processes', 'composed'])
+def test_cpu_gives_the_loop_its_own_core_and_the_listeners_the_others(tmp_path, layout):
+    """--cpu N: the loop runs on core N alone (every loop node process; composed: the loop thread,
+    set by the loop once its nodes exist), the recorder and the monitor on every other core."""
+    cores = os.sched_getaffinity(0)
+    loop_core = max(cores)
+    loop = (('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
+             'supervisor') if layout == 'processes' else ('loop',))
+    expected = {**{name: {loop_core} for name in loop},
+                'recorder': cores - {loop_core}, 'scenario_monitor': cores - {loop_core}}
+    seen = {}
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout,
+                     args=('--cpu', str(loop_core))) as run:
+        deadline = time.monotonic() + 120
+        while run.returncode is None and time.monotonic() < deadline and seen != expected:
+            seen.update(_affinity_of_session(run.pid))
+            time.sleep(0.2)
+        run.wait(300)
+    assert run.returncode == 0, run.report()
+    assert seen == expected, seen
 
 
 def test_help(tmp_path):
@@ -198,7 +248,8 @@ class Scripted(Node):
     def event(self, t, kind):
         self.events.publish(DiagnosticArray(header=_header(t), status=[DiagnosticStatus(name=kind)]))
 
-    def step(self, t, progress=None, x=None, mode='track', level=DiagnosticStatus.OK, edge=None):
+    def step(self, t, progress=None, x=None, mode='track', level=DiagnosticStatus.OK, edge=None,
+             v=0.0, omega=0.0):
         values = [KeyValue(key='mode', value=mode)]
         if edge:
             values.append(KeyValue(key='transition.edge', value=edge))
@@ -207,7 +258,7 @@ class Scripted(Node):
         if progress is not None:
             self.reference.publish(_reference(t, progress))
         if x is not None:
-            self.odom.publish(_odom(t, x))
+            self.odom.publish(_odom(t, x, v, omega))
 
 
 def _reference(t, progress) -> MultiDOFJointTrajectory:
@@ -218,10 +269,11 @@ def _reference(t, progress) -> MultiDOFJointTrajectory:
     return ref
 
 
-def _odom(t, x) -> Odometry:
+def _odom(t, x, v=0.0, omega=0.0) -> Odometry:
     odom = Odometry(header=_header(t))
     odom.pose.pose.position.x = x
     odom.pose.pose.orientation.w = 1.0
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = v, omega
     return odom
 
 
@@ -263,6 +315,33 @@ def test_monitor_completes_when_the_reference_ended_and_p_c_is_at_the_goal(tmp_p
         graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
     assert monitor.verdict == EXIT_COMPLETE
     assert '[monitor] complete at t=1.5 s' in capsys.readouterr().out
+
+
+def test_monitor_completes_only_once_the_robot_is_at_rest_at_the_goal(tmp_path, capsys):
+    """P_c on the goal at 0.85 m/s (Scheme 3's pass on the dense staircase), then past it and
+    back, then on it still turning (0.2 rad/s), then at rest within 2 cm: complete at that step,
+    and the line says when the goal was first reached."""
+    graph, s, monitor = monitor_graph(tmp_path)
+    d = 0.01
+    with graph:
+        s.event(1.0, 'end')
+        graph.spin_for(0.3)
+        steps = [(1.0, 1.0 - d, 0.85, 0.0),           # on the goal, driving through
+                 (1.1, 1.0 - d + 0.05, 0.0, 0.0),     # 5 cm past it, momentarily still
+                 (1.2, 1.0 - d, -0.3, 0.0),           # back through it
+                 (1.3, 1.0 - d + 0.005, 0.0, 0.2),    # on it, turning
+                 (1.4, 1.0 - d + 0.005, 0.02, 0.0),   # on it, creeping at 2 cm/s
+                 (1.5, 1.0 - d + 0.005, 0.005, -0.01)]  # at rest within the tolerance
+        for t, x, v, omega in steps:
+            s.step(t, progress=1.0, x=x, v=v, omega=omega)
+            if t < 1.5:
+                graph.spin_for(0.2)
+                assert monitor.verdict is None, t
+        graph.spin_until(lambda: monitor.verdict is not None, 5.0, 'the verdict')
+    assert monitor.verdict == EXIT_COMPLETE
+    out = capsys.readouterr().out
+    assert '[monitor] complete at t=1.5 s (at rest at the goal' in out
+    assert 'reached the goal at t=1 s' in out
 
 
 def test_monitor_judges_each_step_in_order_when_the_history_comes_in_bursts(tmp_path, capsys):
@@ -388,16 +467,33 @@ def test_monitor_declares_a_stall_after_wall_timeout_without_a_step(tmp_path, ca
 
 # --- separate processes ------------------------------------------------------------------------------
 @needs_graph
-def test_a_node_that_refuses_its_parameters_is_named_and_leaves_no_bag(tmp_path):
+def test_a_bad_value_of_a_loop_node_is_refused_before_anything_starts(tmp_path):
+    """The loop nodes' values are validated with their schemas before any process starts: one
+    line naming the node and the parameter, exit 2, no run directory."""
     bad = write_parameter_file(tmp_path / 'bad.yaml', {'plant': {'friction.coulomb': -1.0}})
     out = tmp_path / 'run'
     result = run_script('--trajectory', 'dense', '--scheme', '1', '--out', out, '--params-file', bad,
                         timeout=180)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert re.fullmatch(r"\[run\] error: parameter 'friction\.coulomb' of node 'plant': .*\n",
+                        result.stderr), result.stderr
+    assert not out.exists()
+
+
+@needs_graph
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_a_node_that_refuses_its_parameters_is_named_and_leaves_no_bag(tmp_path, layout):
+    """A listener's value is checked by the node itself: the run names it, exit 3, no bag."""
+    bad = write_parameter_file(tmp_path / 'bad.yaml', {'recorder': {'compression': 'bogus'}})
+    out = tmp_path / 'run'
+    result = run_script('--trajectory', 'dense', '--scheme', '1', '--out', out, '--params-file', bad,
+                        '--layout', layout, timeout=180)
     assert result.returncode == 3, result.stdout + result.stderr
-    assert re.search(r"plant refused its parameters: .*friction\.coulomb", result.stderr)
-    assert exit_statuses(result.stdout)['plant'] == '2'
+    assert re.search(r"recorder refused its parameters: .*compression", result.stderr), result.stderr
+    assert exit_statuses(result.stdout)['recorder'] == '2'
     assert not (out / 'bag').exists()
-    assert (out / 'logs' / 'plant.log').exists()
+    assert (out / 'logs' / 'recorder.log').exists()
+    assert json.loads((out / 'run.json').read_text())['exit_status'] == 3
 
 
 @pytest.fixture(scope='module')
@@ -429,7 +525,11 @@ def test_dense_scheme1_completes_and_every_node_exits_0(dense_scheme1):
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
     statuses = exit_statuses(r.stdout)
     assert statuses == expected_statuses(r.out / 'logs', statuses)
-    assert set(NODES) <= set(exit_statuses(r.stdout))
+    assert statuses.keys() == {'recorder', 'scenario_monitor', 'loop'}  # the composed layout
+    run = json.loads((r.out / 'run.json').read_text())
+    assert set(NODES) <= set(run['nodes'])
+    assert {run['nodes'][n]['process'] for n in NODES if n != 'scenario_monitor'} == {'loop'}
+    assert run['verdict']['complete'] and run['verdict']['reason'].startswith('complete at t=')
     monitor = (r.out / 'logs' / 'scenario_monitor.log').read_text()
     assert re.search(r'^\[monitor\] complete at t=', monitor, re.M)
     assert '[monitor] t=' in r.stdout  # the progress reached the terminal
@@ -444,19 +544,22 @@ def test_dense_scheme1_switches_at_every_corner_and_back(dense_scheme1):
     switches = int(re.search(r'complete at t=\S+ s .*switches (\d+)\)', monitor).group(1))
     corners = len(make_trajectory({'trajectory': 'dense'}).corners())
     assert switches == 2 * corners
-    supervisor = (dense_scheme1.out / 'logs' / 'supervisor.log').read_text()
+    supervisor = (dense_scheme1.out / 'logs' / 'loop.log').read_text()
     assert supervisor.count('edge corner') == corners and supervisor.count('edge aligned') == corners
 
 
 @needs_graph
 @pytest.mark.timeout(1800)
 def test_dense_scheme1_plant_counts_equal_the_bag(dense_scheme1):
-    plant = (dense_scheme1.out / 'logs' / 'plant.log').read_text()
+    plant = (dense_scheme1.out / 'logs' / 'loop.log').read_text()
     m = re.search(r'published /clock (\d+), /odom (\d+), /wheel_states (\d+); command timeouts (\d+)',
                   plant)
     assert m, plant[-2000:]
     published = {'/clock': int(m.group(1)), '/odom': int(m.group(2)), '/wheel_states': int(m.group(3))}
     assert int(m.group(4)) == 0
+    run = json.loads((dense_scheme1.out / 'run.json').read_text())
+    assert {t: run['topics'][t]['published'] for t in published} == published
+    assert {t: run['topics'][t]['recorded'] for t in published} == published
     metadata = dense_scheme1.out / 'bag' / 'metadata.yaml'
     if not metadata.exists():
         pytest.skip('no recorder: no bag to compare with')
@@ -517,6 +620,39 @@ def test_scheme2_completes_as_separate_processes_never_switches_and_equals_offli
     assert round(float(m.group(1)) * 1e9) == end
     expected = [(round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
     assert [row[:3] for row in odom_sequence(run.bag) if row[0] <= end] == expected
+
+
+@needs_graph
+@pytest.mark.timeout(900)
+def test_both_layouts_give_the_same_odom_step_by_step(tmp_path):
+    """Scheme 1 on the short polyline in each layout (at once, each on its own domain): both
+    complete at the same step, and their bags' /odom are the same step by step, bit for bit, and
+    the offline runner's, up to the verdict."""
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.scenario import load_scenario
+    domains = [domain_id()]
+    while len(domains) < 2:
+        domains += [d for d in [domain_id()] if d not in domains]
+    runs = {layout: ScenarioRun(tmp_path / layout, domain, layout=layout)
+            for layout, domain in zip(('composed', 'processes'), domains)}
+    try:
+        for run in runs.values():
+            run.wait(600)
+    finally:
+        for run in runs.values():
+            run.stop()
+    for run in runs.values():
+        assert run.returncode == 0, run.report()
+    offline = simulate(load_scenario('polyline', '1', extra_files=[str(runs['composed'].params_file)])).data
+    end = round(offline.t[-1] * 1e9)
+    reasons = {layout: run.record()['verdict']['reason'] for layout, run in runs.items()}
+    assert len(set(reasons.values())) == 1, reasons  # the same verdict line: the same step
+    odom = {layout: [row for row in odom_sequence(run.bag) if row[0] <= end]
+            for layout, run in runs.items()}
+    assert [row[0] for row in odom['composed']] == [k * 1_000_000 for k in range(len(offline.t))]
+    assert odom['composed'] == odom['processes']
+    assert [row[:3] for row in odom['composed']] == [
+        (round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
 
 
 @needs_graph

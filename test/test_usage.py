@@ -3,7 +3,6 @@
 section that names no node of the graph is refused with one line and exit 2."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +10,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenario_process import ROOT, domain_id, ros_env  # noqa: E402
+from scenario_process import ROOT, domain_id, ros_env
 
 # env.sh is sourced, not run.
 SCRIPTS = sorted(p.name for p in (ROOT / 'scripts').glob('*.sh') if p.name != 'env.sh')
@@ -31,6 +30,9 @@ EXECUTABLES = [
     ('wmr_analysis', 'analyze', '--json'),
     ('wmr_analysis', 'compare', 'usage'),
     ('wmr_robustness', 'monte_carlo', '--study'),
+    ('wmr_bringup', 'run', '--layout'),
+    ('wmr_bringup', 'loop', '--wait-for'),
+    ('wmr_bringup', 'stress', '--hogs'),
 ]
 
 
@@ -44,8 +46,9 @@ def test_every_console_script_is_listed():
     import re
     declared = set()
     for setup in (ROOT / 'src').glob('*/setup.py'):
+        scripts = re.search(r"'console_scripts': \[(.*?)\]", setup.read_text(), re.S)
         declared |= {(setup.parent.name, name) for name in
-                     re.findall(r"'(\w+) = [\w.]+:\w+'", setup.read_text())}
+                     re.findall(r"'(\w+) = [\w.]+:\w+'", scripts.group(1) if scripts else '')}
     assert declared == {(p, e) for p, e, _ in EXECUTABLES}
 
 

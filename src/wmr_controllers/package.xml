@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>wmr_common</exec_depend>
-  <exec_depend>wmr_dynamics_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -18,6 +17,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
+  <test_depend>wmr_dynamics_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

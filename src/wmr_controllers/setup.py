@@ -22,5 +22,11 @@ setup(
             'position_controller = wmr_common.entry:position_controller',
             'heading_controller = wmr_common.entry:heading_controller',
         ],
+        # The controller kinds of this package (wmr_controllers.registry: the group any package
+        # publishes its kinds in).
+        'wmr_controllers.kinds': [
+            'position = wmr_controllers.controllers:PositionController',
+            'heading = wmr_controllers.controllers:HeadingController',
+        ],
     },
 )

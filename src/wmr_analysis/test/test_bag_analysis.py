@@ -87,7 +87,8 @@ def write(bag_dir, messages):
     writer = BagWriter(str(bag_dir))
     for i, (topic, msg) in enumerate(messages):
         if not writer.has_topic(topic):
-            writer.add_topic(topic, TYPES[topic], message_definition(TYPES[topic], lookup))
+            kind = TYPES[topic[topic.index('/', 1):] if topic.startswith('/robot') else topic]
+            writer.add_topic(topic, kind, message_definition(kind, lookup))
         data = msg if isinstance(msg, bytes) else bytes(serialize_message(msg))
         writer.write(topic, data, i, i)
     writer.close()
@@ -137,3 +138,21 @@ def test_a_damaged_message_is_refused_naming_its_topic(tmp_path):
     assert result.returncode == 2
     assert result.stderr.count('\n') == 1 and 'a /odom message that cannot be read' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_a_namespace_the_bag_has_no_graph_in_is_named_with_those_it_has(tmp_path):
+    """robot1's bag read with --namespace robot2: one line saying the bag has no graph in /robot2
+    and naming /robot1 (it said "has no /reference_path: not a run of this graph")."""
+    write(tmp_path / 'bag', [(f'/robot1{topic}', msg) for topic, msg in steps(3)])
+    run = load_run(str(tmp_path / 'bag'), d=0.1, namespace='robot1')
+    assert list(run.x) == [0.0, 0.5, 1.0]
+    assert list(load_run(str(tmp_path / 'bag'), d=0.1).x) == [0.0, 0.5, 1.0]  # the one it holds
+    result = subprocess.run([sys.executable, '-m', 'wmr_analysis.analyze', str(tmp_path / 'bag'),
+                             '--namespace', 'robot2'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr
+    assert (f"analyze: error: '{tmp_path / 'bag'}' has no graph in namespace /robot2: it holds the "
+            'graph of /robot1 (--namespace /robot1)') == result.stderr.strip()
+    with pytest.raises(BagReadError, match=r'has no graph in namespace /: it holds the graph of '
+                       r'/robot1'):
+        load_run(str(tmp_path / 'bag'), d=0.1, namespace='/')

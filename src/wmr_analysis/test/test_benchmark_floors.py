@@ -17,8 +17,9 @@ def own_domain(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
-def test_the_ping_pong_round_trip_is_measured():
-    ms = benchmark.pingpong(300)
+@pytest.mark.parametrize('typed', [False, True])
+def test_the_ping_pong_round_trip_is_measured(typed):
+    ms = benchmark.pingpong(300, typed=typed)
     assert 0.0 < ms < 100.0  # a round trip per step; 0.2-0.7 ms on the 2-core machines
 
 
@@ -27,12 +28,21 @@ def test_the_same_topology_floor_steps_in_one_process():
     assert 0.0 < ms < 100.0
 
 
-def test_the_loop_in_one_process_with_its_recorder_apart_loses_no_message(tmp_path):
-    """The benchmark's one-process loop with the recorder in a process of its own: the run
-    completes and the bag holds every /clock, /odom and /wheel_states the plant published."""
+SHORT = '/**/trajectory_generator:\n  ros__parameters:\n    polyline:\n' \
+    '      waypoints: [0.0, 0.0, 1.0, 0.0, 1.0, 1.0]\n'
+
+
+def test_a_composed_run_of_the_benchmark_records_every_message(tmp_path):
+    """The benchmark's graph run (the bring-up, composed, recorded) on a short polyline: it
+    completes, its step time comes from run.json, and the bag holds every /clock, /odom and
+    /wheel_states the plant published (steps 0..N, the last one published too)."""
     root = str(Path(__file__).resolve().parents[3])
-    run = benchmark.one_process(root, str(tmp_path), record=True, trajectory='polyline')
-    assert run['verdict'] == 'monitor status 0'
-    assert set(run['published']) == {'/clock', '/odom', '/wheel_states'}
-    assert run['recorded'] == run['published']
-    assert run['published']['/odom'] == run['steps'] + 1  # steps 0..N, the last one published too
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    run, _ = benchmark.graph_run(root, str(tmp_path / 'run'), trajectory='polyline',
+                                 params=(str(short),))
+    assert run['exit_status'] == 0 and run['verdict'].startswith('complete at t=')
+    assert {t.rsplit('/', 1)[-1] for t in run['topics']} == {'clock', 'odom', 'wheel_states'}
+    assert run['recorded_all']
+    assert all(v['published'] == run['steps'] + 1 for v in run['topics'].values())
+    assert run['step_ms'] > 0.0 and set(run['cpu_us_per_step']) >= {'loop', 'recorder'}

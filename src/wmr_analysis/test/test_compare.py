@@ -25,9 +25,9 @@ def test_results_files_side_by_side_labelled_by_input(tmp_path, capsys):
     assert compare.main([str(a), str(b)]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
-    assert any('dense' in l and '1 (#1)' in l and '35.78' in l for l in lines), out
-    assert any('sparse' in l and '2 (#1)' in l and '162.35' in l for l in lines), out
-    assert any('dense' in l and '3 (#2)' in l and '30.50' in l for l in lines), out
+    assert any('dense' in line and '1 (#1)' in line and '35.78' in line for line in lines), out
+    assert any('sparse' in line and '2 (#1)' in line and '162.35' in line for line in lines), out
+    assert any('dense' in line and '3 (#2)' in line and '30.50' in line for line in lines), out
     assert f'#1: {a}' in out and f'#2: {b}' in out
 
 

@@ -163,3 +163,20 @@ def test_write_figures_writes_the_new_figures(tmp_path):
     for name in ('motion_hand_scheme1.png', 'heading_hand_scheme1.png', 'torques_hand_scheme1.png'):
         assert name in names
         assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_modes_with_the_same_lyapunov_function_are_one_curve_named_for_each():
+    """Scheme 3's track, approach and leave run the same controller: their V_i are equal at every
+    step, so the figure draws one curve labelled with all three (not three curves over each other),
+    and V.turn apart in another line style."""
+    run = make_run()
+    same = np.exp(-run.t)
+    run.lyapunov = {'track': same, 'approach': same.copy(), 'turn': np.exp(-2 * run.t),
+                    'leave': same.copy()}
+    ax = report.figure_errors([run]).axes[1]
+    labels = [line.get_label() for line in ax.get_lines() if not line.get_label().startswith('_')]
+    assert labels == ['V.track = V.approach = V.leave (identical)', 'V.turn']
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert lines[labels[0]].get_linestyle() != lines['V.turn'].get_linestyle()
+    assert lines[labels[0]].get_zorder() > lines['V.turn'].get_zorder()
+    assert list(lines['V.turn'].get_ydata()) == list(np.exp(-2 * run.t))

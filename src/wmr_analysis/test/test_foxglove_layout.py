@@ -1,7 +1,9 @@
 """docs/foxglove/wmr_layout.json: what the configuration gives (regenerate with
 ``python -m wmr_analysis.foxglove_layout``), reading only topics the graph publishes (and so a bag
-holds) or the layout's own scripts make, with the limits of config/robot.yaml and a V_i series for
-every mode of every scheme (both read here with yaml, independently of the generator)."""
+holds) or the layout's own scripts make, with the limits of config/robot.yaml and a log10 V_i
+series for every mode of every scheme (both read here with yaml, independently of the
+generator), and the robot's URDF in the 3D panel from /robot_description, its joints from
+/wheel_states, placed by the transform a script makes of /odom."""
 import json
 import re
 from pathlib import Path
@@ -15,7 +17,7 @@ LAYOUT = ROOT / 'docs' / 'foxglove' / 'wmr_layout.json'
 # The graph's topics (docs/architecture.md, the interface contract; README, "What a bag holds"),
 # and what the live view adds.
 GRAPH_TOPICS = {'/clock', '/odom', '/wheel_states', '/wheel_torque_cmd', '/reference',
-                '/reference_path', '/reference_events', '/supervisor/state'}
+                '/reference_path', '/reference_events', '/supervisor/state', '/robot_description'}
 LIVE_VIEW_TOPICS = {'/tf'}
 
 
@@ -54,6 +56,8 @@ def test_every_topic_read_is_published_by_the_graph_or_a_script_of_the_layout():
                 if key in series:
                     read.add(re.match(r'(/[A-Za-z0-9_/]+?)\.', series[key]).group(1))
         read |= set(config.get('topics', {}))
+        for layer in config.get('layers', {}).values():
+            read |= {layer[k] for k in ('topic', 'jointStatesTopic') if k in layer}
     assert read <= GRAPH_TOPICS | LIVE_VIEW_TOPICS | outputs, read - GRAPH_TOPICS - outputs
     kinds = {panel['panelType'] for panel in panels(doc['content'])}
     assert {'ThreeDee', 'Plot', 'StateTransitions'} <= kinds  # the SDK's panel types
@@ -77,7 +81,7 @@ def test_the_limits_and_modes_are_those_of_the_configuration():
         for section in yaml.safe_load(path.read_text()).values():
             modes |= set(section['ros__parameters']['automaton']['modes'])
     values = {s['value'] for p in panels(layout()['content']) for s in p['config'].get('paths', [])}
-    assert {f'{foxglove_layout.SUPERVISOR_TOPIC}.V_{m}' for m in modes} <= values
+    assert {f'{foxglove_layout.SUPERVISOR_TOPIC}.log10_V_{m}' for m in modes} <= values
     # the plotted limit series exist in the script's output
     for value in values:
         if value.startswith(foxglove_layout.MOTION_TOPIC + '.'):
@@ -136,3 +140,29 @@ def test_every_message_path_of_the_graph_s_topics_names_fields_that_exist():
     for text in ('m.header.stamp.sec', 'm.header.stamp.nanosec', 'm.twist.twist.linear.x',
                  'm.twist.twist.angular.z', 'status.message', 'status.values', 'kv.key', 'kv.value'):
         assert text in scripts, text
+
+
+def test_the_3d_panel_draws_the_urdf_and_the_v_i_plot_is_logarithmic():
+    three_d = next(p for p in panels(layout()['content']) if p['panelType'] == 'ThreeDee')
+    (urdf,) = three_d['config']['layers'].values()
+    assert urdf['layerId'] == 'foxglove.Urdf' and urdf['visible']
+    assert (urdf['sourceType'], urdf['topic']) == ('topic', '/robot_description')
+    # the wheel joints from the positions of /wheel_states: live and from a bag alike
+    assert (urdf['controlMode'], urdf['jointStatesTopic']) == ('jointStates', '/wheel_states')
+    # the base placed from /odom by the script (a bag holds no /tf)
+    tf = layout()['userScripts']['wmr_tf']['sourceCode']
+    assert 'export const inputs = ["/odom"];' in tf and 'FrameTransforms' in tf
+    for field in ('m.header.frame_id', 'm.child_frame_id', 'm.pose.pose.position',
+                  'm.pose.pose.orientation', 'm.header.stamp.sec', 'm.header.stamp.nanosec'):
+        assert field in tf, field
+    for path in ('header.frame_id', 'child_frame_id', 'pose.pose.position.x',
+                 'pose.pose.orientation.w'):
+        resolve('nav_msgs/msg/Odometry', path.split('.'))
+    # every V_i series is log10 V_i, floored so that V = 0 (at the goal) stays finite
+    lyapunov = next(p for p in panels(layout()['content'])
+                    if p['panelType'] == 'Plot' and p['config']['paths'][0]['value'].startswith(
+                        foxglove_layout.SUPERVISOR_TOPIC + '.log10_V_'))
+    assert all('.log10_V_' in s['value'] for s in lyapunov['config']['paths'])
+    assert 'log10' in lyapunov['config']['yAxisLabel']
+    script = layout()['userScripts']['wmr_supervisor']['sourceCode']
+    assert 'Math.log10(Math.max(v, 1e-12))' in script

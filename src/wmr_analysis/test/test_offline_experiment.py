@@ -3,6 +3,7 @@
 import math
 from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
 import pytest
 
 from wmr_analysis.offline_runner import run_metrics
@@ -76,3 +77,24 @@ def test_a_turn_on_the_spot_under_3_rad_s2_takes_at_least_the_bang_bang_time(res
         transitions = results[trajectory, '1'][2].data.transitions
         for into, out in zip(transitions[0::2], transitions[1::2]):
             assert out['stamp'] - into['stamp'] >= bound
+
+
+@pytest.mark.parametrize('key', [('sparse', '1'), ('sparse', '2'), ('dense', '1'), ('dense', '2')])
+def test_a_run_ends_at_rest_at_the_goal_and_no_step_before_was(results, key):
+    """The offline runner stops at the completion: its last step has P_c within the tolerance,
+    |v| and |omega| below the rest thresholds; every earlier step after the reference ended with
+    P_c within the tolerance was still moving (checked here on the record, not by the protocol's
+    function). The goal is reached no later than that, and the average speed to it is the path
+    length over its time."""
+    cfg, m, run = results[key]
+    sc, d = cfg.scenario, run.data
+    pc = d.pc
+    near = (np.hypot(pc[:, 0] - d.goal[0], pc[:, 1] - d.goal[1]) <= sc.goal_tolerance) \
+        & (d.progress >= d.duration - 1e-9)
+    still = (np.abs(d.v) < sc.rest_speed) & (np.abs(d.omega) < sc.rest_rate)
+    assert m['completion_time_s'] == d.t[-1] and near[-1] and still[-1]
+    assert not np.any(near[:-1] & still[:-1])
+    assert m['goal_reached_time_s'] == d.t[np.flatnonzero(near)[0]] <= m['completion_time_s']
+    assert math.isclose(m['goal_reached_average_speed_mps'],
+                        d.length / m['goal_reached_time_s'], rel_tol=1e-12)
+    assert m['goal_overshoot_m'] >= 0.0

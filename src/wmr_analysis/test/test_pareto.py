@@ -80,3 +80,33 @@ def test_without_the_swept_schemes_file_the_sweep_is_skipped_with_one_line(tmp_p
     assert capsys.readouterr().out.splitlines() == [
         '[pareto] skipping the sweep: no config/supervisor_3.yaml']
     assert (tmp_path / 'out' / 'pareto_sweep.json').exists()
+
+
+def test_the_front_labels_overlap_nothing_and_the_legend_draws_the_sweep_filled(tmp_path):
+    """Scheme 3 at r = 1 (24.00 s, 0.205 m) and the Nav2 peer (24.61 s, 0.198 m) lie within a label's
+    width of each other on the dense staircase (docs/results.md): their labels must not cover
+    each other nor the legend; the legend's sweep marker is filled, as the sweep's points are."""
+    from wmr_analysis.pareto import plot
+    points = [('2', '2', 'main', 26.84, 0.675), ('1', '1', 'main', 35.78, 0.020),
+              ('3', '3 (r = 0.75)', 'main', 26.98, 0.118), ('3', '3 (r = 1)', 'sweep', 24.00, 0.205),
+              ('3', '3 (r = 0.5)', 'sweep', 30.17, 0.074), ('nav2_peer', 'nav2_peer', 'main', 24.61, 0.198),
+              ('2', '2', 'paper_controllers', 27.3, 0.70)]
+    rows = [dict(trajectory=t, scheme=s, label=label, family=f, completed=True, time=x, overshoot=y,
+                 limits_kept=True, mlf_held=True, corner_rate=None)
+            for t in ('sparse', 'dense') for s, label, f, x, y in points]
+    fig = plot(rows, str(tmp_path / 'pareto.png'), '3')
+    assert (tmp_path / 'pareto.png').stat().st_size > 10_000
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    renderer = FigureCanvasAgg(fig).get_renderer()  # the closed figure's extents, as saved
+    for ax in fig.axes:
+        notes = [c for c in ax.texts]
+        assert sorted(n.get_text() for n in notes) == sorted(p[1] for p in points if p[2] != 'paper_controllers')
+        boxes = [n.get_window_extent(renderer) for n in notes]
+        legend = ax.get_legend().get_window_extent(renderer)
+        for i, box in enumerate(boxes):
+            assert not box.overlaps(legend), notes[i].get_text()
+            for j in range(i):
+                assert not box.overlaps(boxes[j]), (notes[i].get_text(), notes[j].get_text())
+        handles = dict(zip(*reversed(ax.get_legend_handles_labels())))
+        assert handles['sweep'].get_markerfacecolor() == handles['sweep'].get_color()  # filled
+        assert handles['paper_controllers'].get_markerfacecolor() == 'none'            # hollow

@@ -4,7 +4,7 @@ short polyline with one left and one right corner).
 The physics (docs/results.md, "Scheme 3"): at corner rate r the robot turns over 2 h = 1.447 s at
 about r m/s, so its path leaves the corner by about 0.18 r m (the arc of the bang-bang turn) and
 the reference loses about 2 h (1 - r) s per corner. A lower rate must therefore give a smaller
-overshoot and a later completion, and every limit must hold within 2 % at either rate.
+overshoot and a later arrival, and every limit must hold within 2 % at either rate.
 """
 from __future__ import annotations
 
@@ -49,5 +49,7 @@ def test_a_lower_corner_rate_overshoots_less_and_takes_longer(tmp_path):
         approach = ramp + (0.2 - covered) / r - 0.2
         return 2 * 0.72360 * (1.0 - r) + approach + (ramp - covered)
 
-    difference = slow['completion_time_s'] - fast['completion_time_s']
+    # ... which is when the robot reaches the goal (with the reference); the arrival at rest
+    # comes after it (the robot brakes from the reference's full speed at the goal)
+    difference = slow['goal_reached_time_s'] - fast['goal_reached_time_s']
     assert abs(difference - 2 * (lost(0.3) - lost(0.9))) < 0.02

@@ -46,7 +46,7 @@ def analyze_bag(bag: str, config_dir: str, trajectory=None, scheme=None, namespa
     robot, scenario = RobotParams.from_values(values), ScenarioParams.from_values(values)
     run = load_run(bag, robot.d, trajectory, scheme, namespace)
     run.limits = Limits.from_values(values)  # drawn in the figures
-    metrics = compute_metrics(run, scenario.goal_tolerance, scenario.corner_window)
+    metrics = compute_metrics(run, scenario)
     return run, metrics
 
 
@@ -60,7 +60,8 @@ def mlf_tolerances(config_dir: str, scheme: str) -> tuple[float, float]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='analyze', description='The figures of a recorded run.')
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='analyze', description='The figures of a recorded run.')
     parser.add_argument('bag', help='bag directory (or .mcap file)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--plots', metavar='DIR', help='write the PNG figures into DIR')

@@ -33,11 +33,18 @@ TOPICS = ('odom', 'reference', 'reference_path', 'reference_events', 'wheel_stat
 def graph_namespace(bag: str, namespace: str | None = None) -> str:
     """The namespace of the graph recorded in ``bag`` ('' for the root namespace): ``namespace``
     if given, else the one namespace whose ``reference_path`` the bag holds. BagReadError if there
-    is none, or several and ``namespace`` does not choose."""
-    if namespace is not None:
-        return '/' + namespace.strip('/') if namespace.strip('/') else ''
+    is none, or several and ``namespace`` does not choose, or ``namespace`` is not one of them
+    (naming those it holds)."""
     found = sorted(name[:-len('/reference_path')] for name in bag_topics(bag)
                    if name.endswith('/reference_path'))
+    if namespace is not None:
+        chosen = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        if chosen not in found:
+            held = (f"it holds the graph of {', '.join(ns or '/' for ns in found)} "
+                    f"({'--namespace ' + (found[0] or '/') if len(found) == 1 else 'choose one'})"
+                    if found else 'it holds no graph of this workspace (no reference_path)')
+            raise BagReadError(f"'{bag}' has no graph in namespace {chosen or '/'}: {held}")
+        return chosen
     if len(found) > 1:
         raise BagReadError(f"'{bag}' holds the graphs of several namespaces "
                            f"({', '.join(ns or '/' for ns in found)}): choose one with --namespace")
@@ -89,8 +96,8 @@ def load_run(bag: str, d: float, trajectory: str | None = None, scheme: Any = No
             if topic == '/odom':
                 odom[leading_stamp_ns(data)] = decode_odom(data)
             elif topic == '/reference':
-                r = decode_reference(data)
-                ref[leading_stamp_ns(data)] = (r.x, r.y, r.progress, r.yaw)
+                point = decode_reference(data)
+                ref[leading_stamp_ns(data)] = (point.x, point.y, point.progress, point.yaw)
             elif topic == '/wheel_states':
                 try:
                     _, applied = decode_wheel_states(data)

@@ -63,7 +63,9 @@ class Plant(Node):
         self.create_subscription(JointState, 'wheel_torque_cmd', self.on_cmd, STEP_QOS, raw=True)
         self.create_subscription(DiagnosticArray, 'supervisor/state', self.on_state, STEP_QOS,
                                  raw=True)
-        self.k, self.cmd, self.state = 0, set(), set()
+        self.cmd: set[int] = set()
+        self.state: set[int] = set()
+        self.k = 0
         self.started = self.finished = None
         self.timer = self.create_timer(settle, self.start)
 
@@ -224,7 +226,7 @@ ROLES = ('plant', 'generator', 'controller_enabled', 'controller_disabled', 'sup
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='bench_floor')
+    parser = argparse.ArgumentParser(allow_abbrev=False, prog='bench_floor')
     parser.add_argument('--roles', default=','.join(ROLES))
     parser.add_argument('--steps', type=int, default=2000)
     parser.add_argument('--settle', type=float, default=2.0, help='wall s before the first step')

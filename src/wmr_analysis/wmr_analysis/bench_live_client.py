@@ -19,7 +19,8 @@ SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 def main(argv=None) -> int:
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
-    parser = argparse.ArgumentParser(prog='bench_live_client', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='bench_live_client', description=__doc__.split('\n\n')[0])
     parser.add_argument('--url', default='ws://127.0.0.1:8765')
     parser.add_argument('--wait', type=float, default=60.0, help='seconds to wait for the server')
     args = parser.parse_args(argv)
@@ -30,7 +31,8 @@ def main(argv=None) -> int:
     ws = None
     while ws is None and not stop:
         try:
-            ws = connect(args.url, subprotocols=SUBPROTOCOLS, max_size=None).__enter__()
+            ws = connect(args.url, subprotocols=SUBPROTOCOLS,  # type: ignore[arg-type]  # Subprotocol: a NewType of str
+                         max_size=None).__enter__()
         except OSError:
             if time.monotonic() > deadline:
                 print(f'bench_live_client: no server at {args.url}', file=sys.stderr)
@@ -40,6 +42,7 @@ def main(argv=None) -> int:
     subscribed: set[int] = set()
     try:
         while not stop:
+            assert ws is not None  # the loop above ends without a connection only on stop
             try:
                 frame = ws.recv(timeout=0.5)
             except TimeoutError:

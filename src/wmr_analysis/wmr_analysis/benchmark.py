@@ -1,32 +1,31 @@
-"""The graph's speed, measured in one run (``scripts/benchmark.sh``): dense, Scheme 1, 1 kHz.
+"""The graph's speed, measured in one run (``scripts/benchmark.sh``): dense, Scheme 1, 1 kHz,
+every run recorded, through the bring-up (``scripts/run_scenario.sh``) in both layouts.
 
 Prints, side by side:
 
-- the graph's step time and real-time factor (simulated seconds per wall second), multi-process
-  (``scripts/run_scenario.sh``: every node its own process, recorder and monitor included) and
-  single-process (every node in one process, one executor; no recorder), and the control loop
-  and monitor in one process with the recorder in a process of its own (``one_process``), with
-  whether the bag holds every message the plant published;
-- the ping-pong floor (``bench_pingpong``): one round trip between two processes, the least a
-  lockstep step of a multi-process loop can cost; measured before and after the graph runs;
+- the round trip between two processes (``bench_pingpong``), typed (rclpy's own nav_msgs/Odometry
+  and sensor_msgs/JointState) and as the codec's bytes: the least a lockstep step of a
+  multi-process loop can cost; measured before and after the graph runs;
 - the same-topology floor (``bench_floor``): bare publish/subscribe with the graph's processes,
-  topics, hops and executor, no computation;
-- the ratios of the graph to both floors;
-- the middleware deliveries per step (one subscription callback each): for every topic published
-  once per step, the number of subscriptions on it while the multi-process graph runs;
-- real time (``--realtime-factor`` 1 and 0.5, multi-process, recorded), each factor with the
-  default scheduling and, where SCHED_FIFO is permitted, with ``--realtime-priority`` 50: steps,
-  deadline misses and command timeouts from the plant's summary, and the differences of the bag's
-  figures from the lockstep bag's; and the same factors with the control loop in one process and
-  the recorder its own (default scheduling).
+  topics, hops and executor, no computation, multi-process and in one process;
+- the graph's lockstep step time and real-time factor in each layout -- ``composed`` (the control
+  loop in one process, the recorder and the monitor in their own) and ``processes`` (every node
+  its own process) -- with the CPU time of each process per step, whether the bag holds every
+  message the plant published, and the ratios to the round trips;
+- the middleware deliveries per step (one subscription callback each) of the processes layout;
+- real time (``--realtime-factors``, default 1 and 0.5) in each layout, with the default
+  scheduling and, where SCHED_FIFO is permitted, with ``--realtime-priority`` 50; and the
+  processes layout at the control periods of ``--periods`` (default 2 ms: 500 Hz): steps,
+  deadline misses, command timeouts, every message recorded or not, and the differences of the
+  bag's figures from the lockstep bag's.
 
 ``--live-view N`` measures instead the cost of the live view alone: N pairs of lockstep runs, each
 pair one without and one with ``run_scenario.sh --live-view`` and a Foxglove client subscribed to
 every channel (``bench_live_client``), Scheme 1 on a short polyline with one corner, and prints
 both step times, their ratio and the CPU time of the live view.
 
-Step times come from the plant's own wall clock between its first and last advance (its
-``stepping wall``), so start-up and discovery do not count.
+Step times come from the plant's own wall clock between its first and last advance (run.json's
+``stepping_wall_s``), so start-up and discovery do not count.
 """
 from __future__ import annotations
 
@@ -40,10 +39,13 @@ import sys
 import tempfile
 import time
 
+from wmr_common.entry import child_environment
+from wmr_common.node_support import fifo_permitted
+
 from .bench_floor import ROLES
 
-PLANT_SUMMARY = re.compile(r'summary: (\d+) steps, sim time ([\d.]+) s;.*command timeouts (\d+);.*'
-                           r'deadline misses (\d+);.*stepping wall ([\d.]+) s')
+LAYOUTS = ('composed', 'processes')
+PLANT_TOPICS = ('clock', 'odom', 'wheel_states')
 PER_STEP_TOPICS = ('clock', 'odom', 'wheel_states', 'reference', 'wheel_torque_cmd',
                    'supervisor/state')
 FIGURES = ('completion_time_s', 'max_corner_overshoot_m', 'rms_path_error_m', 'max_speed_mps',
@@ -54,14 +56,15 @@ def _python(*args):
     return [sys.executable, '-m', *args]
 
 
-def pingpong(steps: int) -> float:
-    """Mean round trip [ms] between two processes (bench_pingpong)."""
-    pong = subprocess.Popen(_python('wmr_analysis.bench_pingpong', '--role', 'pong'),
+def pingpong(steps: int, typed: bool = False) -> float:
+    """Mean round trip [ms] between two processes (bench_pingpong), as bytes or ``typed``."""
+    flags = ('--typed',) if typed else ()
+    pong = subprocess.Popen(_python('wmr_analysis.bench_pingpong', '--role', 'pong', *flags),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         out = subprocess.run(_python('wmr_analysis.bench_pingpong', '--role', 'ping', '--steps',
-                                     str(steps)), capture_output=True, text=True, timeout=600,
-                             check=True).stdout
+                                     str(steps), *flags), capture_output=True, text=True,
+                             timeout=600, check=True).stdout
     finally:
         pong.terminate()
         pong.wait(timeout=10)
@@ -137,12 +140,14 @@ def _live_view_client(out: str, run: subprocess.Popen):
 
 
 class NodeCpu:
-    """The CPU time (user + system, every thread) of each node process of a run_scenario.sh, read
-    from /proc every half second while it runs: the last reading before each node exits."""
+    """The CPU time (user + system, every thread) of each process a run started (the bring-up's
+    children: ``loop``, ``recorder``, ``plant``...), read from /proc every half second while it
+    runs: the last reading before each exits."""
 
     def __init__(self, script_pid: int):
         import threading
-        self._pid, self.seconds, self._done = script_pid, {}, threading.Event()
+        self.seconds: dict[str, float] = {}
+        self._pid, self._done = script_pid, threading.Event()
         self._tick = os.sysconf('SC_CLK_TCK')
         self._thread = threading.Thread(target=self._poll, daemon=True)
         self._thread.start()
@@ -176,11 +181,11 @@ class NodeCpu:
 
 def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = False,
               live_view: bool = False, trajectory: str = 'dense', params: tuple = (),
-              priority: int = 0):
-    """One recorded multi-process run; (plant summary figures, deliveries per topic or None).
+              priority: int = 0, layout: str = 'composed'):
+    """One recorded run through the bring-up; (its figures, deliveries per topic or None).
     With ``live_view``, also the live view (on any free port) and a client reading everything."""
     command = ['bash', os.path.join(root, 'scripts', 'run_scenario.sh'), '--trajectory', trajectory,
-               '--scheme', '1', '--out', out]
+               '--scheme', '1', '--out', out, '--layout', layout]
     for file in params:
         command += ['--params-file', file]
     if realtime_factor:
@@ -188,11 +193,11 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
     if priority:
         command += ['--realtime-priority', str(priority)]
     if live_view:
-        params = out.rstrip('/') + '.live_view.yaml'
-        with open(params, 'w', encoding='utf-8') as f:
+        live_params = out.rstrip('/') + '.live_view.yaml'
+        with open(live_params, 'w', encoding='utf-8') as f:
             f.write('/**/live_view:\n  ros__parameters:\n    port: 0\n')
-        command += ['--live-view', '--params-file', params]
-    run = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+        command += ['--live-view', '--params-file', live_params]
+    run = subprocess.Popen(command, stdout=subprocess.DEVNULL, env=child_environment())
     cpu = NodeCpu(run.pid)
     deliveries = client = None
     if live_view:
@@ -213,27 +218,20 @@ def graph_run(root: str, out: str, realtime_factor: float = 0.0, count: bool = F
             client.wait()
     if status != 0 and not realtime_factor:
         raise RuntimeError(f'run_scenario.sh exited {status} (logs in {out}/logs)')
-    with open(os.path.join(out, 'logs', 'plant.log'), encoding='utf-8') as f:
-        match = PLANT_SUMMARY.search(f.read())
-    steps, timeouts, misses, wall = (int(match.group(1)), int(match.group(3)),
-                                     int(match.group(4)), float(match.group(5)))
-    with open(os.path.join(out, 'logs', 'scenario_monitor.log'), encoding='utf-8') as f:
-        verdicts = [line.strip() for line in f if line.startswith('[monitor]')]
-    return {'steps': steps, 'step_ms': 1e3 * wall / (steps - 1),
+    with open(os.path.join(out, 'run.json'), encoding='utf-8') as f:
+        record = json.load(f)
+    steps = record['steps']
+    plant = {t: v for t, v in record['topics'].items() if t.rsplit('/', 1)[-1] in PLANT_TOPICS}
+    return {'layout': layout, 'steps': steps,
+            'step_ms': 1e3 * record['stepping_wall_s'] / (steps - 1),
             'cpu_us_per_step': {name: round(1e6 * t / steps) for name, t in sorted(cpu_s.items())},
-            'command_timeouts': timeouts,
-            'deadline_misses': misses, 'exit_status': status,
-            'verdict': verdicts[-1] if verdicts else '', 'live_view_client': received,
+            'command_timeouts': record['command_timeouts'],
+            'deadline_misses': record['deadline_misses'], 'exit_status': status,
+            'verdict': record['verdict']['reason'] or '',
+            'recorded_all': all(v['published'] == v['recorded'] for v in plant.values()),
+            'topics': plant, 'live_view_client': received,
             'live_view_cpu_s': viewer_cpu}, deliveries
 
-
-def fifo_permitted(priority: int) -> bool:
-    """Whether this process may run a program under SCHED_FIFO ``priority`` (chrt)."""
-    try:
-        return subprocess.run(['chrt', '-f', str(priority), 'true'],
-                              capture_output=True).returncode == 0
-    except OSError:
-        return False
 
 
 def _cpu_seconds(log: str):
@@ -262,7 +260,9 @@ def live_view_overhead(root: str, work: str, pairs: int) -> dict:
     path = os.path.join(work, 'short_path.yaml')
     with open(path, 'w', encoding='utf-8') as f:
         f.write(LIVE_VIEW_PATH)
-    without, with_view, clients, cpu, steps = [], [], [], [], []
+    without: list[float] = []
+    with_view: list[float] = []
+    clients, cpu, steps = [], [], []
     for i in range(pairs):
         for live in ((False, True) if i % 2 == 0 else (True, False)):
             run, _ = graph_run(root, os.path.join(work, f'live{int(live)}-{i}'), live_view=live,
@@ -288,114 +288,6 @@ def bag_figures(bag: str, config_dir: str) -> dict:
     return metrics
 
 
-ONE_PROCESS = '''
-import json, sys
-from pathlib import Path
-from wmr_common.graph import Graph
-from wmr_analysis.monitor_node import ScenarioMonitorNode
-from wmr_controllers.controller_node import ControllerNode
-from wmr_dynamics_sim.plant_node import ACK_TIMEOUT, PlantNode
-from wmr_supervisor.supervisor_node import SupervisorNode
-from wmr_trajectory.generator_node import TrajectoryGeneratorNode
-work, factor, trajectory, record = Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3], sys.argv[4]
-def clock_recorded(plant):  # the recorder takes the other topics once the clock passes 0
-    clock = next(t for t in plant.publish_counts if t.endswith('/clock'))
-    return 'recorder' in {i.node_name for i in plant.get_subscriptions_info_by_topic(clock)}
-with Graph(work, overrides={'trajectory_generator': {'trajectory': trajectory},
-                            'plant': {'realtime_factor': factor}}) as g:
-    monitor = g.add(ScenarioMonitorNode, exit_on_verdict=False)
-    plant = g.add(PlantNode)
-    g.add(TrajectoryGeneratorNode); g.add(ControllerNode, kind='position')
-    g.add(ControllerNode, kind='heading')
-    if record == 'record':  # no step without the supervisor: it joins once the clock is recorded
-        g.spin_until(lambda: clock_recorded(plant), 60.0, what="the recorder's clock subscription")
-    g.add(SupervisorNode)
-    g.spin_until(lambda: monitor.verdict is not None, 3600.0)
-    plant.wait_for_readers(ACK_TIMEOUT)
-    print(json.dumps({'steps': plant.step, 'wall': plant.stepping_wall(),
-                      'deadline_misses': plant.deadline_misses,
-                      'command_timeouts': plant.command_timeouts, 'verdict': monitor.verdict,
-                      'published': plant.publish_counts}))
-'''
-
-
-def _wait_for_recorder(path: str, process: subprocess.Popen, timeout: float) -> None:
-    """Wait until the recorder ``process`` says in its log ``path`` that it records (as
-    ``run_scenario.sh`` does); RuntimeError if it ends first or ``timeout`` s pass."""
-    deadline = time.monotonic() + timeout
-    while True:
-        with open(path, encoding='utf-8') as f:
-            if 'recording ' in f.read():
-                return
-        if process.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f'the recorder did not start (log: {path})')
-        time.sleep(0.1)
-
-
-def _warnings(*paths: str) -> list[str]:
-    """The first 20 warning and error lines of the logs ``paths``."""
-    lines = []
-    for path in paths:
-        with open(path, encoding='utf-8') as f:
-            lines += [line.strip() for line in f if 'WARN' in line or 'ERROR' in line]
-    return lines[:20]
-
-
-def _loop(command: list, work: str) -> str:
-    """Run the one-process loop; its standard output. Its output and log go to work/loop.log."""
-    done = subprocess.run(command, capture_output=True, text=True, timeout=3600)
-    log = os.path.join(work, 'loop.log')
-    with open(log, 'w', encoding='utf-8') as f:
-        f.write(done.stdout + done.stderr)
-    if done.returncode != 0:
-        raise RuntimeError(f'the one-process loop exited {done.returncode} (log: {log})')
-    return done.stdout
-
-
-def one_process(root: str, work: str, realtime_factor: float = 0.0, record: bool = False,
-                trajectory: str = 'dense') -> dict:
-    """The control loop and the monitor in one process, one executor (the harness the
-    integration tests use); with ``record``, the recorder in a process of its own
-    (``scripts/run_recorder.sh``, started first, stopped last; the supervisor, without which no
-    step is taken, joins once the recorder has subscribed to the clock, as in ``run_scenario.sh``
-    where it starts last), its bag in ``work/bag``. The plant's figures, and with ``record`` the
-    bag's message counts."""
-    os.makedirs(work, exist_ok=True)
-    bag, log_path = os.path.join(work, 'bag'), os.path.join(work, 'recorder.log')
-    command = [sys.executable, '-c', ONE_PROCESS, work, repr(realtime_factor), trajectory,
-               'record' if record else 'alone']
-    if not record:
-        out = _loop(command, work)
-    else:
-        with open(log_path, 'w', encoding='utf-8') as log:
-            recorder = subprocess.Popen(['bash', os.path.join(root, 'scripts', 'run_recorder.sh'),
-                                         '--ros-args', '-p', f'recorder:output:={bag}'],
-                                        stdout=log, stderr=subprocess.STDOUT)
-            try:
-                _wait_for_recorder(log_path, recorder, 30.0)
-                out = _loop(command, work)
-            finally:
-                recorder.terminate()
-                recorder.wait(timeout=60)
-    run = json.loads(out.strip().splitlines()[-1])
-    run['step_ms'] = 1e3 * run['wall'] / (run['steps'] - 1)
-    run['verdict'] = f"monitor status {run['verdict']}"
-    if record:
-        from wmr_bag.reader import message_counts
-        counts = message_counts(bag)
-        run['recorded'] = {t: counts.get(t, 0) for t in run['published']}
-        run['recorded_all'] = run['recorded'] == run['published']
-        if not run['recorded_all']:  # what the loop and the recorder said of it
-            run['warnings'] = _warnings(os.path.join(work, 'loop.log'), log_path)
-    return run
-
-
-def graph_single(root: str, work: str) -> tuple[float, int]:
-    """Every node in one process, no recorder: (ms per lockstep step, steps)."""
-    run = one_process(root, os.path.join(work, 'single'))
-    return run['step_ms'], run['steps']
-
-
 def _against_lockstep(base: dict, bag: str, config_dir: str, factor: float) -> dict:
     """Whether the run in ``bag`` completed, and its figures' differences from the lockstep
     bag's figures ``base``."""
@@ -410,14 +302,21 @@ def _against_lockstep(base: dict, bag: str, config_dir: str, factor: float) -> d
                 for k in FIGURES}}
 
 
+PERIOD_VARIANT = '/**:\n  ros__parameters:\n    control_period: {period!r}\n'
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0],
+                                     allow_abbrev=False)
     parser.add_argument('--floor-steps', type=int, default=5000)
     parser.add_argument('--realtime-factors', default='1,0.5', metavar='F,F',
                         help='the real-time runs, as realtime_factor values (empty: none)')
     parser.add_argument('--realtime-priority', type=int, default=50, metavar='P',
                         help='also run each real-time factor with run_scenario.sh '
                         '--realtime-priority P, where SCHED_FIFO is permitted (0: not)')
+    parser.add_argument('--periods', default='0.002', metavar='T,T',
+                        help='control periods [s] of further real-time runs (factor 1) of the '
+                        'processes layout (empty: none)')
     parser.add_argument('--json', metavar='FILE', help='also write the figures as JSON')
     parser.add_argument('--live-view', type=int, default=0, metavar='PAIRS',
                         help='instead: the live view\'s cost, over PAIRS pairs of runs without and '
@@ -432,8 +331,8 @@ def main(argv=None) -> int:
               f"with it and a client {f['mean_with_ms']:.3f} ms "
               f"({', '.join(f'{x:.3f}' for x in f['with_ms'])}): ratio {f['ratio']:.3f}")
         if args.json:
-            with open(args.json, 'w', encoding='utf-8') as out:
-                json.dump(f, out, indent=2)
+            with open(args.json, 'w', encoding='utf-8') as stream:
+                json.dump(f, stream, indent=2)
         return 0
     config_dir = os.path.join(root, 'config')
     period_ms = 1.0  # config/robot.yaml control_period
@@ -446,96 +345,98 @@ def main(argv=None) -> int:
             print(f'[benchmark] {key}: {value}', flush=True)
             return value
 
-        measured('pingpong_before_ms', pingpong(args.floor_steps))
+        measured('pingpong_typed_before_ms', pingpong(args.floor_steps, typed=True))
+        measured('pingpong_bytes_before_ms', pingpong(args.floor_steps))
         measured('floor_multi_ms', floor_multi(args.floor_steps))
         measured('floor_single_ms', floor_single(args.floor_steps))
-        lockstep, deliveries = graph_run(root, os.path.join(work, 'multi'), count=True)
-        measured('graph_multi_ms', lockstep['step_ms'])
-        measured('cpu_us_per_step', lockstep['cpu_us_per_step'])
-        f['graph_steps'] = lockstep['steps']
-        f['deliveries_per_step'] = sum(deliveries.values())
-        measured('deliveries_by_topic', deliveries)
-        measured('graph_single_ms', graph_single(root, work)[0])
-        recorded = one_process(root, os.path.join(work, 'one-process'), record=True)
-        measured('graph_one_process_recorded_ms', recorded['step_ms'])
-        f['one_process_recorded_all'] = recorded['recorded_all']
-        measured('pingpong_after_ms', pingpong(args.floor_steps))
+        f['lockstep'] = {}
+        for layout in LAYOUTS:
+            run, deliveries = graph_run(root, os.path.join(work, f'lockstep-{layout}'),
+                                        count=layout == 'processes', layout=layout)
+            measured(f'lockstep_{layout}', run)
+            f['lockstep'][layout] = run
+            if deliveries is not None:
+                f['deliveries_per_step'] = sum(deliveries.values())
+                measured('deliveries_by_topic', deliveries)
+        measured('pingpong_typed_after_ms', pingpong(args.floor_steps, typed=True))
+        measured('pingpong_bytes_after_ms', pingpong(args.floor_steps))
         factors = [float(x) for x in args.realtime_factors.split(',') if x.strip()]
-        if factors:
-            base = bag_figures(os.path.join(work, 'multi', 'bag'), config_dir)
-        f['realtime'] = []
+        periods = [float(x) for x in args.periods.split(',') if x.strip()]
+        base = bag_figures(os.path.join(work, 'lockstep-composed', 'bag'), config_dir)
         priorities = [0]
-        if args.realtime_priority and factors:
+        if args.realtime_priority and (factors or periods):
             if fifo_permitted(args.realtime_priority + 1):
                 priorities.append(args.realtime_priority)
             else:
                 print(f'[benchmark] SCHED_FIFO {args.realtime_priority + 1} is not permitted here: '
                       'real time with the default scheduling only', flush=True)
-        for factor, priority in ((x, p) for x in factors for p in priorities):
-            out = os.path.join(work, f'realtime-{factor:g}-{priority}')
-            run, _ = graph_run(root, out, realtime_factor=factor, priority=priority)
-            run['realtime_factor'] = factor
-            run['realtime_priority'] = priority
-            run['steps_per_wall_s'] = factor * 1e3 / period_ms
-            run.update(_against_lockstep(base, os.path.join(out, 'bag'), config_dir, factor))
-            print(f'[benchmark] real time x{factor:g}: {json.dumps(run)}', flush=True)
+        f['realtime'] = []
+        plan = [(layout, factor, priority, period_ms * 1e-3) for layout in LAYOUTS
+                for factor in factors for priority in priorities]
+        plan += [('processes', 1.0, priority, period) for period in periods
+                 for priority in priorities]
+        for layout, factor, priority, period in plan:
+            out = os.path.join(work, f'realtime-{layout}-{factor:g}-{priority}-{period:g}')
+            params: tuple = ()
+            if abs(period - period_ms * 1e-3) > 1e-12:
+                variant = out + '.period.yaml'
+                with open(variant, 'w', encoding='utf-8') as file:
+                    file.write(PERIOD_VARIANT.format(period=period))
+                params = (variant,)
+            run, _ = graph_run(root, out, realtime_factor=factor, priority=priority,
+                               layout=layout, params=params)
+            run.update(realtime_factor=factor, realtime_priority=priority, control_period=period,
+                       steps_per_wall_s=factor / period)
+            same_period = not params
+            run.update(_against_lockstep(base, os.path.join(out, 'bag'), config_dir, factor)
+                       if same_period else {'completed': run['exit_status'] == 0,
+                                            'figure_differences': {}})
+            print(f'[benchmark] real time: {json.dumps(run)}', flush=True)
             f['realtime'].append(run)
-        f['realtime_one_process'] = []
-        for factor in factors:
-            out = os.path.join(work, f'one-process-{factor:g}')
-            run = one_process(root, out, factor, record=True)
-            run['realtime_factor'] = factor
-            run['steps_per_wall_s'] = factor * 1e3 / period_ms
-            run.update(_against_lockstep(base, os.path.join(out, 'bag'), config_dir, factor))
-            print(f'[benchmark] real time x{factor:g}, loop in one process: {json.dumps(run)}',
-                  flush=True)
-            f['realtime_one_process'].append(run)
-    f['pingpong_ms'] = 0.5 * (f['pingpong_before_ms'] + f['pingpong_after_ms'])
-    for kind in ('multi', 'single'):
-        f[f'ratio_{kind}'] = f[f'graph_{kind}_ms'] / f[f'floor_{kind}_ms']
-        f[f'rtf_graph_{kind}'] = period_ms / f[f'graph_{kind}_ms']
-        f[f'rtf_floor_{kind}'] = period_ms / f[f'floor_{kind}_ms']
-    f['ratio_multi_pingpong'] = f['graph_multi_ms'] / f['pingpong_ms']
+    for kind in ('typed', 'bytes'):
+        f[f'pingpong_{kind}_ms'] = 0.5 * (f[f'pingpong_{kind}_before_ms'] +
+                                          f[f'pingpong_{kind}_after_ms'])
     print(f"machine: {f['machine']}  ({f['date']})")
-    print(f"control period {period_ms:g} ms; dense, Scheme 1: {f['graph_steps']} steps")
-    print(f"ping-pong floor (two processes, one round trip): {f['pingpong_before_ms']:.3f} ms before, "
-          f"{f['pingpong_after_ms']:.3f} ms after the graph runs")
-    print(f"{'':16s}{'graph ms/step':>14s}{'floor ms/step':>14s}{'ratio':>8s}{'RTF graph':>11s}"
-          f"{'RTF floor':>11s}")
-    for kind in ('multi', 'single'):
-        print(f"{kind + '-process':16s}{f[f'graph_{kind}_ms']:14.3f}{f[f'floor_{kind}_ms']:14.3f}"
-              f"{f[f'ratio_{kind}']:8.2f}{f[f'rtf_graph_{kind}']:11.3f}{f[f'rtf_floor_{kind}']:11.3f}")
-    print(f"multi-process graph / ping-pong round trip: {f['ratio_multi_pingpong']:.2f}")
-    cpu = f['cpu_us_per_step']
-    print(f"CPU per step (multi-process, every thread of each node): {sum(cpu.values())} us "
-          f"({', '.join(f'{n} {us}' for n, us in cpu.items())})")
-    print(f"deliveries per step (multi-process): {f['deliveries_per_step']} "
-          f"({', '.join(f'{t} {n}' for t, n in deliveries.items())})")
-    print(f"control loop and monitor in one process, recorder its own: "
-          f"{f['graph_one_process_recorded_ms']:.3f} ms/step (RTF "
-          f"{period_ms / f['graph_one_process_recorded_ms']:.3f}), every message recorded: "
-          f"{'yes' if f['one_process_recorded_all'] else 'NO'}")
+    print(f"control period {period_ms:g} ms; dense, Scheme 1, recorded: "
+          f"{f['lockstep']['composed']['steps']} steps")
+    print(f"round trip between two processes: typed {f['pingpong_typed_ms']:.3f} ms "
+          f"({f['pingpong_typed_before_ms']:.3f} before, {f['pingpong_typed_after_ms']:.3f} after "
+          f"the graph runs), as bytes {f['pingpong_bytes_ms']:.3f} ms "
+          f"({f['pingpong_bytes_before_ms']:.3f}, {f['pingpong_bytes_after_ms']:.3f})")
+    print(f"same-topology floor: multi-process {f['floor_multi_ms']:.3f} ms/step, one process "
+          f"{f['floor_single_ms']:.3f} ms/step")
+    print(f"{'lockstep':12s}{'ms/step':>9s}{'RTF':>8s}{'/typed RT':>11s}{'/bytes RT':>11s}"
+          f"{'CPU us/step':>13s}  recorded all")
+    for layout in LAYOUTS:
+        run = f['lockstep'][layout]
+        cpu = run['cpu_us_per_step']
+        print(f"{layout:12s}{run['step_ms']:9.3f}{period_ms / run['step_ms']:8.2f}"
+              f"{run['step_ms'] / f['pingpong_typed_ms']:11.2f}"
+              f"{run['step_ms'] / f['pingpong_bytes_ms']:11.2f}{sum(cpu.values()):13d}  "
+              f"{'yes' if run['recorded_all'] else 'NO'}  "
+              f"({', '.join(f'{n} {us}' for n, us in cpu.items())})")
+    if 'deliveries_per_step' in f:
+        print(f"deliveries per step (processes): {f['deliveries_per_step']} "
+              f"({', '.join(f'{t} {n}' for t, n in f['deliveries_by_topic'].items())})")
     for rt in f['realtime']:
         scheduling = (f"SCHED_FIFO {rt['realtime_priority']}" if rt['realtime_priority']
                       else 'default scheduling')
-        print(_realtime_line(rt, f'every node its own process, {scheduling}'))
-    for rt in f['realtime_one_process']:
-        print(_realtime_line(rt, 'loop and monitor in one process, recorder its own') +
-              f"; every message recorded: {'yes' if rt['recorded_all'] else 'NO'}")
+        print(_realtime_line(rt, f"{rt['layout']}, {scheduling}"))
     if args.json:
-        with open(args.json, 'w', encoding='utf-8') as out:
-            json.dump(f, out, indent=2)
+        with open(args.json, 'w', encoding='utf-8') as stream:
+            json.dump(f, stream, indent=2)
     return 0
 
 
 def _realtime_line(rt: dict, how: str) -> str:
     diffs = rt['figure_differences']
-    return (f"real time x{rt['realtime_factor']:g} ({rt['steps_per_wall_s']:.0f} steps per wall "
-            f"second, {how}): {rt['steps']} steps, {rt['deadline_misses']} deadline misses "
+    return (f"real time x{rt['realtime_factor']:g} at {1.0 / rt['control_period']:.0f} Hz "
+            f"({rt['steps_per_wall_s']:.0f} steps per wall second, {how}): {rt['steps']} steps, "
+            f"{rt['deadline_misses']} deadline misses "
             f"({100.0 * rt['deadline_misses'] / rt['steps']:.3f} %), {rt['command_timeouts']} "
-            f"command timeouts, completed {rt['completed']} ({rt['verdict']}); differences from "
-            "lockstep: " + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None)
-                           or 'n/a'))
+            f"command timeouts, every message recorded: {'yes' if rt['recorded_all'] else 'NO'}, "
+            f"completed {rt['completed']}; differences from lockstep: "
+            + (', '.join(f'{k} {v:.3g}' for k, v in diffs.items() if v is not None) or 'n/a'))
 
 
 def _main_interruptible(argv=None) -> int:

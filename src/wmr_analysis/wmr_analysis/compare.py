@@ -56,7 +56,9 @@ def rows_of(path: str, config_dir: str, trajectory=None, scheme=None) -> list[di
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='compare', description=__doc__.split('\n\n')[0].split(':', 1)[1].strip())
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='compare',
+        description=__doc__.split('\n\n')[0].split(':', 1)[1].strip())
     parser.add_argument('inputs', nargs='+', metavar='INPUT',
                         help='a bag directory, an .mcap file or a results.json')
     parser.add_argument('--markdown', action='store_true', help='print a Markdown table')

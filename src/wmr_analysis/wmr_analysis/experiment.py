@@ -4,8 +4,9 @@ friction, and a report beside the paper's figures. ``--scheme NAME`` (repeatable
 schemes instead (``wmr_supervisor.schemes``).
 
 ``python -m wmr_analysis.experiment graph --out DIR`` (the main job, ``scripts/experiment.sh``) runs
-each scenario as a separate multi-process node graph through ``scripts/run_scenario.sh``, recorded
-to a bag, analyses the bags, and checks them against the offline runner.
+each scenario as a node graph of its own through the bring-up (``scripts/run_scenario.sh``, by
+default the control loop composed in one process; ``--layout processes``: every node its own
+process), recorded to a bag, analyses the bags, and checks them against the offline runner.
 
 ``python -m wmr_analysis.experiment offline --out DIR`` composes the cores without ROS (the offline
 runner); it also runs the variants that explain the differences from the paper (the turn on the
@@ -23,7 +24,9 @@ import sys
 import time
 
 from wmr_common.conventions import format_duration
-from wmr_common.params import ConfigError
+from wmr_common.entry import child_environment
+from wmr_common.outdir import OutputDirError, check_output_dir
+from wmr_common.params import ConfigError, file_error
 
 from .metrics import METRIC_KEYS, incompletion_reason
 from .offline_runner import run_metrics
@@ -50,13 +53,14 @@ def schemes_title(schemes) -> str:
 
 
 def _offline_run(job):
-    """One offline run (in a worker): its metrics, data, why it did not complete, wall time."""
-    config_dir, extra, trajectory, scheme = job
+    """One offline run (in a worker): its index, metrics, data, why it did not complete, wall
+    time."""
+    index, config_dir, extra, trajectory, scheme = job
     started = time.perf_counter()
     cfg = load_scenario(trajectory, scheme, config_dir, extra)
     m, run = run_metrics(cfg)
-    why = incompletion_reason(run.data, cfg.scenario.goal_tolerance)
-    return m, run.data, why, time.perf_counter() - started
+    why = incompletion_reason(run.data, cfg.scenario)
+    return index, (m, run.data, why, time.perf_counter() - started)
 
 
 def _worker_signals():
@@ -66,36 +70,45 @@ def _worker_signals():
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def offline_runs(config_dir: str, extra=(), runs=None, progress=print, variant: str | None = None,
+def offline_runs(config_dir: str, extra=(), runs=None, progress=None, variant: str | None = None,
                  workers: int | None = None):
     """Each of ``runs`` offline with the parameter files ``extra`` after the configuration, on
     ``workers`` processes (default: one per core; each run is independent and deterministic, so
     the figures do not depend on it); a ``variant``'s figures carry its name (``variant``) and, for
     a run that does not complete, why (``note``)."""
     runs = experiment_runs() if runs is None else runs
-    jobs = [(config_dir, tuple(extra), trajectory, scheme) for trajectory, scheme in runs]
+    progress = progress or (lambda line: print(line, flush=True))  # seen at once through a pipe
+    jobs = [(i, config_dir, tuple(extra), trajectory, scheme)
+            for i, (trajectory, scheme) in enumerate(runs)]
     workers = min(len(jobs), os.cpu_count() or 1) if workers is None else workers
-    metrics, data = [], []
     label = f'variant {variant}: ' if variant else ''
+    progress(f'[offline] {label}{len(runs)} run(s) on {workers} process(es); each prints a line '
+             'when it finishes')
+    started = time.perf_counter()
+    results = {}
 
-    def collect(results):
-        for (trajectory, scheme), (m, run_data, why, wall) in zip(runs, results):
+    def collect(finished):
+        for index, (m, run_data, why, wall) in finished:  # in the order the runs finish
+            trajectory, scheme = runs[index]
             if variant:
                 m['variant'] = variant
             if why:
                 m['note'] = f'not complete: {why}'
-            verdict = (f'complete at t={m["completion_time_s"]:.2f} s' if m['completed']
+            verdict = (f'complete at t={m["completion_time_s"]:.2f} s (at rest; reached the goal '
+                       f'at t={m["goal_reached_time_s"]:.2f} s)' if m['completed']
                        else f'NOT complete: {why}')
-            progress(f'[offline] {label}{trajectory:6s} scheme {scheme}: {verdict} '
-                     f'({run_data.t[-1]:.2f} s simulated, {wall:.1f} s wall)')
-            metrics.append(m)
-            data.append(run_data)
+            results[index] = (m, run_data)
+            progress(f'[offline] {label}{len(results)}/{len(runs)} {trajectory:6s} scheme '
+                     f'{scheme}: {verdict} ({run_data.t[-1]:.2f} s simulated, {wall:.1f} s wall, '
+                     f'{time.perf_counter() - started:.0f} s since the start)')
 
     if workers > 1:
         with multiprocessing.get_context('fork').Pool(workers, _worker_signals) as pool:
-            collect(pool.imap(_offline_run, jobs))  # leaving the block stops the workers
+            collect(pool.imap_unordered(_offline_run, jobs))  # leaving the block stops the workers
     else:
         collect(map(_offline_run, jobs))
+    metrics = [results[i][0] for i in range(len(runs))]
+    data = [results[i][1] for i in range(len(runs))]
     return metrics, data
 
 
@@ -189,7 +202,7 @@ class _Scenario:
         import subprocess
         if self.signum is not None:
             raise Interrupted(self.signum)
-        self.child = subprocess.Popen(args)
+        self.child = subprocess.Popen(args, env=child_environment())
         try:
             status = self.child.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -223,8 +236,9 @@ def graph_time_left(remaining: list[tuple[str, float]], done: list[tuple[str, fl
 
 
 def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHEMES,
-              extra=(), trajectories=TRAJECTORIES) -> int:
-    """Every run as a node graph (scripts/run_scenario.sh), then the report from the bags. SIGINT
+              extra=(), trajectories=TRAJECTORIES, layout: str = 'composed') -> int:
+    """Every run as a node graph in ``layout`` (scripts/run_scenario.sh), then the report from the
+    bags. SIGINT
     or SIGTERM stops the current run's graph (its bag is closed), writes the report of the runs that
     completed and returns 130 (143 for SIGTERM)."""
     from .analyze import analyze_bag, check_mlf, mlf_tolerances
@@ -255,11 +269,12 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
             started = time.perf_counter()
             status = scenario.run(['bash', os.path.join(root, 'scripts', 'run_scenario.sh'),
                                    '--trajectory', trajectory, '--scheme', scheme,
-                                   '--out', run_dir]
+                                   '--out', run_dir, '--layout', layout]
                                   + [a for path in extra for a in ('--params-file', path)], timeout)
             walls[f'{trajectory}-{scheme}'] = time.perf_counter() - started
             if status != 0:
-                failures.append(f'{trajectory} scheme {scheme}: run_scenario.sh exited {status}')
+                failures.append(f'{trajectory} scheme {scheme}: run_scenario.sh exited {status}'
+                                f'{_why(run_dir)}')
                 continue
             run, m = analyze_bag(os.path.join(run_dir, 'bag'), config_dir, trajectory, scheme)
             m['mlf_verified'], _ = check_mlf(run.transitions, *mlf_tolerances(config_dir, scheme))
@@ -269,7 +284,7 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
             wall_so_far += time.perf_counter() - started
         current = None
         print('[experiment] offline runner on the same scenarios, for comparison', flush=True)
-        return _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra)
+        return _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra, layout)
     except Interrupted as stop:
         status = 130  # interrupted, by SIGINT or SIGTERM
         notes = [f'Interrupted by {stop} ', '']
@@ -286,12 +301,24 @@ def run_graph(out: str, config_dir: str, root: str, timeout: float, schemes=SCHE
         return status
 
 
-def _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra) -> int:
+def _why(run_dir: str) -> str:
+    """': <the verdict's reason>' from the run's run.json, if it says one."""
+    try:
+        with open(os.path.join(run_dir, 'run.json'), encoding='utf-8') as f:
+            reason = json.load(f)['verdict']['reason']
+    except (OSError, KeyError, TypeError, ValueError):
+        return ''
+    return f': {reason}' if reason else ''
+
+
+def _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra,
+                  layout='composed') -> int:
     """The offline comparison and the report of the graph's runs."""
-    offline, _ = offline_runs(config_dir, extra, runs=runs,
-                              progress=lambda line: print(line, flush=True))
-    notes = ['Each run: a separate multi-process node graph (scripts/run_scenario.sh), lockstep, '
-             'recorded to `<run>/bag`; figures computed from the bags.', '',
+    offline, _ = offline_runs(config_dir, extra, runs=runs)
+    how = ('the control loop composed in one process, the recorder and the monitor in their own'
+           if layout == 'composed' else 'every node its own process')
+    notes = [f'Each run: a node graph of its own (scripts/run_scenario.sh --layout {layout}: {how}), '
+             'lockstep, recorded to `<run>/bag`; figures computed from the bags.', '',
              'Wall time per run: ' + ', '.join(f'{k} {v:.0f} s' for k, v in walls.items()) + '.', '',
              '## The same scenarios offline (no ROS)', '', comparison_table(offline)]
     agreement = []
@@ -318,18 +345,26 @@ def _graph_report(out, config_dir, runs, metrics, data, failures, walls, extra) 
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='experiment', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='mode', required=True)
-    off = sub.add_parser('offline', help='compose the cores without ROS')
+    off = sub.add_parser('offline', allow_abbrev=False, help='compose the cores without ROS')
     off.add_argument('--out', required=True, help='report directory')
     off.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     off.add_argument('--no-variants', action='store_true', help='only the main runs')
     off.add_argument('--check', action='store_true',
-                     help='check the arguments and parameter files, run nothing')
-    graph = sub.add_parser('graph', help='each run as a multi-process node graph, recorded')
+                     help='check the arguments, the parameter files and --out, run nothing')
+    off.add_argument('--allow-nonempty-out', action='store_true',
+                     help='take a --out that already holds files (offline_experiment.sh, whose '
+                     'Pareto sweep writes there beside it after --check found it empty)')
+    graph = sub.add_parser('graph', allow_abbrev=False,
+                           help='each run as a node graph of its own, recorded')
     graph.add_argument('--out', required=True, help='report directory')
     graph.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     graph.add_argument('--timeout', type=float, default=3600.0, help='wall seconds per run')
+    graph.add_argument('--layout', choices=('composed', 'processes'), default='composed',
+                       help='composed (default): the control loop in one process; processes: '
+                       'every node its own process')
     for command in (off, graph):
         command.add_argument('--scheme', action='append', metavar='NAME', dest='schemes',
                              help='a scheme to run on both staircases (config/supervisor_NAME.yaml; '
@@ -355,19 +390,23 @@ def main(argv=None) -> int:
             schemes = tuple(present)
         for path in args.extra:
             if not os.path.isfile(path):
-                raise ConfigError(path, 'no such parameter file')
+                raise file_error(path, 'no such file')
         for trajectory, scheme in experiment_runs(schemes, trajectories):
             # an unknown scheme or trajectory, or a bad parameter file, is refused before any run
             load_scenario(trajectory, scheme, config_dir, args.extra)
+        # last, so that a refusal above leaves no folder: a folder that cannot be written, or that
+        # holds files (an earlier report, run folders) which the job would replace or trip over
+        check_output_dir(args.out, empty=not getattr(args, 'allow_nonempty_out', False),
+                         what='report folder')
         if getattr(args, 'check', False):
             return 0
         if args.mode == 'graph':
             root = os.environ.get('WMR_ROOT') or os.path.dirname(os.path.abspath(config_dir))
             return run_graph(os.path.abspath(args.out), config_dir, root, args.timeout, schemes,
-                             args.extra, trajectories)
+                             args.extra, trajectories, args.layout)
         return run_offline(args.out, config_dir, not args.no_variants, schemes, args.extra,
                            trajectories)
-    except ConfigError as exc:
+    except (ConfigError, OutputDirError) as exc:
         print(f'experiment: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # the offline experiment (the graph's handles its signals itself)

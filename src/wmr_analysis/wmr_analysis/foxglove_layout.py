@@ -8,16 +8,22 @@ limits of ``config/robot.yaml`` and the modes of every ``config/supervisor_<NAME
 The layout reads only what both the live view and a bag carry (the graph in the root namespace):
 
 - 3D: ``/reference_path`` (nav_msgs/Path) and ``/odom`` (the pose of P_o as an arrow) in the
-  ``odom`` frame; with the live view also ``/tf`` (odom -> base_link), the robot's frame;
+  ``odom`` frame, and the robot: a URDF layer reading ``/robot_description`` (published latched
+  by the plant, so a bag holds it), its wheel joints turned by the positions of
+  ``/wheel_states`` (the layer's joint-states mode: the same live and from a bag), placed by
+  ``odom -> base_link`` from ``/studio_script/wmr_tf`` (a script turning ``/odom`` into a
+  ``foxglove.FrameTransforms``: a bag holds no ``/tf``) and, live, the live view's ``/tf``;
 - x-y plot: P_o (``/odom``) against the reference path;
 - state transitions: the active mode (``/supervisor/state``, the status message);
 - plots: v against +-max_speed, v omega against +-max_lateral_accel, d omega/dt against
-  +-max_angular_accel, every V_i, the wheel torques (``/wheel_states`` efforts).
+  +-max_angular_accel, every V_i on a log scale (log10 V_i: the SDK's plot settings have no
+  logarithmic axis), the wheel torques (``/wheel_states`` efforts).
 
-Two user scripts, run by Foxglove itself, turn messages into plottable numbers:
+Three user scripts, run by Foxglove itself, turn messages into what the panels read:
 ``/studio_script/wmr_motion`` (from ``/odom``: v, omega, v omega, d omega/dt between two
-messages, and the limits) and ``/studio_script/wmr_supervisor`` (the V_i of ``/supervisor/state``,
-whose values are strings, as numbers).
+messages, and the limits), ``/studio_script/wmr_supervisor`` (the V_i of ``/supervisor/state``,
+whose values are strings, as numbers, and their log10, floored at :data:`LOG_FLOOR`) and
+``/studio_script/wmr_tf`` (the pose of ``/odom`` as a transform).
 """
 from __future__ import annotations
 
@@ -32,6 +38,10 @@ from wmr_common.shared import SHARED, SHARED_NAMES, Limits
 DEFAULT_OUT = os.path.join('docs', 'foxglove', 'wmr_layout.json')
 MOTION_TOPIC = '/studio_script/wmr_motion'
 SUPERVISOR_TOPIC = '/studio_script/wmr_supervisor'
+TF_SCRIPT_TOPIC = '/studio_script/wmr_tf'
+ROBOT_DESCRIPTION = '/robot_description'
+WHEEL_STATES = '/wheel_states'
+LOG_FLOOR = 1e-12   # V_i below it (0 at the goal) plot at log10 = -12
 
 MOTION_SCRIPT = '''// The motion of P_o from /odom as numbers, with the limits of config/robot.yaml
 // (written by python -m wmr_analysis.foxglove_layout).
@@ -82,12 +92,40 @@ export default function script(event: Input<"/supervisor/state">): Output {{
   const out: Record<string, number | string> = {{ mode: status ? status.message : "", reference_held: 0 }};
   for (const kv of status ? status.values : []) {{
     if (kv.key.startsWith("V.")) {{
-      out["V_" + kv.key.slice(2)] = Number(kv.value);
+      const v = Number(kv.value);
+      out["V_" + kv.key.slice(2)] = v;
+      out["log10_V_" + kv.key.slice(2)] = Math.log10(Math.max(v, {floor!r}));
     }} else if (kv.key === "reference_held") {{
       out.reference_held = kv.value === "true" ? 1 : 0;
     }}
   }}
   return out as Output;
+}}
+'''
+
+
+TF_SCRIPT = '''// The robot's pose from /odom as a transform odom -> base_link, so that the 3D panel places the
+// robot's URDF (/robot_description) from a bag too, which holds no /tf
+// (written by python -m wmr_analysis.foxglove_layout).
+import {{ Input }} from "./types";
+import {{ FrameTransforms }} from "@foxglove/schemas";
+
+export const inputs = ["/odom"];
+export const output = "{topic}";
+
+export default function script(event: Input<"/odom">): FrameTransforms {{
+  const m = event.message;
+  const p = m.pose.pose.position;
+  const q = m.pose.pose.orientation;
+  return {{
+    transforms: [{{
+      timestamp: {{ sec: m.header.stamp.sec, nsec: m.header.stamp.nanosec }},
+      parent_frame_id: m.header.frame_id,
+      child_frame_id: m.child_frame_id,
+      translation: {{ x: p.x, y: p.y, z: p.z }},
+      rotation: {{ x: q.x, y: q.y, z: q.z, w: q.w }},
+    }}],
+  }};
 }}
 '''
 
@@ -127,6 +165,12 @@ def build_layout(limits: Limits, modes: list[str]):
                                                                  line_width=0.03),
             '/odom': fl.BaseRendererPoseTopicSettings(visible=True, type='arrow',
                                                       arrow_scale=(0.5, 0.1, 0.1)),
+        },
+        layers={
+            'robot': fl.BaseRendererUrdfLayerSettings(
+                layer_id='foxglove.Urdf', instance_id='robot', label='robot (URDF)', visible=True,
+                source_type='topic', topic=ROBOT_DESCRIPTION, control_mode='jointStates',
+                joint_states_topic=WHEEL_STATES, display_mode='visual', show_axis=False),
         }))
     xy = fl.PlotPanel(title='P_o (x, y) against the reference path', config=fl.PlotConfig(
         x_axis_val='custom', x_axis_label='x [m]', y_axis_label='y [m]', show_legend=True,
@@ -153,17 +197,18 @@ def build_layout(limits: Limits, modes: list[str]):
         (f'{MOTION_TOPIC}.max_angular_accel', f'±max_angular_accel ({limits.max_angular_accel:g})',
          {**limit, 'color': '#9467bd'}),
         (f'{MOTION_TOPIC}.min_angular_accel', '', {**limit, 'color': '#9467bd'})], 'acceleration')
-    lyapunov = plot('Lyapunov functions V_i', [
-        (f'{SUPERVISOR_TOPIC}.V_{m}', f'V.{m}', {}) for m in modes], 'V')
+    lyapunov = plot('Lyapunov functions V_i (log scale)', [
+        (f'{SUPERVISOR_TOPIC}.log10_V_{m}', f'log10 V.{m}', {}) for m in modes],
+        f'log10 V (floor {LOG_FLOOR:g})')
     torques = plot('wheel torques', [
-        ('/wheel_states.effort[0]', 'tau_r [N m]', {}),
-        ('/wheel_states.effort[1]', 'tau_l [N m]', {})], 'torque [N m]')
+        (f'{WHEEL_STATES}.effort[0]', 'tau_r [N m]', {}),
+        (f'{WHEEL_STATES}.effort[1]', 'tau_l [N m]', {})], 'torque [N m]')
 
     def column(*items):
         return fl.SplitContainer(direction='column', items=[
             fl.SplitItem(proportion=p, content=c) for p, c in items])
 
-    fields = ' '.join(f'V_{m}: number;' for m in modes)
+    fields = ' '.join(f'V_{m}: number; log10_V_{m}: number;' for m in modes)
     limits_text = {'max_speed': limits.max_speed, 'max_lateral_accel': limits.max_lateral_accel,
                    'max_angular_accel': limits.max_angular_accel}
     return fl.Layout(
@@ -177,7 +222,10 @@ def build_layout(limits: Limits, modes: list[str]):
                 topic=MOTION_TOPIC, **{k: float(v) for k, v in limits_text.items()})),
             'wmr_supervisor': fl.UserScript(name='wmr_supervisor',
                                             source_code=SUPERVISOR_SCRIPT.format(
-                                                topic=SUPERVISOR_TOPIC, fields=fields)),
+                                                topic=SUPERVISOR_TOPIC, fields=fields,
+                                                floor=LOG_FLOOR)),
+            'wmr_tf': fl.UserScript(name='wmr_tf', source_code=TF_SCRIPT.format(
+                topic=TF_SCRIPT_TOPIC)),
         })
 
 
@@ -188,7 +236,8 @@ def layout_text(config_dir: str) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='foxglove_layout', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='foxglove_layout', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', default=None, help='config directory (default $WMR_ROOT/config)')
     parser.add_argument('--out', default=None, help=f'layout file (default $WMR_ROOT/{DEFAULT_OUT})')
     parser.add_argument('--check', action='store_true',

@@ -1,5 +1,8 @@
 """The live view: serves the graph's topics to Foxglove over the Foxglove WebSocket protocol, with
-the Foxglove SDK's server (``foxglove-sdk``; subprotocol ``foxglove.sdk.v1``, docs/nodes.md).
+the Foxglove SDK's server (``foxglove-sdk``) on a loopback port behind a pass-through on ``host``
+and ``port`` that accepts both names of the protocol, ``foxglove.sdk.v1`` and
+``foxglove.websocket.v1``, and logs a refused handshake with its reason
+(:mod:`wmr_analysis.ws_subprotocol`; docs/nodes.md, "Both subprotocol names").
 
 ``ros2 run wmr_analysis live_view`` (``scripts/run_live_view.sh``), then connect Foxglove to
 ``ws://127.0.0.1:8765`` (``host`` and ``port`` in ``config/live_view.yaml``) and import the layout
@@ -13,7 +16,10 @@ What it serves:
   ``cdr`` bytes as received: subscriptions are raw, nothing is converted;
 - ``tf`` (in the node's namespace): the robot's pose from each forwarded ``odom`` as a
   ``foxglove.FrameTransform`` ``odom -> base_link`` (decoded with :func:`wmr_common.codec.decode_odom`),
-  so the 3D panel shows the robot on ``reference_path`` (nav_msgs/Path, drawn by the 3D panel);
+  and from each forwarded ``wheel_states`` the wheel links turned by the wheel angles,
+  ``base_link -> right_wheel_link`` and ``left_wheel_link`` (:func:`wmr_common.urdf.wheel_transforms`,
+  with the robot of ``config/robot.yaml``), so the 3D panel shows the robot's URDF (the plant's
+  latched ``robot_description``, served as any other topic) on ``reference_path``;
 - the server's time is the simulation time (the newest header stamp seen), and every message's
   log time is its header stamp: Foxglove's plots run on simulation time, as with a bag.
 
@@ -44,15 +50,20 @@ from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from wmr_bag.definitions import installed_lookup, message_definition
 from wmr_bag.errors import BagReadError
 from wmr_bag.reader import message_class
-from wmr_common.codec import CodecError, decode_odom, leading_stamp_ns
+from wmr_common.codec import CodecError, decode_odom, decode_wheel_angles, leading_stamp_ns
 from wmr_common.conventions import BASE_FRAME, ODOM_FRAME, yaw_to_quaternion
 from wmr_common.node_support import declare_schema, node_usage, resolve_topic_names, run_node
 from wmr_common.params import DOUBLE, INTEGER, STRING, STRING_ARRAY, ConfigError, Param
+from wmr_common.shared import SHARED, RobotParams
+from wmr_common.urdf import wheel_transforms
+
+from .ws_subprotocol import ACCEPTED, SubprotocolGate
 
 LIVE_VIEW_SCHEMA = (
     Param('host', STRING, '127.0.0.1', 'interface the WebSocket server listens on'),
@@ -64,7 +75,7 @@ LIVE_VIEW_SCHEMA = (
           'each topic is taken and sent to the clients (of the latched_topics: every message since '
           'the last time); 0: every message of every topic, each by a callback',
           'Hz', low=0.0, high=1000.0),
-    Param('latched_topics', STRING_ARRAY, ['reference_path', 'reference_events'],
+    Param('latched_topics', STRING_ARRAY, ['reference_path', 'reference_events', 'robot_description'],
           'topics published once or rarely, each message of which matters: subscribed reliable and '
           'transient local (where the publishers offer it), every message sent; the others '
           '(with max_rate > 0) best effort, the newest message only'),
@@ -76,6 +87,7 @@ TIME_PERIOD = 0.1           # s, wall clock: the server's time is broadcast
 SAMPLED_DEPTH = 1           # history of a sampled topic's subscription: the newest message
 EVERY_DEPTH = 100           # history of a latched topic (and of every topic with max_rate 0)
 TF_TOPIC = 'tf'
+WHEEL_STATES_TOPIC = 'wheel_states'   # its positions turn the wheel links on tf
 # Types whose CDR begins with a std_msgs/Header (or, for the clock, a time): their log time is
 # that stamp. Any other type (/rosout, /parameter_events) is logged at the newest stamp seen.
 STAMPED_TYPES = frozenset({
@@ -83,18 +95,20 @@ STAMPED_TYPES = frozenset({
     'trajectory_msgs/msg/MultiDOFJointTrajectory', 'diagnostic_msgs/msg/DiagnosticArray',
     'rosgraph_msgs/msg/Clock'})
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 
 
 class _Served:
     """One served topic: its channel, the newest message received and whether it was sent."""
 
-    __slots__ = ('name', 'channel', 'stamped', 'odom', 'every', 'subscription', 'last',
+    __slots__ = ('name', 'channel', 'stamped', 'odom', 'wheels', 'every', 'subscription', 'last',
                  'received', 'sent')
 
-    def __init__(self, name: str, channel, stamped: bool, odom: bool, every: bool):
+    def __init__(self, name: str, channel, stamped: bool, odom: bool, every: bool,
+                 wheels: bool = False):
         self.name, self.channel, self.stamped, self.odom = name, channel, stamped, odom
-        self.every = every
-        self.subscription = None
+        self.every, self.wheels = every, wheels
+        self.subscription: Subscription | None = None
         self.last: Optional[bytes] = None
         self.received = self.sent = 0
 
@@ -126,7 +140,8 @@ class LiveViewNode(Node):
         from foxglove.channels import FrameTransformChannel
         from foxglove.websocket import Capability
         self._foxglove = foxglove
-        values = declare_schema(self, LIVE_VIEW_SCHEMA)
+        values = declare_schema(self, LIVE_VIEW_SCHEMA + SHARED)
+        self._robot = RobotParams.from_values(values)
         self._wanted = resolve_topic_names(self, values['topics'], 'topics')
         self._latched = resolve_topic_names(self, values['latched_topics'],
                                                'latched_topics') or frozenset()
@@ -135,16 +150,21 @@ class LiveViewNode(Node):
         self._scope = '/' if namespace == '/' else namespace + '/'
         self._fox = foxglove.Context()
         self._listener = _Listener()
+        # The SDK's server on a free loopback port, behind the gate on host:port, which accepts
+        # both names of the protocol (ws_subprotocol; docs/nodes.md, "Both subprotocol names").
+        self._server = foxglove.start_server(
+            name='wmr live view', host='127.0.0.1', port=0,
+            capabilities=[Capability.Time], server_listener=self._listener, context=self._fox)
         try:
-            self._server = foxglove.start_server(
-                name='wmr live view', host=values['host'], port=values['port'],
-                capabilities=[Capability.Time], server_listener=self._listener,
-                context=self._fox)
-        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error for a busy port
+            self._gate = SubprotocolGate(values['host'], values['port'], self._server.port,
+                                         on_refusal=self._on_refusal, on_connect=self._on_connect)
+        except OSError as exc:
+            self._server.stop()
             raise ConfigError('port', f"cannot serve on {values['host']}:{values['port']}: {exc}",
                               self.get_name()) from None
-        self.port = self._server.port
+        self.port = self._gate.port
         self._tf_topic = expand_topic_name(TF_TOPIC, self.get_name(), namespace)
+        self._wheel_topic = expand_topic_name(WHEEL_STATES_TOPIC, self.get_name(), namespace)
         self._tf = FrameTransformChannel(self._tf_topic, context=self._fox)
         self._messages = foxglove.messages
         self._lookup = installed_lookup()
@@ -169,8 +189,22 @@ class LiveViewNode(Node):
         rate = (f"the newest message of each topic {values['max_rate']:g} times a second"
                 if self._interval else 'every message')
         self.get_logger().info(f"serving {what} on ws://{values['host']}:{self.port} "
-                               f'(Foxglove WebSocket protocol; {rate}; robot pose on '
+                               f'(Foxglove WebSocket protocol, subprotocols '
+                               f'{", ".join(ACCEPTED)}, the SDK\'s server behind it on '
+                               f'127.0.0.1:{self._server.port}; {rate}; robot pose and wheels on '
                                f'{self._tf_topic})')
+
+    # the gate's reports (from its thread)
+    def _on_refusal(self, peer: str, reason: str) -> None:
+        self._summary_logger().warn(f'refused a WebSocket handshake from {peer}: {reason}')
+
+    def _on_connect(self, peer: str, subprotocol: str, forwarded_as: str) -> None:
+        renamed = '' if forwarded_as == subprotocol else f' (to the SDK as {forwarded_as})'
+        self._summary_logger().info(f'client {peer} connected: subprotocol {subprotocol}{renamed}')
+
+    def _summary_logger(self):
+        return self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
+            f'{self.get_name()}.summary')
 
     # configuration
     @property
@@ -206,7 +240,8 @@ class LiveViewNode(Node):
         channel = self._foxglove.Channel(name, schema=schema, message_encoding='cdr',
                                          context=self._fox)
         every = name in self._latched or not self._interval
-        entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE, every)
+        entry = _Served(name, channel, type_name in STAMPED_TYPES, type_name == ODOM_TYPE, every,
+                        wheels=type_name == JOINT_STATE_TYPE and name == self._wheel_topic)
         # A sampled topic: best effort, volatile (no acknowledgements to the publisher, nothing
         # replayed); a latched one (or every message, max_rate 0): what every publisher offers.
         reliable = every and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
@@ -239,6 +274,7 @@ class LiveViewNode(Node):
         for a latched topic) and send it."""
         for entry in self._served.values():
             subscription = entry.subscription
+            assert subscription is not None  # subscribed when served
             fresh = False
             while True:
                 try:
@@ -252,8 +288,9 @@ class LiveViewNode(Node):
                 entry.received += 1
                 fresh = True
                 if entry.every:
-                    self._send(entry, entry.last)
+                    self._send(entry, result[0])
             if fresh and not entry.every:
+                assert entry.last is not None  # fresh: a message was taken
                 self._send(entry, entry.last)
 
     def _send(self, entry: _Served, data: bytes, sink_id: Optional[int] = None) -> None:
@@ -273,6 +310,8 @@ class LiveViewNode(Node):
         entry.sent += 1
         if entry.odom:
             self._send_transform(data, stamp, sink_id)
+        elif entry.wheels:
+            self._send_wheel_transforms(data, stamp, sink_id)
 
     def _send_transform(self, data: bytes, stamp: int, sink_id: Optional[int]) -> None:
         try:
@@ -288,6 +327,20 @@ class LiveViewNode(Node):
             rotation=msgs.Quaternion(x=qx, y=qy, z=qz, w=qw))
         self._tf.log(transform, log_time=stamp, sink_id=sink_id)
 
+    def _send_wheel_transforms(self, data: bytes, stamp: int, sink_id: Optional[int]) -> None:
+        try:
+            _, angles = decode_wheel_angles(data)
+        except CodecError:
+            return
+        msgs = self._messages
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        for parent, child, (x, y, z), (qx, qy, qz, qw) in wheel_transforms(
+                self._robot, angles.right, angles.left):
+            self._tf.log(msgs.FrameTransform(
+                timestamp=msgs.Timestamp(sec, nsec), parent_frame_id=parent, child_frame_id=child,
+                translation=msgs.Vector3(x=x, y=y, z=z),
+                rotation=msgs.Quaternion(x=qx, y=qy, z=qz, w=qw)), log_time=stamp, sink_id=sink_id)
+
     def _flush(self) -> None:
         """Send the newest message of a channel to a client that has just subscribed to it."""
         while self._listener.subscribed:
@@ -296,9 +349,20 @@ class LiveViewNode(Node):
             if entry is not None and entry.last is not None:
                 self._send(entry, entry.last, sink_id=client_id)
             elif channel_id == self._tf.id():
+                # each at the stamp of the message it comes from (the newest stamp seen may be
+                # another topic's, or an earlier run's)
                 odom = next((e for e in self._served.values() if e.odom and e.last), None)
-                if odom is not None:
-                    self._send_transform(odom.last, self._sim_ns, client_id)
+                if odom is not None and odom.last is not None:
+                    self._send_transform(odom.last, self._stamp_of(odom.last), client_id)
+                wheels = next((e for e in self._served.values() if e.wheels and e.last), None)
+                if wheels is not None and wheels.last is not None:
+                    self._send_wheel_transforms(wheels.last, self._stamp_of(wheels.last), client_id)
+
+    def _stamp_of(self, data: bytes) -> int:
+        try:
+            return leading_stamp_ns(data)
+        except CodecError:
+            return self._sim_ns
 
     def _broadcast_time(self) -> None:
         if self._sim_ns:
@@ -306,11 +370,11 @@ class LiveViewNode(Node):
 
     def stop(self) -> int:
         """Stop the server; log what was received and sent, and the CPU time of the process."""
-        self._server.stop()
+        self._server.stop()   # first: it closes its clients' connections, through the gate
+        self._gate.stop()
         if self._sampler is not None:
             self._sampler.destroy_node()
-        log = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
-            f'{self.get_name()}.summary')
+        log = self._summary_logger()
         received = sum(e.received for e in self._served.values())
         sent = sum(e.sent for e in self._served.values())
         running = ''
@@ -319,7 +383,9 @@ class LiveViewNode(Node):
             sim = (self._last_stamp[0] - self._first_stamp[0]) * 1e-9
             running = f' ({cpu:.2f} s while {sim:.3f} s of simulated time were served)'
         log.info(f'stopped: {received} messages taken on {len(self._served)} topics, {sent} '
-                 f'sent to the clients; CPU time {time.process_time():.2f} s{running}')
+                 f'sent to the clients ({self._gate.bytes_to_clients} bytes passed on, '
+                 f'{self._gate.refused} handshakes refused); CPU time '
+                 f'{time.process_time():.2f} s{running}')
         return 0
 
 

@@ -16,12 +16,15 @@ wall second, 14-31 deadlines around the end event were missed.
 
 Exit status (``EXIT_*`` below; 2 is a refused configuration, as for every node):
 
-* 0 -- complete: the reference has finished (progress >= duration) and P_c is within
-  ``scenario.goal_tolerance`` of the goal;
+* 0 -- complete: the robot is at rest at the goal -- the reference has finished (progress >=
+  duration), P_c is within ``scenario.goal_tolerance`` of the goal and |v| < ``scenario.rest_speed``,
+  |omega| < ``scenario.rest_rate`` at the same step (``wmr_common.protocol.run_complete``); a robot
+  that drives through the goal is not complete until it has come back to rest within the tolerance;
 * 1 -- the supervisor published level ERROR (its fault is printed);
 * 3 -- not settled: the simulated time exceeded duration + time held + ``scenario.settle_time``
-  without completion, or one hold of the reference lasted longer than ``scenario.settle_time``
-  (a turn that does not finish; the same two conditions as the offline runner, ``wmr_common.protocol.run_failed``);
+  without completion (at rest at the goal), or one hold of the reference lasted longer than
+  ``scenario.settle_time`` (a turn that does not finish; the same two conditions as the offline runner,
+  ``wmr_common.protocol.run_failed``);
 * 4 -- stalled: ``wall_timeout`` seconds of wall time passed without a new step (the graph
   stopped stepping or never started);
 * 5 -- stopped by a signal before a verdict.
@@ -48,7 +51,7 @@ from wmr_common.codec import (CodecError, decode_events, decode_odom, decode_pat
                               supervisor_status)
 from wmr_common.conventions import format_duration
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
-from wmr_common.protocol import reference_finished, run_complete, run_failed
+from wmr_common.protocol import goal_reached, reference_finished, run_complete, run_failed
 from wmr_common.params import DOUBLE, STRING, Param
 from wmr_common.shared import SHARED, RobotParams, ScenarioParams
 
@@ -97,6 +100,17 @@ def _say_in_place(text: str):
 
 
 
+def time_left(t: float, end: float, settle_time: float, factor: float) -> str:
+    """The progress line's estimate at simulated time ``t`` [s] of a reference that ends at
+    ``end`` (its duration plus the time held so far), stepping ``factor`` times real time: the
+    wall time until the reference ends; after that, the run goes on only until the robot is at
+    rest at the goal, which takes at most what is left of ``settle_time``."""
+    if t < end:
+        return f'about {format_duration((end - t) / factor)} left'
+    settle_left = max(0.0, end + settle_time - t) / factor
+    return f'the reference at its end, settling (at most {format_duration(settle_left)} left)'
+
+
 class ScenarioMonitorNode(Node):
     """The ``scenario_monitor`` node. ``verdict`` is None while the run goes on, then one of the
     ``EXIT_*`` codes. With ``exit_on_verdict`` (the default) the node shuts its context down once
@@ -115,27 +129,29 @@ class ScenarioMonitorNode(Node):
         self._wall_timeout = values['wall_timeout']
         self._exit_on_verdict = exit_on_verdict
 
-        self.verdict = None
-        self.duration = None          # of the trajectory [s], from /reference_path
-        self.goal = None              # (x, y) [m]
+        self.verdict: int | None = None
+        self.verdict_text: str | None = None  # the verdict's line
+        self.duration: float | None = None  # of the trajectory [s], from /reference_path
+        self.goal: tuple[float, float] | None = None  # (x, y) [m]
         self.t = 0.0                  # latest simulation time seen [s]
         self._latest = -1.0
-        self.progress = None          # progress of the latest /reference [s] (after the end)
+        self.progress: float | None = None  # progress of the latest /reference [s] (after the end)
         self.mode = None              # the active mode, once the supervisor's state has come
         self.switches = 0
-        self.events = []              # names of the /reference_events statuses, in order
+        self.events: list[str] = []   # names of the /reference_events statuses, in order
         self._held_ns = 0             # time held in closed hold intervals [ns]
-        self._hold_start_ns = None    # stamp of the current hold [ns], None while running
+        self._hold_start_ns: int | None = None  # stamp of the current hold [ns], None while running
         self._ref_ns = -1             # stamp of the latest step judged [ns]
-        self._pending_odom = {}       # stamp [ns] -> P_c of an /odom whose /reference is not in yet
-        self._pending_reference = {}  # stamp [ns] -> progress of a /reference without its /odom
+        self._pending_odom: dict = {}  # stamp [ns] -> (P_c, v, omega) of an /odom without its /reference
+        self._pending_reference: dict = {}  # stamp [ns] -> progress of a /reference without its /odom
         self._started = False
         self._watching = False        # /odom and /reference subscribed
         self._durable = False         # ... with their history (transient local)
-        self._end_ns = None           # stamp of the end event [ns]
-        self._first_ns = {}           # topic -> stamp of its first message, volatile subscription
+        self._end_ns: int | None = None  # stamp of the end event [ns]
+        self._first_ns: dict = {}     # topic -> stamp of its first message, volatile subscription
         self._covered = False         # every step from the end on is coming: judge them
-        self._unjudged = collections.deque(maxlen=MAX_PENDING)  # (ns, progress, P_c) until then
+        self._unjudged: collections.deque = collections.deque(maxlen=MAX_PENDING)  # (ns, progress, odom) until then
+        self.reached_at: float | None = None  # stamp of the first step at the goal, moving or not [s]
 
         self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_subscription(DiagnosticArray, 'reference_events', self._on_events, LATCHED_QOS)
@@ -148,7 +164,7 @@ class ScenarioMonitorNode(Node):
                           self._on_progress_timer, clock=steady)
         self._waiting_said = False
         self._wall_start = time.monotonic()
-        self._first_step = None       # (wall time, t) of the first step seen
+        self._first_step: tuple[float, float] | None = None  # (wall time, t) of the first step seen
         self._last_step_wall = time.monotonic()  # wall time at which t last advanced
         self.create_timer(min(1.0, 0.5 * self._wall_timeout), self._on_stall_timer, clock=steady)
 
@@ -277,23 +293,24 @@ class ScenarioMonitorNode(Node):
         ns = leading_stamp_ns(data)
         if not self._of_current_watch('reference', ns, durable):
             return
-        centre = self._pending_odom.pop(ns, None)
-        if centre is None:
+        odom = self._pending_odom.pop(ns, None)
+        if odom is None:
             self._pending_reference[ns] = progress
         else:
-            self._judge(ns, progress, centre)
+            self._judge(ns, progress, odom)
 
     def _on_odom(self, data: bytes, durable: bool = True):
         ns = leading_stamp_ns(data)
         if not self._of_current_watch('odom', ns, durable):
             return
         self._advance_time(ns * 1e-9)
-        centre = decode_odom(data).centre_of_mass(self._d)
+        m = decode_odom(data)
+        odom = (m.centre_of_mass(self._d), m.v, m.omega)
         progress = self._pending_reference.pop(ns, None)
         if progress is None:
-            self._pending_odom[ns] = centre
+            self._pending_odom[ns] = odom
         else:
-            self._judge(ns, progress, centre)
+            self._judge(ns, progress, odom)
 
     def _advance_time(self, t: float):
         if self._first_step is None:
@@ -309,13 +326,14 @@ class ScenarioMonitorNode(Node):
             _say(f'running: trajectory of {self.duration:g} s, goal ({self.goal[0]:g}, '
                  f'{self.goal[1]:g}), tolerance {self._scenario.goal_tolerance:g} m')
 
-    def _judge(self, ns: int, progress: float, centre: tuple[float, float]):
-        """Judge step ``ns`` by its /odom (P_c = ``centre``) and /reference (``progress``). Each topic
-        arrives in order, so the steps are judged in order, also when the history since the end
-        arrives in bursts."""
+    def _judge(self, ns: int, progress: float, odom: tuple[tuple[float, float], float, float]):
+        """Judge step ``ns`` by its /odom (``odom``: P_c, v, omega) and /reference (``progress``).
+        Each topic arrives in order, so the steps are judged in order, also when the history since
+        the end arrives in bursts."""
         if not self._covered:  # not yet known to see every step from the end on: judged then
-            self._unjudged.append((ns, progress, centre))
+            self._unjudged.append((ns, progress, odom))
             return
+        centre, speed, rate = odom
         self.progress, self._ref_ns = progress, ns
         if len(self._pending_odom) + len(self._pending_reference) > MAX_PENDING:
             self._pending_odom = {k: v for k, v in self._pending_odom.items() if k > ns}
@@ -324,16 +342,26 @@ class ScenarioMonitorNode(Node):
             return
         self._announce()
         t = ns * 1e-9
+        assert self.goal is not None  # set with the duration
         distance = math.hypot(centre[0] - self.goal[0], centre[1] - self.goal[1])
-        if bool(run_complete(progress, self.duration, distance, self._scenario.goal_tolerance)):
-            self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (P_c {distance:.4f} m '
-                         f'from the goal, held {self.held:.3f} s, switches {self.switches})')
+        sc = self._scenario
+        if self.reached_at is None and bool(goal_reached(progress, self.duration, distance,
+                                                         sc.goal_tolerance)):
+            self.reached_at = t
+        if bool(run_complete(progress, self.duration, distance, speed, rate,
+                             goal_tolerance=sc.goal_tolerance, rest_speed=sc.rest_speed,
+                             rest_rate=sc.rest_rate)):
+            self._decide(EXIT_COMPLETE, f'complete at t={t:.9g} s (at rest at the goal: P_c '
+                         f'{distance:.4f} m from the goal, v {speed:.4f} m/s, omega {rate:.4f} rad/s; '
+                         f'reached the goal at t={self.reached_at:.9g} s; held {self.held:.3f} s, '
+                         f'switches {self.switches})')
             return
         if run_failed(t, self.duration, self.held, self.current_hold, self._scenario.settle_time):
             self._decide(EXIT_NOT_SETTLED, f'not settled: t={t:.9g} s > duration '
                          f'{self.duration:g} s + held {self.held:.3f} s + settle time '
-                         f'{self._scenario.settle_time:g} s, P_c not within '
-                         f'{self._scenario.goal_tolerance:g} m of the goal')
+                         f'{self._scenario.settle_time:g} s, not at rest within '
+                         f'{self._scenario.goal_tolerance:g} m of the goal (reached it: '
+                         f'{"no" if self.reached_at is None else f"at t={self.reached_at:.9g} s"})')
 
     # --- timers ---------------------------------------------------------------------------------
     def progress_line(self) -> str:
@@ -348,8 +376,8 @@ class ScenarioMonitorNode(Node):
             wall0, t0 = self._first_step
             if self.t > t0 and now > wall0:
                 factor = (self.t - t0) / (now - wall0)
-                left = max(0.0, self.duration + self.held - self.t) / factor
-                line += f', {factor:.2f}x real time, about {format_duration(left)} left'
+                line += f', {factor:.2f}x real time, ' + time_left(
+                    self.t, self.duration + self.held, self._scenario.settle_time, factor)
         return line
 
     def _on_progress_timer(self):
@@ -374,9 +402,16 @@ class ScenarioMonitorNode(Node):
         if self.verdict is not None:
             return
         self.verdict = code
+        self.verdict_text = text
         _say(text)
         if self._exit_on_verdict:
             self.context.try_shutdown()
+
+    def report(self) -> dict:
+        """The verdict (an ``EXIT_*`` code, None before one) and its line (the bring-up's
+        run.json)."""
+        return {'verdict': self.verdict, 'reason': self.verdict_text,
+                'sim_time_s': self.t, 'switches': self.switches, 'held_s': self.held}
 
 
 def _exit_status(node: ScenarioMonitorNode) -> int:

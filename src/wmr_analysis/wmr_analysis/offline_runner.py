@@ -32,6 +32,7 @@ from wmr_common.protocol import ReferenceProgress, run_complete
 from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, Integrator, Model, odom_fields
 from wmr_supervisor.automaton import Supervisor
+from wmr_supervisor.schemes import scheme_path
 from wmr_supervisor.signals import CornerSignals, SignalComputer
 from wmr_trajectory.trajectories import reference_at, reference_path_points
 
@@ -71,19 +72,19 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
     lyapunov_by_mode = {name: controllers[mode.controller] for name, mode in automaton.modes.items()}
     path_points = reference_path_points(traj)  # what /reference_path carries
     for core in controllers.values():  # a path follower reads it before the first step
-        if getattr(core, 'needs_path', False):
-            core.set_path(path_points)
+        if core.needs_path:
+            core.set_path(path_points)  # type: ignore[arg-type]  # an (N, 2) array is such a sequence
     alpha = cfg.limits.max_angular_accel
     corners = CornerSignals.for_automaton(automaton, traj, alpha)
     signals = SignalComputer(robot.d, period, lyapunov_by_mode, corners)
     supervisor = Supervisor(automaton, *cfg.mlf_tolerances, period)
-    tol = cfg.scenario.goal_tolerance
+    scene = cfg.scenario
     goal = traj.goal
 
     progress = ReferenceProgress(rate_change=cfg.rate_change)
     applied = (0.0, 0.0)
     rows, states, decisions, modes = [], [], [], []
-    lyap = {name: [] for name in automaton.modes}
+    lyap: dict[str, list] = {name: [] for name in automaton.modes}
     remaining = None
     k = 0
     while max_steps is None or k < max_steps:
@@ -116,9 +117,11 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
 
         if remaining is None:
             px, py = truth.centre_of_mass(robot.d)
-            if bool(run_complete(ref.progress, traj.duration, np.hypot(px - goal[0], py - goal[1]), tol)):
+            if bool(run_complete(ref.progress, traj.duration, np.hypot(px - goal[0], py - goal[1]),
+                                 truth.v, truth.omega, goal_tolerance=scene.goal_tolerance,
+                                 rest_speed=scene.rest_speed, rest_rate=scene.rest_rate)):
                 remaining = extra_steps
-            elif progress.failed(stamp, traj.duration, cfg.scenario.settle_time):
+            elif progress.failed(stamp, traj.duration, scene.settle_time):
                 break
         if remaining is not None:
             if stop_at_completion and remaining <= 0:
@@ -143,24 +146,30 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
 
 def run_metrics(cfg: ScenarioConfig, **kwargs) -> tuple[dict, OfflineRun]:
     run = simulate(cfg, **kwargs)
-    return compute_metrics(run.data, cfg.scenario.goal_tolerance, cfg.scenario.corner_window), run
+    return compute_metrics(run.data, cfg.scenario), run
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='offline', description='Run one scenario offline (no ROS) '
-                                     'and print its figures as JSON.')
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='offline',
+        description='Run one scenario offline (no ROS) and print its figures as JSON.')
     parser.add_argument('--trajectory', required=True, help='trajectory name (config/trajectory.yaml)')
     parser.add_argument('--scheme', default='1', metavar='NAME',
                         help='the scheme config/supervisor_NAME.yaml: 1 (hybrid, the default), '
                         '2 (Controller 1 only) or another (python -m wmr_supervisor.schemes names)')
+    parser.add_argument('--scheme-file', default=None, metavar='PATH',
+                        help='instead of --scheme: the automaton file PATH, from anywhere (a '
+                        "controller package's scheme)")
     parser.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')
     parser.add_argument('--params-file', action='append', default=[],
                         help='extra parameter file applied to every node (repeatable)')
     args = parser.parse_args(argv)
     try:
-        cfg = load_scenario(args.trajectory, args.scheme, args.config, args.params_file)
+        scheme = args.scheme if args.scheme_file is None else scheme_path(args.scheme_file)
+        cfg = load_scenario(args.trajectory, scheme, args.config, args.params_file)
     except ConfigError as exc:
-        print(f'offline: error: {exc}', file=sys.stderr)
+        print(f"offline: error: {exc.reason if exc.parameter == 'scheme' else exc}",
+              file=sys.stderr)
         return 2
     metrics, _ = run_metrics(cfg)
     print(json.dumps(metrics, indent=2))

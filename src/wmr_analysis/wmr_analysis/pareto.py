@@ -1,5 +1,6 @@
 """The experiments' list of schemes, Scheme 3's sweep of its corner rate, and the Pareto front of
-completion time against worst corner overshoot (no rclpy).
+completion time (at rest at the goal: ``completion_time_s``) against worst corner overshoot (no
+rclpy); the time the goal was first reached, moving or not, goes beside it.
 
 ``config/experiment.yaml`` is the one home of the list of schemes the experiments run and of the
 sweep::
@@ -100,8 +101,8 @@ def _swept_resets(config_dir: str, scheme: str, edge: str) -> tuple[list[str], f
     if not found:
         raise ConfigError('experiment.pareto.edge', f'scheme {scheme!r} has no edge {edge!r}')
     resets = list(found[0].reset)
-    rates = [parse_rate_reset(r)[1] for r in resets if parse_rate_reset(r)[0]]
-    rates = [r for r in rates if r is not None]
+    parsed = [parse_rate_reset(r)[1] for r in resets if parse_rate_reset(r)[0]]
+    rates = [r for r in parsed if r is not None]
     if len(rates) != 1:
         raise ConfigError('experiment.pareto.edge', f'edge {edge!r} of scheme {scheme!r} sets no '
                           'corner rate (a corner_rate <r> reset)')
@@ -152,7 +153,7 @@ def sweep(config_dir: str, out: str, workers: int = 2, progress=print) -> list[d
     def report(m):
         results.append(m)
         progress(f"[pareto] {m['trajectory']:6s} scheme {scheme} corner_rate {m['corner_rate']:g}: "
-                 f"{'complete at %.2f s' % m['completion_time_s'] if m['completed'] else 'NOT complete'}"
+                 f"{'complete (at rest) at %.2f s' % m['completion_time_s'] if m['completed'] else 'NOT complete'}"
                  f", worst overshoot {m['max_corner_overshoot_m']:.3f} m", flush=True)
 
     if workers > 1 and len(jobs) > 1:
@@ -186,7 +187,9 @@ def line_value(a: tuple[float, float], b: tuple[float, float], t: float) -> floa
 def points(results: dict, summary: dict | None, swept: dict | None, limits) -> list[dict]:
     """Every point of the front: the experiment's runs, the sweep's, the variants'. Each a dict
     with trajectory, scheme, label, family (``main``, ``sweep``, or the variant's name),
-    completed, time, overshoot, limits_kept, mlf_held, corner_rate (or None), and for the
+    completed, time (at rest at the goal), reached (the goal first reached, moving or not; None for
+    results written before it), goal_overshoot (past the goal), overshoot (the worst corner's),
+    limits_kept, mlf_held, corner_rate (or None), and for the
     completed main and sweep runs ``on_front`` (no other such run of the staircase as fast and as
     accurate and better in one)."""
     rows = []
@@ -195,7 +198,8 @@ def points(results: dict, summary: dict | None, swept: dict | None, limits) -> l
         rows.append({
             'trajectory': m['trajectory'], 'scheme': str(m['scheme']), 'label': label,
             'family': family, 'completed': bool(m['completed']),
-            'time': m['completion_time_s'], 'overshoot': m['max_corner_overshoot_m'],
+            'time': m['completion_time_s'], 'reached': m.get('goal_reached_time_s'),
+            'goal_overshoot': m.get('goal_overshoot_m'), 'overshoot': m['max_corner_overshoot_m'],
             'limits_kept': limits_kept(m, limits), 'mlf_held': bool(m['mlf_condition_held']),
             'corner_rate': rate})
 
@@ -256,30 +260,72 @@ def _fmt(value, digits=3) -> str:
 def table(rows: Sequence[dict], goals: Sequence[dict]) -> str:
     """The Markdown table of every point, the target of the swept scheme beside its rows."""
     goal = {(g['trajectory'], g['label']): g for g in goals}
-    lines = ['| trajectory | run | completed | time [s] | worst overshoot [m] | limits within 2 % '
+    lines = ['| trajectory | run | completed | at rest [s] | reached [s] | past the goal [m] | '
+             'worst overshoot [m] | limits within 2 % '
              '| MLF held | on the front | line 1-2 at this time [m] | target (half) [m] | '
-             'target met | stretch met |', '|' + '---|' * 12]
+             'target met | stretch met |', '|' + '---|' * 14]
     key = {'main': 0, 'sweep': 1}
     for r in sorted(rows, key=lambda r: (r['trajectory'] != 'sparse', key.get(r['family'], 2),
                                          r['time'] if r['completed'] else math.inf)):
         g = goal.get((r['trajectory'], r['label']))
         lines.append('| ' + ' | '.join([
             r['trajectory'], r['label'], _fmt(r['completed']), _fmt(r['time'], 2),
-            _fmt(r['overshoot']), _fmt(r['limits_kept']), _fmt(r['mlf_held']),
+            _fmt(r.get('reached'), 2), _fmt(r.get('goal_overshoot')), _fmt(r['overshoot']), _fmt(r['limits_kept']),
+            _fmt(r['mlf_held']),
             _fmt(r.get('on_front')) if r['completed'] else 'n/a',
             _fmt(g['line']) if g else '', _fmt(g['half_line']) if g else '',
             _fmt(g['target_met']) if g else '', _fmt(g['stretch_met']) if g else '']) + ' |')
     return '\n'.join(lines)
 
 
-def plot(rows: Sequence[dict], path: str, swept_scheme: str) -> None:
-    """``pareto.png``: per staircase, completion time against worst overshoot for every point;
-    the swept scheme's family joined by a line, the line through Scheme 1 and Scheme 2 dashed and
-    half of it dotted."""
+# Where a point's label may go, in points from the point (first choice first): right, left,
+# above, below and the corners further out.
+LABEL_OFFSETS = ((5, 3), (5, -10), (-5, 3), (-5, -10), (0, 9), (0, -15), (12, 12), (12, -20),
+                 (-12, 12), (-12, -20))
+
+
+def _place_labels(ax, items) -> list:
+    """Annotate each (text, x, y) of ``items`` beside its point at the first of
+    :data:`LABEL_OFFSETS` where it overlaps neither a label placed before nor the legend, and
+    stays inside the axes (the first offset if none does); the annotations."""
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    taken = []
+    legend = ax.get_legend()
+    if legend is not None:
+        taken.append(legend.get_window_extent(renderer))
+    inside = ax.get_window_extent(renderer)
+    placed = []
+    for text, x, y in sorted(items, key=lambda item: (item[1], item[2])):
+        for k, (dx, dy) in enumerate(LABEL_OFFSETS):
+            note = ax.annotate(text, (x, y), fontsize=7, xytext=(dx, dy), textcoords='offset points',
+                               ha='left' if dx >= 0 else 'right')
+            box = note.get_window_extent(renderer)
+            fits = (box.x0 >= inside.x0 and box.x1 <= inside.x1 and box.y0 >= inside.y0
+                    and box.y1 <= inside.y1)
+            if fits and not any(box.overlaps(other) for other in taken):
+                break
+            note.remove()
+        else:  # nowhere free: the first place
+            dx, dy = LABEL_OFFSETS[0]
+            note = ax.annotate(text, (x, y), fontsize=7, xytext=(dx, dy),
+                               textcoords='offset points')
+            box = note.get_window_extent(renderer)
+        taken.append(box)
+        placed.append(note)
+    return placed
+
+
+def plot(rows: Sequence[dict], path: str, swept_scheme: str):
+    """``pareto.png``: per staircase, completion time (at rest at the goal) against worst
+    overshoot for every point, a thin line back to the time the goal was first reached; the swept
+    scheme's family joined by a line, the line through Scheme 1 and Scheme 2 dashed and half of it
+    dotted; each label where it overlaps no other (:func:`_place_labels`). The figure (closed)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
+    labelled: dict = {}  # axes -> the points that get a label
     markers = {'main': 'o', 'sweep': 's', 'unlimited_turn': '^', 'paper_controllers': 'v',
                'half_period': 'x'}
     schemes = sorted({r['scheme'] for r in rows})
@@ -291,13 +337,17 @@ def plot(rows: Sequence[dict], path: str, swept_scheme: str) -> None:
         if family:
             ax.plot([r['time'] for r in family], [r['overshoot'] for r in family], '-',
                     color=colours[swept_scheme], lw=1, alpha=0.6)
+        labelled[ax] = []
         for r in mine:
+            if r.get('reached') is not None and r['family'] in ('main', 'sweep'):
+                ax.plot([r['reached'], r['time']], [r['overshoot']] * 2, '-', color='grey',
+                        lw=0.8, alpha=0.6)
+                ax.plot(r['reached'], r['overshoot'], '|', color='grey', ms=6)
             ax.plot(r['time'], r['overshoot'], markers.get(r['family'], 'd'),
                     color=colours[r['scheme']], ms=7 if r['family'] == 'main' else 6,
                     mfc='none' if r['family'] not in ('main', 'sweep') else colours[r['scheme']])
             if r['family'] in ('main', 'sweep'):  # a variant: its marker and colour say it
-                ax.annotate(r['label'], (r['time'], r['overshoot']), fontsize=7,
-                            xytext=(4, 3), textcoords='offset points')
+                labelled[ax].append(r)
         ends = {r['scheme']: r for r in mine if r['family'] == 'main'}
         if '1' in ends and '2' in ends:
             a = (ends['1']['time'], ends['1']['overshoot'])
@@ -309,19 +359,26 @@ def plot(rows: Sequence[dict], path: str, swept_scheme: str) -> None:
                     label='half of it (Scheme 3 target)')
         for s in schemes:
             ax.plot([], [], 'o', color=colours[s], label=f'scheme {s}')
-        for family, marker in markers.items():
-            if any(r['family'] == family for r in mine) and family != 'main':
-                ax.plot([], [], marker, color='k', mfc='none', label=family)
+        for kind, marker in markers.items():
+            if any(r['family'] == kind for r in mine) and kind != 'main':
+                # as the points are drawn: the sweep's filled, the variants' hollow
+                ax.plot([], [], marker, color='k', mfc='k' if kind == 'sweep' else 'none',
+                        label=kind)
         ax.set_title(f'{traj} staircase')
-        ax.set_xlabel('completion time [s]')
+        ax.plot([], [], '|-', color='grey', lw=0.8, label='from the goal reached to at rest')
+        ax.set_xlabel('completion time, at rest at the goal [s]')
         ax.set_ylabel('worst corner overshoot [m]')
         ax.set_ylim(bottom=0.0)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc='upper right')
-    fig.suptitle('Completion time against worst corner overshoot (lower left is better)')
+    fig.suptitle('Completion time (at rest at the goal) against worst corner overshoot '
+                 '(lower left is better)')
     fig.tight_layout()
+    for ax, rows_of_ax in labelled.items():  # once the layout is final: the extents hold
+        _place_labels(ax, [(r['label'], r['time'], r['overshoot']) for r in rows_of_ax])
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return fig
 
 
 def front(config_dir: str, out: str) -> str:
@@ -345,6 +402,10 @@ def front(config_dir: str, out: str) -> str:
     plot(rows, os.path.join(out, 'pareto.png'), swept_scheme)
     with open(os.path.join(out, 'pareto.md'), 'w', encoding='utf-8') as f:
         f.write('# Pareto front: completion time against worst corner overshoot\n\n'
+                'Completion time: the robot at rest at the goal (|v| < scenario.rest_speed, |omega| < '
+                'scenario.rest_rate, P_c within scenario.goal_tolerance); "reached": P_c first '
+                'within the tolerance, moving or not; "past the goal": how far P_c went beyond it '
+                'along the last leg.\n\n'
                 f'Target of scheme {swept_scheme}: worst overshoot at most half the line through '
                 'Scheme 1 and Scheme 2 at its completion time, every limit within +2 %, MLF held '
                 'at every switch. Stretch: faster than Scheme 1 and under a fifth of Scheme 2\'s '
@@ -356,12 +417,16 @@ def front(config_dir: str, out: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m wmr_analysis.pareto', description=(
-        "The experiments' schemes (config/experiment.yaml), Scheme 3's sweep and the Pareto front."))
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='python -m wmr_analysis.pareto', description=(
+            "The experiments' schemes (config/experiment.yaml), Scheme 3's sweep and the Pareto front."))
     sub = parser.add_subparsers(dest='command', required=True)
-    commands = [sub.add_parser('schemes', help='the listed schemes whose automaton file exists'),
-                sub.add_parser('sweep', help="run the sweep of the swept scheme's corner rate"),
-                sub.add_parser('front', help='write pareto.png, pareto.md, pareto.json')]
+    commands = [sub.add_parser('schemes', allow_abbrev=False,
+                               help='the listed schemes whose automaton file exists'),
+                sub.add_parser('sweep', allow_abbrev=False,
+                               help="run the sweep of the swept scheme's corner rate"),
+                sub.add_parser('front', allow_abbrev=False,
+                               help='write pareto.png, pareto.md, pareto.json')]
     for command in commands:
         command.add_argument('--config', default=None,
                              help='config directory (default: $WMR_ROOT/config)')

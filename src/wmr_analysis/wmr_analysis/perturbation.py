@@ -149,7 +149,7 @@ class MeasurementNoise:
     def __init__(self, perturbation: Perturbation):
         self._rng = noise_generator(perturbation.noise_key)
         self._sigma = np.array(perturbation.noise_sigma, dtype=float)
-        self._block = None
+        self._block: np.ndarray | None = None
         self._row = NOISE_BLOCK
 
     def block(self) -> np.ndarray:
@@ -160,6 +160,7 @@ class MeasurementNoise:
         if self._row == NOISE_BLOCK:
             self._block = self.block()
             self._row = 0
+        assert self._block is not None  # drawn on the first call (_row starts at NOISE_BLOCK)
         row = self._block[self._row]
         self._row += 1
         return tuple(float(v) for v in row)

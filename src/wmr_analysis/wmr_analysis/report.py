@@ -28,6 +28,14 @@ def results_document(metrics: Iterable[dict]) -> dict:
     return {'runs': runs}
 
 
+DEFINITIONS = ('"at rest": the run\'s completion, the first step at which the reference has '
+               'ended, P_c is within scenario.goal_tolerance of the goal and |v| < '
+               'scenario.rest_speed, |omega| < scenario.rest_rate; "reached": the first step at '
+               'which P_c is within the tolerance, moving or not (the paper\'s "time to reach the '
+               'goal"); "past the goal": the largest distance P_c went beyond the goal along the '
+               'last leg after reaching it. The other figures cover the run up to its completion.')
+
+
 def _fmt(value, digits=3):
     if value is None:
         return 'n/a'
@@ -39,8 +47,12 @@ def _fmt(value, digits=3):
 
 
 def comparison_table(metrics: Sequence[dict]) -> str:
-    """A Markdown table of every run beside the paper's completion time and average speed."""
-    header = ('| trajectory | scheme | time [s] | paper [s] | avg speed [m/s] | paper [m/s] | '
+    """A Markdown table of every run beside the paper's completion time and average speed: the
+    time at rest at the goal (the run's completion), the time the goal was first reached (moving
+    or not: the paper's "time to reach the goal"), the paper's; the average speed to each (path
+    length over the time), the paper's; how far P_c went past the goal; the other figures."""
+    header = ('| trajectory | scheme | at rest [s] | reached [s] | paper [s] | avg speed [m/s] | '
+              'to reached [m/s] | paper [m/s] | past the goal [m] | '
               'max overshoot [m] | RMS path error [m] | switches | MLF held | max v [m/s] | '
               'max lat. acc. [m/s²] | max ang. acc. [rad/s²] |')
     notes = any(m.get('note') for m in metrics)
@@ -52,8 +64,10 @@ def comparison_table(metrics: Sequence[dict]) -> str:
         scheme = str(m['scheme']) + (f" ({m['variant']})" if m.get('variant') else '')
         lines.append('| ' + ' | '.join([
             m['trajectory'], scheme, _fmt(m['completion_time_s'], 2),
-            _fmt(paper.get('completion_time_s'), 1), _fmt(m['average_speed_mps']),
-            _fmt(paper.get('average_speed_mps')), _fmt(m['max_corner_overshoot_m']),
+            _fmt(m.get('goal_reached_time_s'), 2), _fmt(paper.get('completion_time_s'), 1),
+            _fmt(m['average_speed_mps']), _fmt(m.get('goal_reached_average_speed_mps')),
+            _fmt(paper.get('average_speed_mps')), _fmt(m.get('goal_overshoot_m')),
+            _fmt(m['max_corner_overshoot_m']),
             _fmt(m['rms_path_error_m']), str(m['switch_count']), _fmt(m['mlf_condition_held']),
             _fmt(m['max_speed_mps']), _fmt(m['max_lateral_accel_mps2']),
             _fmt(m['max_angular_accel_radps2'])] + ([m.get('note', '')] if notes else [])) + ' |')
@@ -62,15 +76,18 @@ def comparison_table(metrics: Sequence[dict]) -> str:
 
 def print_table(metrics: Sequence[dict]) -> str:
     """A plain-text table for the terminal."""
-    cols = ('trajectory', 'scheme', 'time s', 'paper s', 'speed m/s', 'paper', 'overshoot m',
-            'rms err m', 'switches', 'MLF', 'max v', 'max lat', 'max ang')
+    cols = ('trajectory', 'scheme', 'at rest s', 'reached s', 'paper s', 'speed m/s', 'paper',
+            'past goal m', 'overshoot m', 'rms err m', 'switches', 'MLF', 'max v', 'max lat',
+            'max ang')
     rows = []
     for m in metrics:
         paper = PAPER.get((m['trajectory'], m['scheme']), {})
         scheme = str(m['scheme']) + (f" ({m['variant']})" if m.get('variant') else '')
         rows.append((m['trajectory'], scheme, _fmt(m['completion_time_s'], 2),
+                     _fmt(m.get('goal_reached_time_s'), 2),
                      _fmt(paper.get('completion_time_s'), 1), _fmt(m['average_speed_mps']),
-                     _fmt(paper.get('average_speed_mps')), _fmt(m['max_corner_overshoot_m']),
+                     _fmt(paper.get('average_speed_mps')), _fmt(m.get('goal_overshoot_m')),
+                     _fmt(m['max_corner_overshoot_m']),
                      _fmt(m['rms_path_error_m']), str(m['switch_count']),
                      _fmt(m['mlf_condition_held']), _fmt(m['max_speed_mps']),
                      _fmt(m['max_lateral_accel_mps2']), _fmt(m['max_angular_accel_radps2'])))
@@ -142,7 +159,7 @@ def angular_acceleration(run: RunData) -> tuple[np.ndarray, np.ndarray]:
 def figure_references(runs: Sequence[RunData]):
     """Fig. 5: the reference paths."""
     plt = _plt()
-    seen = {}
+    seen: dict = {}
     for run in runs:
         seen.setdefault(run.trajectory, run)
     fig, axes = plt.subplots(1, len(seen), figsize=(5 * len(seen), 4.5), squeeze=False)
@@ -212,6 +229,19 @@ def figure_switching(run: RunData):
     return fig
 
 
+def identical_curves(curves: dict) -> list[tuple[list[str], np.ndarray]]:
+    """``curves`` (name -> values) grouped by equal values, in order of first appearance:
+    [(names, values)]."""
+    groups: list[tuple[list[str], np.ndarray]] = []
+    for name, values in curves.items():
+        same = next((g for g in groups if np.array_equal(g[1], values)), None)
+        if same is None:
+            groups.append(([name], np.asarray(values)))
+        else:
+            same[0].append(name)
+    return groups
+
+
 def figure_errors(runs: Sequence[RunData]):
     """Distance of P_c from the reference path, and each V_i, over time."""
     from wmr_trajectory.geometry import distance_to_polyline
@@ -226,8 +256,15 @@ def figure_errors(runs: Sequence[RunData]):
     ae.grid(alpha=0.3)
     ae.legend(fontsize=8)
     hybrid = next((r for r in runs if len(r.lyapunov) > 1), runs[0])
-    for mode, values in hybrid.lyapunov.items():
-        av.semilogy(hybrid.t, np.maximum(values, 1e-12), lw=1, label=f'V.{mode}')
+    # Modes that run the same controller have the same V_i at every step (Scheme 3's track,
+    # approach and leave): one curve, its label naming every mode, rather than curves drawn
+    # exactly over each other. Each curve its own line style, the first drawn on top.
+    groups = identical_curves(hybrid.lyapunov)
+    styles = ('-', '--', '-.', ':')
+    for k, (modes, values) in enumerate(groups):
+        label = ' = '.join(f'V.{m}' for m in modes) + (' (identical)' if len(modes) > 1 else '')
+        av.semilogy(hybrid.t, np.maximum(values, 1e-12), lw=1.2 if k == 0 else 1.0,
+                    ls=styles[k % len(styles)], zorder=3 + len(groups) - k, label=label)
     _draw_switches(av, hybrid)
     av.set_ylabel('V')
     av.set_xlabel('t [s]')
@@ -358,7 +395,7 @@ def write_report(out_dir: str, metrics: Sequence[dict], runs: Sequence[RunData],
     with open(os.path.join(out_dir, 'table.md'), 'w', encoding='utf-8') as f:
         f.write(table + '\n')
     figures = write_figures(runs, out_dir)
-    lines = [f'# {title}', '', table, '']
+    lines = [f'# {title}', '', table, '', DEFINITIONS, '']
     if notes:
         lines += [notes, '']
     lines += [f'![{name}]({name})' for name in figures]

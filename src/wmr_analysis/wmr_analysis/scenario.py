@@ -16,21 +16,31 @@ from wmr_common.params import (SHARED_FILES, ConfigError, check_sections_apply, 
                                load_parameter_files, read_parameter_file, validate)
 from wmr_common.protocol import KNOWN_RESETS
 from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
-from wmr_controllers.controllers import TrackingController, controller_values, make_controller
+from wmr_controllers.interface import Controller
+from wmr_controllers.registry import controller_values, make_controller
 from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
 from wmr_supervisor.automaton import Automaton, load_automaton, supervisor_schema
 from wmr_supervisor.schemes import controllers_of, scheme_file
 from wmr_supervisor.signals import signal_names
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, Trajectory, make_trajectory
 
+# The own parameter files of each node of the graph (after config/robot.yaml and scenario.yaml,
+# SHARED_FILES); any other node is a controller, whose files are controllers.yaml and the scheme's
+# file (a scheme file may carry the blocks of the controllers it names: a controller package's
+# scheme is then one file, docs/architecture.md, "Writing a controller package"). The one home of
+# which files a node gets: the bring-up (wmr_bringup.spec), the scripts/run_<node>.sh (through
+# `ros2 run wmr_bringup node`) and the offline runner read it.
 NODE_FILES = {
     'plant': ('plant.yaml',),
     'trajectory_generator': ('trajectory.yaml',),
     'supervisor': (),  # the scheme's file (wmr_supervisor.schemes)
+    'recorder': ('recorder.yaml',),
+    'scenario_monitor': (),
+    'live_view': ('live_view.yaml',),
 }
-# The nodes of a run's graph besides the controllers its automaton names (scripts/run_scenario.sh).
-GRAPH_NODES = ('plant', 'trajectory_generator', 'supervisor', 'recorder', 'scenario_monitor',
-               'live_view')
+CONTROLLER_FILES = ('controllers.yaml',)
+# The nodes of a run's graph besides the controllers its automaton names (wmr_bringup.spec).
+GRAPH_NODES = tuple(NODE_FILES)
 
 
 def check_extra_files(scheme: str, config_dir: str, extra_files: Sequence[str],
@@ -64,16 +74,22 @@ class ScenarioConfig:
     trajectory: Trajectory
     automaton: Automaton
     mlf_tolerances: tuple[float, float]
-    controllers: dict[str, TrackingController]  # controller node name -> core
+    controllers: dict[str, Controller]  # controller node name -> core
     files: dict[str, list[str]]
     rate_change: float = 3.0  # the generator's rate_change (config/trajectory.yaml)
 
 
 def node_files(config_dir: str, node: str, scheme: str, extra: Sequence[str] = ()) -> list[str]:
-    own = NODE_FILES.get(node, ('controllers.yaml',))  # any further controller node: controllers.yaml
+    """The parameter files of node ``node`` in a graph of scheme ``scheme``, in the order the node
+    gets them: the shared files, the node's own (:data:`NODE_FILES`; any other node is a controller:
+    :data:`CONTROLLER_FILES` and the scheme's file; the supervisor: the scheme's file), then
+    ``extra`` (later files win)."""
+    own = NODE_FILES.get(node, CONTROLLER_FILES)
     own_paths = [os.path.join(config_dir, f) for f in own]
     if node == 'supervisor':
         own_paths = [scheme_file(scheme, config_dir)]
+    elif node not in NODE_FILES:
+        own_paths.append(scheme_file(scheme, config_dir))
     return [os.path.join(config_dir, f) for f in SHARED_FILES] + own_paths + list(extra)
 
 
@@ -93,7 +109,8 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
     """
     config_dir = config_dir or default_config_dir()
     check_extra_files(scheme, config_dir, extra_files)
-    files = {node: node_files(config_dir, node, scheme, extra_files) for node in NODE_FILES}
+    files = {node: node_files(config_dir, node, scheme, extra_files)
+             for node in ('plant', 'trajectory_generator', 'supervisor')}
 
     plant_values = _values(files['plant'], 'plant', PLANT_SCHEMA)
     plant = PlantConfig.from_values(plant_values)
@@ -124,10 +141,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     the check scripts/run_scenario.sh makes of its --params-file files before it starts a node."""
     import argparse
     import sys
-    parser = argparse.ArgumentParser(prog='python -m wmr_analysis.scenario',
+    parser = argparse.ArgumentParser(allow_abbrev=False, prog='python -m wmr_analysis.scenario',
                                      description='Checks the extra parameter files of a run.')
     sub = parser.add_subparsers(dest='command', required=True)
-    check = sub.add_parser('check', help='refuse a section that applies to no node of the graph')
+    check = sub.add_parser('check', allow_abbrev=False,
+                           help='refuse a section that applies to no node of the graph')
     check.add_argument('--scheme', required=True)
     check.add_argument('--namespace', default='/')
     check.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')

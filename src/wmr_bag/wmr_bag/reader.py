@@ -152,7 +152,7 @@ def iter_raw(path: str, topics: Optional[Iterable[str]] = None,
                                  message.data)
         except BagReadError:
             raise
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - any error of the reader: a damaged bag
             raise BagReadError(f"'{path}' is damaged ({type(exc).__name__}: {exc})") from None
 
 

@@ -13,17 +13,35 @@ Time: ``use_sim_time`` is true unless given otherwise (the graph's time is the p
 topic, ``/clock`` or ``/<namespace>/clock``); recording then starts once it has started, as
 rosbag2 does. The clock topic is subscribed first, and, when it is recorded, its one subscription
 is also the recorder's time. A message's log time is the newest simulation time when it is received, its publish
-time the wall clock when it is received (rosbag2 Jazzy takes the publisher's source timestamp; the
-EventsExecutor of the pinned rclpy cannot pass the middleware's message info to a callback).
+time the wall clock when it is taken (rosbag2 Jazzy takes the publisher's source timestamp).
+
+Reception: the recorded topics are not the executor's. A thread of their own waits on their
+subscriptions and, at each wake-up (``RECEIVE_BATCH`` later, so that a step's messages come
+together), takes every message waiting on every topic, each with its publication sequence number;
+a second thread writes them to the bag, so that neither a chunk's compression nor a write the
+operating system holds back (the page cache full of another process's dirty pages) keeps the
+recorder from taking what arrives. What it could not record it counts per topic
+(:mod:`wmr_bag.loss`): the samples DDS reports lost, the gaps in the sequence numbers (samples
+dropped from its own history of ``history_depth`` messages), those received after the bag failed;
+the counts go into ``metadata.yaml`` (``custom_data``, key ``wmr_bag.loss``) and the node's report
+(``recorder.json`` in the bring-up's report directory: run.json's ``topics``).
 
 SIGINT or SIGTERM: the spin ends, messages already delivered to the subscriptions are taken and
 written, the MCAP summary and ``metadata.yaml`` are written, the per-topic counts logged, exit 0.
+
+A write that fails (the disk full): one error line naming the bag and the reason, nothing more is
+written, the recorder stops (its context is shut down: the bring-up ends the run as failed) and
+exits 1; the chunks written before the failure are in the file, and ``python -m wmr_bag.recovery``
+makes a bag of them.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import queue
 import sys
+import threading
 import time
 from typing import Optional
 
@@ -32,6 +50,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -42,6 +61,7 @@ from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
 from .definitions import MessageDefinition, installed_lookup, message_definition
 from .errors import BagFormatError, BagReadError
+from .loss import LossCount, custom_data
 from .metadata import DEFAULT_ROS_DISTRO
 from .qos import QosProfile, adapt_request_to_offers
 from .reader import message_class
@@ -56,12 +76,16 @@ RECORDER_SCHEMA = (
     Param('chunk_size', INTEGER, 1024 * 1024, 'uncompressed size at which a chunk is closed, '
           'compressed and written to disk (what a SIGKILL can lose at most)', 'bytes',
           low=0, low_open=True),
+    Param('history_depth', INTEGER, 1000, 'KEEP_LAST depth of each subscription (at least the '
+          "deepest publisher's): how many messages of a topic the recorder may fall behind "
+          'before it loses one', 'messages', low=1),
 )
 
 DISCOVERY_PERIOD = 0.1      # s, wall clock
-MIN_HISTORY_DEPTH = 1000    # subscription depth: the recorder may fall this far behind
 DRAIN_QUIET = 0.2           # s without a new message that ends the drain at shutdown
-DRAIN_LIMIT = 2.0           # s, longest drain
+DRAIN_LIMIT = 6.0           # s, longest drain (the bring-up gives the recorder 10 s to stop)
+RECEIVE_WAIT = 0.05         # s, longest wait of the reception thread (it sees new topics then)
+RECEIVE_BATCH = 0.005       # s the reception thread lets messages gather after a wake-up
 # The recorder's own view of the clock topic: the newest stamp is all it needs.
 _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
@@ -110,12 +134,16 @@ class RecorderNode(Node):
         except OSError as exc:
             raise ConfigError('output', f"cannot create '{output}': {exc.strerror}",
                               self.get_name()) from None
+        self._depth = values['history_depth']
+        self._losses = LossCount()
+        self._failure: Optional[str] = None     # the line that stopped the recording
+        self._subscriptions_lock = threading.Lock()
+        self._to_write: queue.SimpleQueue = queue.SimpleQueue()
         self._lookup = installed_lookup()
         self._definitions: dict[str, MessageDefinition] = {}
-        self._recorded: dict[str, object] = {}
-        self._lost: dict[str, int] = {}
+        self._recorded: dict[str, Subscription] = {}
         self._not_recorded: set[str] = set()   # topics that cannot be recorded (logged once)
-        self._warned: set[str] = set()
+        self._warned: set[str | tuple[str, str]] = set()
         self._publisher_counts: dict[str, int] = {}  # per recorded topic, at its last QoS check
         self._waiting_logged = False
         self._finished = False
@@ -132,6 +160,14 @@ class RecorderNode(Node):
             self._wanted is None or self._clock_topic in self._wanted)
         if self._use_sim_time and not self._clock_recorded:
             self.create_subscription(ClockMsg, 'clock', self._on_clock, _CLOCK_QOS, raw=True)
+        self._writer = threading.Thread(target=self._write_loop, name='recorder_writer',
+                                        daemon=True)
+        self._writer.start()
+        self._receiving = threading.Event()
+        self._receiving.set()
+        self._receiver = threading.Thread(target=self._receive_loop, name='recorder_receiver',
+                                          daemon=True)
+        self._receiver.start()
         self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         what = 'all topics' if self._wanted is None else ', '.join(sorted(self._wanted))
@@ -164,6 +200,9 @@ class RecorderNode(Node):
 
     def _discover(self) -> None:
         if self._finished:
+            return
+        if self._failure is not None:  # the bag failed: stop (run_node then finishes the node)
+            self.context.try_shutdown()
             return
         started = self._clock_started()
         if not started:
@@ -216,7 +255,7 @@ class RecorderNode(Node):
             self.get_logger().error(f"topic '{name}' not recorded: {exc}")
             return
         offers = [qos_profile_of(p.qos_profile) for p in publishers]
-        request = adapt_request_to_offers(name, offers, MIN_HISTORY_DEPTH)
+        request = adapt_request_to_offers(name, offers, self._depth)
         for warning in request.warnings:
             self.get_logger().warn(warning)
         type_hash, conflict = _type_hash(publishers)
@@ -228,20 +267,20 @@ class RecorderNode(Node):
             reliability=ReliabilityPolicy.RELIABLE if request.reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=(DurabilityPolicy.TRANSIENT_LOCAL if request.transient_local
                         else DurabilityPolicy.VOLATILE))
-        # The channel exists before the subscription can deliver anything.
-        self._bag.add_topic(name, type_name, self._definition(type_name), offers, type_hash)
-        callback = (self._on_clock_message if self._clock_recorded and name == self._clock_topic
-                    else functools.partial(self._on_message, name))
-        self._lost[name] = 0
-        try:
-            from rclpy.event_handler import SubscriptionEventCallbacks
-            events = SubscriptionEventCallbacks(
-                message_lost=functools.partial(self._on_lost, name))
-            subscription = self.create_subscription(msg_type, name, callback, qos, raw=True,
-                                                    event_callbacks=events)
-        except Exception:  # noqa: BLE001 - the middleware may not report lost messages
-            subscription = self.create_subscription(msg_type, name, callback, qos, raw=True)
-        self._recorded[name] = subscription
+        # The channel exists before the subscription can deliver anything (the writer thread
+        # takes its work in order).
+        self._to_write.put((self._bag.add_topic, (name, type_name, self._definition(type_name),
+                                                  offers, type_hash)))
+        self._losses.add(name, request.depth)
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        events = SubscriptionEventCallbacks(message_lost=functools.partial(self._on_lost, name))
+        subscription = self.create_subscription(msg_type, name, self._not_taken_here, qos,
+                                                raw=True, event_callbacks=events)
+        # The reception thread takes its messages, not the executor (which still serves the
+        # subscription's message-lost events, a waitable of the node).
+        self._subscriptions.remove(subscription)
+        with self._subscriptions_lock:
+            self._recorded[name] = subscription
         self.get_logger().info(
             f"subscribed to '{name}' ({type_name}; "
             f"{'reliable' if request.reliable else 'best effort'}, "
@@ -273,48 +312,112 @@ class RecorderNode(Node):
                     break
 
     # messages
-    def _write(self, topic: str, data: bytes) -> None:
-        self._bag.write(topic, data, self._now(), time.time_ns())
+    @staticmethod
+    def _not_taken_here(_data) -> None:
+        """The callback of a recorded topic's subscription: never called (no executor has it)."""
 
-    def _take_pending(self, topic: str, limit: Optional[int]) -> int:
-        """Take and write up to ``limit`` (None: all) messages already waiting on ``topic``."""
-        subscription = self._recorded[topic]
+    def _take_pending(self, topic: str, subscription, batch: list) -> int:
+        """Take every message waiting on ``topic`` into ``batch`` (for the writer thread)."""
+        clock = self._clock_recorded and topic == self._clock_topic
+        take, msg_type, count = subscription.handle.take_message, subscription.msg_type, \
+            self._losses.taken
         taken = 0
-        while limit is None or taken < limit:
+        while True:
             try:
-                with subscription.handle:
-                    result = subscription.handle.take_message(subscription.msg_type, True)
+                result = take(msg_type, True)
             except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
                 break
             if result is None:
                 break
-            self._write(topic, result[0])
+            data, info = result
+            if clock:  # the recorded clock topic is also the recorder's time
+                self._on_clock(data)
+            count(topic, info.get('publication_sequence_number'))
+            batch.append((topic, data, self._now(), time.time_ns()))
             taken += 1
         return taken
 
-    def _on_message(self, topic: str, data: bytes) -> None:
-        if self._bag.closed:
-            return
-        # One message per callback: the EventsExecutor takes each message the middleware announced,
-        # so a callback must not take more from the subscription itself.
-        self._write(topic, data)
+    def _take_all(self, subscriptions) -> int:
+        """Take what every subscription holds; hand it to the writer thread in one batch."""
+        batch: list = []
+        taken = sum(self._take_pending(topic, subscription, batch)
+                    for topic, subscription in subscriptions)
+        if batch:
+            self._to_write.put(batch)
+        return taken
 
-    def _on_clock_message(self, data: bytes) -> None:
-        """The recorded clock topic: the recorder's time, then written like any message."""
-        self._on_clock(data)
-        self._on_message(self._clock_topic, data)
+    def _receive_loop(self) -> None:
+        """The reception thread: wait on the recorded topics' subscriptions; at each wake-up take
+        what every one of them holds (a step's messages arrive together). The subscriptions are
+        destroyed only after this thread has ended (:meth:`finish`)."""
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        wait_set = None
+        subscriptions: list[tuple[str, Subscription]] = []
+        while self._receiving.is_set():
+            with self._subscriptions_lock:
+                if len(self._recorded) != len(subscriptions):
+                    subscriptions = list(self._recorded.items())
+                    wait_set = None
+            if not subscriptions:
+                time.sleep(RECEIVE_WAIT)
+                continue
+            try:
+                if wait_set is None:
+                    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0,
+                                              self.context.handle)
+                wait_set.clear_entities()
+                for _, subscription in subscriptions:
+                    wait_set.add_subscription(subscription.handle)
+                wait_set.wait(int(RECEIVE_WAIT * 1e9))
+                if not wait_set.get_ready_entities('subscription'):
+                    continue
+            except Exception:  # noqa: BLE001 - the context is shut down: the drain takes the rest
+                return
+            time.sleep(RECEIVE_BATCH)
+            self._take_all(subscriptions)
+
+    def _write_loop(self) -> None:
+        """The writer thread: the bag's channels and messages, in the order they were taken."""
+        while True:
+            item = self._to_write.get()
+            if item is None:
+                return
+            if callable(item[0]):
+                if self._failure is None:
+                    item[0](*item[1])
+                continue
+            for topic, data, log_ns, publish_ns in item:
+                if self._failure is not None:
+                    self._losses.unwritten(topic)
+                    continue
+                try:
+                    self._bag.write(topic, data, log_ns, publish_ns)
+                except Exception as exc:  # noqa: BLE001 - OSError (the disk full) above all
+                    self._losses.unwritten(topic)
+                    why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+                    self._fail(f"cannot write the bag '{self._bag.path}': {why}: recording "
+                               'stopped')
+
+    def _fail(self, line: str) -> None:
+        """Stop recording for good: one error line; the node's context is shut down from the
+        executor's thread (the discovery timer), which ends the run."""
+        if self._failure is None:
+            self._failure = line
+            self.get_logger().error(line)
 
     def _on_lost(self, topic: str, event) -> None:
-        self._lost[topic] = self._lost.get(topic, 0) + int(event.total_count_change)
+        self._losses.lost(topic, event.total_count_change)
+        total = self._losses.topics[topic].lost_dds
         self.get_logger().error(f"'{topic}': {event.total_count_change} messages lost in transport "
-                                f'(total {self._lost[topic]})')
+                                f'(reported by DDS; total {total})')
 
     def _drain(self) -> int:
-        """Take and write what the subscriptions have received but not yet delivered."""
+        """Take what the subscriptions have received but not yet delivered (the reception thread
+        has stopped)."""
         taken = 0
         start = last = time.monotonic()
         while time.monotonic() - start < DRAIN_LIMIT:
-            got = sum(self._take_pending(topic, None) for topic in self._recorded)
+            got = self._take_all(list(self._recorded.items()))
             taken += got
             now = time.monotonic()
             if got:
@@ -325,30 +428,55 @@ class RecorderNode(Node):
                 time.sleep(0.01)
         return taken
 
+    def losses(self) -> dict[str, dict]:
+        """Per topic: depth, recorded, lost_dds, skipped, before_first, unwritten, reason
+        (:meth:`wmr_bag.loss.LossCount.table`)."""
+        return self._losses.table(self._bag.counts)
+
+    def report(self) -> dict:
+        """What the recorder says of its run (the bring-up's run.json)."""
+        return {'bag': self._bag.path, 'history_depth': self._depth, 'failure': self._failure,
+                'topics': self.losses()}
+
     def finish(self) -> int:
         """Stop recording, write what was received, finalize the bag; return the exit status."""
         if self._finished:
             return 0
         self._finished = True
         self._timer.cancel()
-        drained = self._drain()
+        self._receiving.clear()
+        self._receiver.join()
+        drained = self._drain() if self._failure is None else 0
+        self._to_write.put(None)
+        self._writer.join()
         for subscription in self._recorded.values():  # nothing more arrives for a closed bag
-            self.destroy_subscription(subscription)
-        try:
-            summary = self._bag.close()
-        except OSError as exc:
-            self.get_logger().error(f"could not finalize '{self._bag.path}': {exc}")
-            return 1
+            for handler in subscription.event_handlers:  # type: ignore[attr-defined]  # a list (rclpy annotates one)
+                with contextlib.suppress(Exception):
+                    self.remove_waitable(handler)
+                    handler.destroy()
+            subscription.destroy()
         # After a signal the context is shut down and /rosout cannot be published to: the summary
         # goes to the console through a logger that is not the node's.
         log = self.get_logger() if self.context.ok() else rclpy.logging.get_logger(
             f'{self.get_name()}.summary')
+        if self._failure is None:
+            try:
+                summary = self._bag.close(custom_data(self.losses()))
+            except OSError as exc:
+                self._fail(f"cannot finalize the bag '{self._bag.path}': {exc.strerror or exc}")
+        if self._failure is not None:
+            self._bag.abandon()
+            log.error(f"bag '{self._bag.path}' not finalized ({self._failure}); its complete "
+                      f'chunks: python -m wmr_bag.recovery {self._bag.path} NEW_BAG')
+            return 1
+        losses = self.losses()
         for topic in summary.topics:
-            lost = self._lost.get(topic.name, 0)
+            reason = losses.get(topic.name, {}).get('reason')
             log.info(f'{topic.name}: {topic.message_count} messages ({topic.type})'
-                     + (f', {lost} lost in transport' if lost else ''))
+                     + (f'; missing: {reason}' if reason else ''))
         log.info(f"bag '{self._bag.path}' closed: {summary.message_count} messages on "
-                 f'{len(summary.topics)} topics ({drained} taken after the spin ended)')
+                 f'{len(summary.topics)} topics ({drained} taken after the spin ended; CPU time '
+                 f'{time.process_time():.2f} s)')
         return 0
 
 

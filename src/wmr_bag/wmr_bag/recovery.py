@@ -73,7 +73,7 @@ def recover(src_mcap: str, dst_dir: str, compression: str = 'zstd',
             header = next(records)
         except (InvalidMagic, StopIteration):
             raise BagReadError(f"'{src_mcap}' is not an MCAP file (bad magic)") from None
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - any error of the reader: no readable header
             raise BagReadError(f"'{src_mcap}' has no readable MCAP header ({exc})") from None
         if not isinstance(header, Header):
             raise BagReadError(f"'{src_mcap}' does not start with an MCAP header")
@@ -146,7 +146,8 @@ def recover(src_mcap: str, dst_dir: str, compression: str = 'zstd',
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog=PROG, description='Copy the complete chunks of a truncated MCAP bag (a recorder '
+        allow_abbrev=False, prog=PROG,
+        description='Copy the complete chunks of a truncated MCAP bag (a recorder '
         'killed with SIGKILL leaves no summary) into a new, finalized rosbag2 bag directory.')
     parser.add_argument('source', help='the truncated .mcap file, or the bag directory holding it')
     parser.add_argument('output', help='the bag directory to create (must not exist, or be empty)')

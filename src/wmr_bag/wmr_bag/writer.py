@@ -138,7 +138,8 @@ class BagWriter:
         self._sink = _DirectSink(self.mcap_path)
         kind = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}[compression]
-        self._writer = Writer(self._sink, chunk_size=chunk_size, compression=kind)
+        self._writer = Writer(self._sink,  # type: ignore[arg-type]  # the writer needs only write() and tell()
+                              chunk_size=chunk_size, compression=kind)
         self._writer.start(profile=PROFILE, library=_library())
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
@@ -201,12 +202,14 @@ class BagWriter:
         return BagSummary(self.file_name, [t.record for t in self._topics.values()], first,
                           last - first, self.ros_distro)
 
-    def close(self) -> BagSummary:
+    def close(self, custom_data: Optional[dict[str, str]] = None) -> BagSummary:
         """Finish the MCAP (last chunk, ``rosbag2`` metadata record, summary, indexes, statistics,
-        footer) and write ``metadata.yaml``. Calling it again does nothing."""
+        footer) and write ``metadata.yaml``, with ``custom_data`` (strings) in both. Calling it
+        again does nothing."""
         summary = self.summary()
         if self._closed:
             return summary
+        summary.custom_data = dict(custom_data or {})
         self._closed = True
         try:
             self._writer.flush()  # the last chunk first, then the rosbag2 record, then the summary

@@ -12,12 +12,12 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
 
-from wmr_common.codec import (CodecError, SupervisorState, clock_bytes, decode_handover,
+from wmr_common.codec import (CodecError, SupervisorState, WheelPair, clock_bytes, decode_handover,
                               encode_handover, leading_stamp_ns,
                               odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes,
                               decode_events, decode_odom,
                               decode_path, decode_reference, decode_supervisor_state,
-                              decode_torque_command, decode_wheel_states, encode_events,
+                              decode_torque_command, decode_wheel_angles, decode_wheel_states, encode_events,
                               encode_odom, encode_reference, encode_supervisor_state,
                               encode_torque_command, encode_wheel_states, event_status,
                               reference_progress_ns, set_stamp, stamp_ns,
@@ -131,6 +131,31 @@ def test_the_bytes_a_node_publishes_are_the_typed_message_serialised(values, ns,
     assert (deserialize_message(torque_command_bytes(ns, v[6], v[7]), JointState)
             == encode_torque_command(ns, v[6], v[7]))
     assert leading_stamp_ns(odom_bytes(ns, odom)) == ns
+    # read back (the graph's own layouts, in one unpack) as the typed messages read
+    assert decode_odom(odom_bytes(ns, odom)) == decode_odom(encode_odom(ns, odom))
+    assert (decode_reference(reference_bytes(ns, progress, ref))
+            == decode_reference(encode_reference(ns, progress, ref)))
+    assert reference_progress_ns(reference_bytes(ns, progress, ref)) == progress
+    assert (decode_wheel_states(wheel_states_bytes(ns, *wheels))
+            == decode_wheel_states(encode_wheel_states(ns, *wheels)))
+    if math.isfinite(v[6]) and math.isfinite(v[7]):
+        assert decode_torque_command(torque_command_bytes(ns, v[6], v[7])) == (ns, v[6], v[7])
+
+
+def test_a_message_of_the_plant_s_size_with_its_joints_swapped_is_read_right_first():
+    """The one-unpack reading of the graph's own layouts checks the strings, not only the size:
+    the joints swapped, with their values, give a message of the same length."""
+    plant = wheel_states_bytes(3, (1.0, 2.0), (3.0, 4.0), (5.0, 6.0))
+    swapped = JointState(name=['left_wheel_joint', 'right_wheel_joint'], position=[2.0, 1.0],
+                         velocity=[4.0, 3.0], effort=[6.0, 5.0])
+    set_stamp(swapped.header.stamp, 3)
+    data = serialize_message(swapped)
+    assert len(data) == len(plant) and data != plant
+    assert decode_wheel_states(data) == decode_wheel_states(plant) == (
+        WheelPair(3.0, 4.0), WheelPair(5.0, 6.0))
+    command = JointState(name=['left_wheel_joint', 'right_wheel_joint'], effort=[-1.0, 1.0])
+    set_stamp(command.header.stamp, 3)
+    assert decode_torque_command(serialize_message(command)) == (3, 1.0, -1.0)
 
 
 def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
@@ -143,6 +168,14 @@ def test_wheel_messages_are_read_right_first_whatever_the_joint_order():
     assert decode_torque_command(swapped) == (42, 1.0, -1.0)
     cmd = encode_torque_command(7, 0.5, -0.5)
     assert decode_torque_command(cmd) == (7, 0.5, -0.5)
+    # the angles, typed and as the plant's bytes, either order
+    assert decode_wheel_angles(encode_wheel_states(9, (1.0, 2.0), (0, 0), (0, 0))) == (9, WheelPair(1.0, 2.0))
+    assert decode_wheel_angles(wheel_states_bytes(9, (1.0, 2.0), (0, 0), (0, 0))) == (9, WheelPair(1.0, 2.0))
+    swapped = JointState(name=['left_wheel_joint', 'right_wheel_joint'], position=[-1.0, 1.0])
+    set_stamp(swapped.header.stamp, 5)
+    assert decode_wheel_angles(serialize_message(swapped)) == (5, WheelPair(1.0, -1.0))
+    with pytest.raises(CodecError):
+        decode_wheel_angles(JointState(name=['right_wheel_joint', 'left_wheel_joint']))
 
 
 @pytest.mark.parametrize('names, effort, reason', [
@@ -192,6 +225,7 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     msg = supervisor_state_message(state)
     # the bytes the supervisor sends are this message (CDR padding bytes are unspecified)
     assert deserialize_message(encode_supervisor_state(state), DiagnosticArray) == msg
+    assert len(encode_supervisor_state(state)) == len(serialize_message(msg))  # no trailing padding
     status = msg.status[0]
     assert (status.name, status.hardware_id, status.message) == ('supervisor', 'wmr', 'track')
     assert status.level == DiagnosticStatus.OK
@@ -205,13 +239,14 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     assert decode_supervisor_state(encode_supervisor_state(state)) == state  # as a raw subscriber
 
 
-def test_a_fault_state_is_level_error_with_its_reason():
-    state = SupervisorState(0, 'turn', 'heading_controller', 'turn', 'none', False,
-                            fault='enable(true) on heading_controller: refused')
+@pytest.mark.parametrize('reason', ['enable(true) on heading_controller: refused',
+                                    'r\u00e9ponse \u2014 refus\u00e9e'])  # UTF-8: more bytes than characters
+def test_a_fault_state_is_level_error_with_its_reason(reason):
+    state = SupervisorState(0, 'turn', 'heading_controller', 'turn', 'none', False, fault=reason)
     msg = supervisor_state_message(state)
     assert deserialize_message(encode_supervisor_state(state), DiagnosticArray) == msg
+    assert msg.status[0].message == 'fault: ' + reason
     assert msg.status[0].level == DiagnosticStatus.ERROR
-    assert msg.status[0].message == 'fault: enable(true) on heading_controller: refused'
     assert decode_supervisor_state(msg) == state
     assert decode_supervisor_state(DiagnosticArray()) is None
     assert decode_supervisor_state(serialize_message(DiagnosticArray())) is None

@@ -71,3 +71,20 @@ def test_validate_refuses_unknown_wrong_type_and_range():
         validate(schema, {'k': [1.0]}, 'n')
     with pytest.raises(ConfigError, match='NaN'):
         validate(schema, {'robot.d': float('nan')}, 'n')
+
+
+@pytest.mark.parametrize('content, reason', [
+    (bytes(range(128, 256)), r'not a text file \(byte 0 is not UTF-8\)'),
+    (b'plant:\n  ros__parameters:\n    kp: [1.0, 2.0\n',
+     r"not valid YAML \(expected ',' or '\]', but got '<stream end>' at line 4, column 1\)"),
+    (b'just words\n', 'a parameter file must map node names to sections'),
+], ids=['binary', 'unclosed-list', 'a-string'])
+def test_a_file_that_is_no_parameter_file_is_one_line_naming_it(tmp_path, content, reason):
+    path = tmp_path / 'bad.yaml'
+    path.write_bytes(content)
+    with pytest.raises(ConfigError) as caught:
+        load_parameter_files([str(path)], 'plant')
+    message = str(caught.value)
+    assert '\n' not in message and message.startswith(f'parameter file {path}: ')
+    import re
+    assert re.search(reason, message), message

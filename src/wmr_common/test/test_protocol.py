@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from wmr_common.protocol import (KNOWN_RESETS, RESETS, ReferenceProgress, ResetError,
-                                 parse_rate_reset, reference_finished, resets_corner_rate,
-                                 resets_hold, run_complete, run_failed)
+from wmr_common.protocol import (KNOWN_RESETS, RESETS, ReferenceProgress, ResetError, at_rest,
+                                 goal_reached, parse_rate_reset, reference_finished,
+                                 resets_corner_rate, resets_hold, run_complete, run_failed)
 
 MS = 1_000_000  # ns
 
@@ -50,13 +50,87 @@ def test_the_reference_is_finished_at_its_duration_not_a_nanosecond_before():
                                   [False, True, True])
 
 
-def test_a_run_is_complete_once_finished_and_at_the_goal():
-    assert run_complete(24.0, 24.0, 0.02, 0.02)
-    assert not run_complete(24.0, 24.0, 0.0201, 0.02)   # not close enough
-    assert not run_complete(23.9, 24.0, 0.0, 0.02)       # at the goal before the reference ended
+def test_the_goal_is_reached_once_finished_and_within_the_tolerance():
+    assert goal_reached(24.0, 24.0, 0.02, 0.02)
+    assert not goal_reached(24.0, 24.0, 0.0201, 0.02)   # not close enough
+    assert not goal_reached(23.9, 24.0, 0.0, 0.02)       # at the goal before the reference ended
     np.testing.assert_array_equal(
-        run_complete(np.array([23.0, 24.0, 24.0]), 24.0, np.array([0.0, 0.5, 0.01]), 0.02),
+        goal_reached(np.array([23.0, 24.0, 24.0]), 24.0, np.array([0.0, 0.5, 0.01]), 0.02),
         [False, False, True])
+
+
+REST = dict(goal_tolerance=0.02, rest_speed=0.01, rest_rate=0.05)
+
+
+def test_at_rest_means_both_rates_strictly_below_their_thresholds():
+    assert at_rest(0.0099, -0.0499, 0.01, 0.05)
+    assert at_rest(-0.0099, 0.0499, 0.01, 0.05)          # either sign
+    assert not at_rest(0.01, 0.0, 0.01, 0.05)            # at the threshold: not below it
+    assert not at_rest(0.0, 0.05, 0.01, 0.05)
+    np.testing.assert_array_equal(at_rest(np.array([0.0, 0.02, 0.0]), np.array([0.0, 0.0, 0.1]),
+                                          0.01, 0.05), [True, False, False])
+
+
+def test_a_run_is_complete_only_at_rest_at_the_goal():
+    assert run_complete(24.0, 24.0, 0.02, 0.0, 0.0, **REST)
+    assert not run_complete(24.0, 24.0, 0.0, 0.85, 0.0, **REST)    # at the goal, driving through
+    assert not run_complete(24.0, 24.0, 0.0, 0.0, 0.3, **REST)     # at the goal, still turning
+    assert not run_complete(24.0, 24.0, 0.0201, 0.0, 0.0, **REST)  # at rest, not close enough
+    assert not run_complete(23.9, 24.0, 0.0, 0.0, 0.0, **REST)     # before the reference ended
+
+
+def _first(mask, t):
+    hits = np.flatnonzero(mask)
+    return t[hits[0]] if hits.size else None
+
+
+T = 0.001  # s, the sampling period of the closed-form motions below
+GOAL = 5.0
+
+
+def _braking(stop_past_goal, t):
+    """P_c on a line towards GOAL at v0 = 1 m/s from x0, braking at a = 2 m/s^2 so that it stops
+    ``stop_past_goal`` beyond the goal (x0 = GOAL + stop_past_goal - v0^2 / 2a), then driven back
+    at the same acceleration."""
+    v0, a = 1.0, 2.0
+    x0 = GOAL + stop_past_goal - v0 ** 2 / (2 * a)
+    return x0 + v0 * t - 0.5 * a * t ** 2, v0 - a * t, v0, a, x0
+
+
+def test_a_robot_braking_to_rest_within_the_tolerance_completes_when_slower_than_rest_speed():
+    """It stops 1 cm past the goal. It reaches the goal (2 cm short of it) when
+    x0 + v0 t - a t^2 / 2 = GOAL - 0.02, and is at rest from the first sample after
+    v0 - a t = rest_speed, t = (v0 - rest_speed) / a = 0.495 s, 25 um short of its stop."""
+    t = np.arange(0, 1001) * T
+    x, v, v0, a, x0 = _braking(0.01, t)
+    distance = np.abs(x - GOAL)
+    omega = np.zeros_like(t)
+    reached = _first(goal_reached(1.0, 1.0, distance, 0.02), t)
+    complete = _first(run_complete(1.0, 1.0, distance, v, omega, **REST), t)
+    t_reach = (v0 - np.sqrt(v0 ** 2 - 2 * a * (GOAL - 0.02 - x0))) / a
+    assert t_reach <= reached < t_reach + T
+    t_rest = (v0 - REST['rest_speed']) / a
+    assert t_rest < complete <= t_rest + T
+
+
+def test_a_robot_that_stops_beyond_the_tolerance_reaches_the_goal_but_never_completes():
+    """It stops 5 cm past the goal and comes back through it at speed: the goal is reached, and
+    the only steps at rest (|v| < 0.01 m/s: within 25 um of its stop) are 5 cm from it."""
+    t = np.arange(0, 2001) * T
+    x, v, v0, a, x0 = _braking(0.05, t)
+    distance = np.abs(x - GOAL)
+    assert _first(goal_reached(1.0, 1.0, distance, 0.02), t) is not None
+    assert _first(run_complete(1.0, 1.0, distance, v, np.zeros_like(t), **REST), t) is None
+
+
+def test_a_robot_turning_on_the_goal_is_at_rest_once_its_rate_has_fallen_below_rest_rate():
+    """P_c on the goal, v = 0, omega = 1 - 4 t rad/s: complete from the first sample after
+    t = (1 - rest_rate) / 4 = 0.2375 s."""
+    t = np.arange(0, 501) * T
+    omega = 1.0 - 4.0 * t
+    complete = _first(run_complete(1.0, 1.0, np.zeros_like(t), np.zeros_like(t), omega, **REST), t)
+    t_rest = (1.0 - REST['rest_rate']) / 4.0
+    assert t_rest < complete <= t_rest + T
 
 
 def test_a_run_fails_after_the_settle_time_or_a_hold_longer_than_it():

@@ -17,6 +17,7 @@ seconds ``ns * 1e-9`` (:func:`stamp_seconds`), the number the offline runner com
 from __future__ import annotations
 
 import math
+import operator
 import struct
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
@@ -103,43 +104,28 @@ class _CdrReader:
         return self.data[start:start + n - 1].decode('utf-8', errors='replace')
 
 
-class _CdrWriter:
-    def __init__(self):
-        self.parts, self.size = [_CDR_LE], 0
+_NULS = (b'\x00', b'\x00' * 2, b'\x00' * 3, b'\x00' * 4)  # a string's NUL and padding
+_STRINGS: dict[str, bytes] = {}  # texts written often (keys, modes, flags) -> their CDR
+_STRINGS_KEPT = 4096
 
-    def _pad(self, size: int) -> None:
-        pad = (-self.size) % size
-        if pad:
-            self.parts.append(b'\x00' * pad)
-            self.size += pad
 
-    def _put(self, data: bytes) -> None:
-        self.parts.append(data)
-        self.size += len(data)
-
-    def uint32(self, value: int) -> None:
-        self._pad(4)
-        self._put(_U32.pack(value))
-
-    def int32(self, value: int) -> None:
-        self._pad(4)
-        self._put(_I32.pack(value))
-
-    def byte(self, value: int) -> None:
-        self._put(bytes((value,)))
-
-    def string(self, text: str) -> None:
-        data = text.encode('utf-8')
-        self.uint32(len(data) + 1)
-        self._put(data + b'\x00')
-
-    def bytes(self) -> bytes:
-        return b''.join(self.parts)
+def _cdr_string(text: str) -> bytes:
+    """A CDR string at a 4-aligned offset: its length (counting the NUL), the bytes, the NUL and
+    the padding that aligns the next field to 4."""
+    data = _STRINGS.get(text)
+    if data is None:
+        encoded = text.encode('utf-8')
+        n = len(encoded) + 1
+        data = _U32.pack(n) + encoded + _NULS[(-n) % 4]
+        if len(_STRINGS) < _STRINGS_KEPT:
+            _STRINGS[text] = data
+    return data
 
 
 _U32, _I32 = struct.Struct('<I'), struct.Struct('<i')
 _U32_BE, _I32_BE = struct.Struct('>I'), struct.Struct('>i')
 _STAMP = struct.Struct('<iI')
+_ONE = _U32.pack(1)
 
 
 class _Template:
@@ -151,6 +137,7 @@ class _Template:
 
     def __init__(self):
         self.buf = bytearray(_CDR_LE)
+        self.numbers: dict[int, tuple[str, int]] = {}  # offset -> struct codes, their count
 
     def _align(self, size: int) -> int:
         self.buf += bytes((-(len(self.buf) - 4)) % size)
@@ -160,6 +147,7 @@ class _Template:
         """A builtin_interfaces/Time or Duration; its offset."""
         offset = self._align(4)
         self.buf += bytes(8)
+        self.numbers[offset] = ('iI', 2)
         return offset
 
     def uint32(self, value: int) -> None:
@@ -180,12 +168,58 @@ class _Template:
         """``n`` float64, zero in the template; their offset and the Struct that writes them."""
         offset = self._align(8) if n else len(self.buf)
         self.buf += bytes(8 * n)
+        if n:
+            self.numbers[offset] = (f'{n}d', n)
         return offset, struct.Struct(f'<{n}d')
+
+    def reader(self, *offsets: int) -> '_Layout':
+        """Reads the numbers at ``offsets`` (those of :meth:`stamp` and :meth:`doubles`) from a
+        message laid out as this template."""
+        return _Layout(bytes(self.buf), self.numbers, offsets)
 
     def sequence(self, n: int) -> tuple[int, struct.Struct]:
         """A sequence of ``n`` float64 (its count, then the numbers)."""
         self.uint32(n)
         return self.doubles(n)
+
+
+class _Layout:
+    """The numbers of a message laid out exactly as a template -- the messages the graph's own
+    nodes publish -- read in one unpack: the bytes between the numbers (the encapsulation, the
+    strings, the sequence counts, the padding) must equal the template's. Any other layout (a
+    longer frame_id, big-endian CDR, a third joint) reads as None, for the general reader."""
+
+    def __init__(self, template: bytes, numbers: Mapping[int, tuple[str, int]],
+                 wanted: Sequence[int]):
+        codes, consts, picked, pos, index = ['<'], [], [], 0, 0
+        for offset in sorted(numbers):
+            code, count = numbers[offset]
+            if offset > pos:
+                codes.append(f'{offset - pos}s')
+                consts.append(index)
+                index += 1
+            codes.append(code)
+            if offset in wanted:
+                picked.append((wanted.index(offset), range(index, index + count)))
+            index += count
+            pos = offset + struct.calcsize('<' + code)
+        if len(template) > pos:
+            codes.append(f'{len(template) - pos}s')
+            consts.append(index)
+        assert len(consts) >= 2 and len(picked) == len(wanted)  # itemgetter returns tuples
+        self.size = len(template)
+        self.unpack = struct.Struct(''.join(codes)).unpack
+        self.consts = operator.itemgetter(*consts)
+        self.const_values = self.consts(self.unpack(template))
+        self.picked = operator.itemgetter(*[i for _, indices in sorted(picked) for i in indices])
+
+    def __call__(self, data: bytes) -> tuple | None:
+        if len(data) != self.size:
+            return None
+        values = self.unpack(data)
+        if self.consts(values) != self.const_values:
+            return None
+        return self.picked(values)
 
 
 def _put_stamp(buf: bytearray, offset: int, ns: int) -> None:
@@ -214,6 +248,9 @@ def leading_stamp_ns(data: bytes) -> int:
     """The time [ns] at the start of a message serialised as CDR (the bytes a raw subscription
     receives): a rosgraph_msgs/Clock's ``clock``, or the ``header.stamp`` of any message that begins
     with a std_msgs/Header (every per-step message of the graph)."""
+    if data[:2] == b'\x00\x01' and len(data) >= 12:  # little endian, as the graph writes it
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return sec * NS + nanosec
     reader = _CdrReader(data, 'message starting with a time')
     sec = reader.int32()
     return sec * NS + reader.uint32()
@@ -266,10 +303,13 @@ def _odom_template():
     t.doubles(4)
     angular_z = t.doubles(1)
     t.doubles(36)  # twist covariance: zero
-    return t.buf, stamp, pose, linear, angular_z
+    return t.buf, stamp, pose, linear, angular_z, t.reader(stamp, pose[0], linear[0], angular_z[0])
 
 
-_ODOM, _ODOM_STAMP, _ODOM_POSE, _ODOM_V, _ODOM_OMEGA = _odom_template()
+_ODOM, _ODOM_STAMP, _ODOM_POSE, _ODOM_V, _ODOM_OMEGA, _ODOM_READ = _odom_template()
+# The newest message read and what it gave (bytes and the result are immutable): in the composed
+# loop the supervisor and the active controller read the same /odom and /reference objects.
+_last_odom: tuple = (None, None)
 
 
 def odom_bytes(ns: int, fields) -> bytes:
@@ -289,6 +329,17 @@ def decode_odom(msg) -> Measurement:
     as CDR bytes (read here without building the message: its two covariance arrays and nested
     messages are most of the cost of taking an Odometry)."""
     if isinstance(msg, bytes):
+        global _last_odom
+        last = _last_odom  # one read: a snapshot, whatever another thread does
+        if msg is last[0]:  # the message another node of the process read this step
+            return last[1]
+        numbers = _ODOM_READ(msg)
+        if numbers is not None:  # the plant's layout
+            sec, nanosec, x, y, _, qx, qy, qz, qw, v, omega = numbers
+            measurement = Measurement.from_odom_fields((sec * NS + nanosec) * 1e-9, x, y, qx, qy,
+                                                       qz, qw, v, omega)
+            _last_odom = (msg, measurement)
+            return measurement
         r = _CdrReader(msg, 'nav_msgs/Odometry')
         sec = r.int32()
         ns = sec * NS + r.uint32()
@@ -355,10 +406,13 @@ def _reference_template():
     t.uint32(1)  # accelerations
     acceleration = t.doubles(6)
     progress = t.stamp()  # time_from_start
-    return t.buf, stamp, pose, velocity, acceleration, progress
+    read = t.reader(stamp, pose[0], velocity[0], acceleration[0], progress)
+    return t.buf, stamp, pose, velocity, acceleration, progress, read
 
 
-_REFERENCE, _REF_STAMP, _REF_POSE, _REF_VEL, _REF_ACC, _REF_PROGRESS = _reference_template()
+(_REFERENCE, _REF_STAMP, _REF_POSE, _REF_VEL, _REF_ACC, _REF_PROGRESS,
+ _REF_READ) = _reference_template()
+_last_reference: tuple = (None, False, None)  # as _last_odom
 
 
 def reference_bytes(ns: int, progress_ns: int, ref: Reference) -> bytes:
@@ -378,7 +432,13 @@ def decode_reference(msg, finished: bool = False) -> Reference:
     ``progress`` is the point's ``time_from_start``. ``finished`` is not in the message (it needs
     the trajectory's duration from /reference_path); no controller or guard reads it."""
     if isinstance(msg, bytes):
-        return _reference_from_cdr(msg, finished)
+        global _last_reference
+        last = _last_reference
+        if msg is last[0] and finished == last[1]:
+            return last[2]
+        reference = _reference_from_cdr(msg, finished)
+        _last_reference = (msg, finished, reference)
+        return reference
     point = msg.points[0]
     pose, vel, acc = point.transforms[0], point.velocities[0], point.accelerations[0]
     t, r = pose.translation, pose.rotation
@@ -392,6 +452,10 @@ def _reference_cdr(data: bytes):
     """(stamp [ns], first transform's 7 numbers, first velocity's 6, first acceleration's 6,
     progress [ns]) of a /reference's first point read from its CDR bytes; an empty sequence gives
     None in its place. CodecError without a point."""
+    numbers = _REF_READ(data)
+    if numbers is not None:  # the generator's layout
+        return ((numbers[0] * NS + numbers[1]), numbers[2:9], numbers[9:15], numbers[15:21],
+                numbers[21] * NS + numbers[22])
     r = _CdrReader(data, 'trajectory_msgs/MultiDOFJointTrajectory')
     sec = r.int32()
     ns = sec * NS + r.uint32()
@@ -483,16 +547,34 @@ def _joint_state(msg) -> tuple[int, Sequence[str], Sequence[float], Sequence[flo
     return stamp_ns(msg.header.stamp), msg.name, msg.velocity, msg.effort
 
 
+def decode_wheel_angles(msg) -> tuple[int, WheelPair]:
+    """(stamp [ns], wheel angles [rad]) of one /wheel_states, given typed or as CDR bytes;
+    CodecError unless it names the two joints with two positions."""
+    if isinstance(msg, bytes):
+        js = _JointState(msg)
+        ns, names, position = js.ns, js.name, js.position
+    else:
+        ns, names, position = stamp_ns(msg.header.stamp), msg.name, msg.position
+    r, left = _wheel_order(names)
+    if len(position) != 2:
+        raise CodecError('position', f'{len(position)} positions')
+    return ns, WheelPair(position[r], position[left])
+
+
 def _joint_template(n_position: int, n_velocity: int, n_effort: int):
     t = _Template()
     stamp = t.stamp()
     t.string('')  # header.frame_id
     t.strings(WHEEL_JOINTS)
-    return t.buf, stamp, t.sequence(n_position), t.sequence(n_velocity), t.sequence(n_effort)
+    return t.buf, stamp, t.sequence(n_position), t.sequence(n_velocity), t.sequence(n_effort), t
 
 
-_WHEELS, _WHEELS_STAMP, _WHEELS_ANGLE, _WHEELS_RATE, _WHEELS_EFFORT = _joint_template(2, 2, 2)
-_COMMAND, _COMMAND_STAMP, _, _, _COMMAND_EFFORT = _joint_template(0, 0, 2)
+_WHEELS, _WHEELS_STAMP, _WHEELS_ANGLE, _WHEELS_RATE, _WHEELS_EFFORT, _t = _joint_template(2, 2, 2)
+_WHEELS_READ = _t.reader(_WHEELS_STAMP, _WHEELS_RATE[0], _WHEELS_EFFORT[0])
+_COMMAND, _COMMAND_STAMP, _, _, _COMMAND_EFFORT, _t = _joint_template(0, 0, 2)
+_COMMAND_READ = _t.reader(_COMMAND_STAMP, _COMMAND_EFFORT[0])
+del _t
+_RIGHT, _LEFT = (0, 1) if WHEEL_JOINTS[0] == RIGHT_WHEEL_JOINT else (1, 0)  # in the templates
 
 
 def wheel_states_bytes(ns: int, angles, rates, efforts) -> bytes:
@@ -517,11 +599,15 @@ def torque_command_bytes(ns: int, tau_r: float, tau_l: float) -> bytes:
 def decode_wheel_states(msg) -> tuple[WheelPair, WheelPair]:
     """(rates [rad/s], applied torques [N m]) of one /wheel_states, given typed or as CDR bytes;
     CodecError unless it names the two joints with two rates and two efforts."""
+    numbers = _WHEELS_READ(msg) if isinstance(msg, bytes) else None
+    if numbers is not None:  # the plant's layout: ns, rates, efforts
+        rate, effort = numbers[2:4], numbers[4:6]
+        return (WheelPair(rate[_RIGHT], rate[_LEFT]), WheelPair(effort[_RIGHT], effort[_LEFT]))
     _, names, rate, effort = _joint_state(msg)
-    r, l = _wheel_order(names)
+    r, left = _wheel_order(names)
     if len(rate) != 2 or len(effort) != 2:
         raise CodecError('effort', f'{len(rate)} rates and {len(effort)} efforts')
-    return WheelPair(rate[r], rate[l]), WheelPair(effort[r], effort[l])
+    return WheelPair(rate[r], rate[left]), WheelPair(effort[r], effort[left])
 
 
 def encode_torque_command(ns: int, tau_r: float, tau_l: float,
@@ -539,11 +625,16 @@ def decode_torque_command(msg) -> tuple[int, float, float]:
     """(stamp [ns], tau_r, tau_l) of a /wheel_torque_cmd, given typed or as CDR bytes. CodecError,
     with ``reason`` one of ``joints`` (not exactly the two wheel joints), ``effort`` (not two
     efforts) or ``not_finite``, for a command that must not be integrated."""
-    ns, names, _, effort = _joint_state(msg)
-    r, l = _wheel_order(names)
-    if len(effort) != 2:
-        raise CodecError('effort', f'{len(effort)} efforts')
-    tau_r, tau_l = effort[r], effort[l]
+    numbers = _COMMAND_READ(msg) if isinstance(msg, bytes) else None
+    if numbers is not None:  # a controller's layout: ns, efforts
+        ns, effort = numbers[0] * NS + numbers[1], numbers[2:4]
+        tau_r, tau_l = effort[_RIGHT], effort[_LEFT]
+    else:
+        ns, names, _, effort = _joint_state(msg)
+        r, left = _wheel_order(names)
+        if len(effort) != 2:
+            raise CodecError('effort', f'{len(effort)} efforts')
+        tau_r, tau_l = effort[r], effort[left]
     if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
         raise CodecError('not_finite', f'effort {list(effort)}')
     return ns, float(tau_r), float(tau_l)
@@ -617,21 +708,19 @@ def encode_supervisor_state(state: SupervisorState) -> bytes:
     floats written with ``repr``. Built as bytes: the supervisor publishes it every step, and the
     twenty-odd KeyValue messages are the cost of the typed path (:func:`supervisor_state_message`
     builds the same message typed; a test checks the two serialise alike)."""
-    out = _CdrWriter()
-    out.int32(state.stamp_ns // NS)
-    out.uint32(state.stamp_ns % NS)
-    out.string('')  # frame_id
-    out.uint32(1)
-    out.byte(_level(DiagnosticStatus.ERROR if state.fault is not None else DiagnosticStatus.OK))
-    out.string(SUPERVISOR_STATUS)
-    out.string(_state_message(state))
-    out.string(HARDWARE_ID)
+    level = _level(DiagnosticStatus.ERROR if state.fault is not None else DiagnosticStatus.OK)
     pairs = _state_pairs(state)
-    out.uint32(len(pairs))
+    parts = [_CDR_LE, _STAMP.pack(*divmod(state.stamp_ns, NS)), _cdr_string(''),  # frame_id
+             _ONE, bytes((level, 0, 0, 0)), _cdr_string(SUPERVISOR_STATUS),
+             _cdr_string(_state_message(state)), _cdr_string(HARDWARE_ID), _U32.pack(len(pairs))]
     for key, value in pairs:
-        out.string(key)
-        out.string(value)
-    return out.bytes()
+        parts.append(_cdr_string(key))
+        parts.append(_cdr_string(value))
+    data = b''.join(parts)
+    if pairs:  # no padding after the last field: the last string's part less its length and text
+        last = parts[-1]
+        data = data[:len(data) - (len(last) - 4 - _U32.unpack_from(last)[0])]
+    return data
 
 
 def supervisor_state_message(state: SupervisorState) -> DiagnosticArray:
@@ -744,6 +833,57 @@ def decode_handover(msg) -> tuple[int, str] | None:
             controller = dict(pairs).get('next_controller')
             return None if not controller else (ns, controller)
     return None
+
+
+# --- /graph_events ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class NodeGone:
+    """One node of a process that exited, as ``/graph_events`` reports it."""
+
+    node: str
+    process: str
+    exit_status: int      # as a shell gives it: 128 + N when ended by signal N
+    what: str             # e.g. ``exited with status 137 (killed by SIGKILL)``
+    loop: bool            # a node of the control loop (plant, generator, controller, supervisor)
+
+
+def encode_graph_events(wall_ns: int, gone: Sequence[NodeGone]) -> DiagnosticArray:
+    """/graph_events: every node whose process has exited during the run so far (the newest message
+    holds them all). header.stamp = the wall time (system clock) of the newest exit seen; one
+    DiagnosticStatus per node: name = the node, hardware_id ``wmr``, level ERROR, message = what
+    happened to its process; key/values ``event`` (``exited``), ``process``, ``exit_status``,
+    ``role`` (``loop`` or ``listener``). Published by the bring-up when a process exits, latched."""
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, wall_ns)
+    for g in gone:
+        status = DiagnosticStatus()
+        status.level = DiagnosticStatus.ERROR
+        status.name = g.node
+        status.hardware_id = HARDWARE_ID
+        status.message = g.what
+        status.values = [KeyValue(key='event', value='exited'),
+                         KeyValue(key='process', value=g.process),
+                         KeyValue(key='exit_status', value=str(g.exit_status)),
+                         KeyValue(key='role', value='loop' if g.loop else 'listener')]
+        msg.status.append(status)
+    return msg
+
+
+def decode_graph_events(msg) -> list[NodeGone]:
+    """The nodes a /graph_events message (typed or CDR bytes) reports gone; statuses without
+    ``event: exited`` are ignored."""
+    out = []
+    for _, name, message, pairs in _statuses(msg)[1]:
+        values = dict(pairs)
+        if values.get('event') != 'exited':
+            continue
+        try:
+            status = int(values.get('exit_status', ''))
+        except ValueError:
+            status = -1
+        out.append(NodeGone(name, values.get('process', name), status, message,
+                            values.get('role') == 'loop'))
+    return out
 
 
 # --- /reference_path and /reference_events ---------------------------------------------------------

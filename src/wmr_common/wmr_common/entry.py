@@ -6,11 +6,63 @@ So each executable starts here: SIGINT takes its default action (the process end
 silently, as SIGTERM already does) until the node installs its own handling in
 ``node_support.run_node``, which makes SIGINT and SIGTERM a request to stop. This module imports
 nothing of the node before that.
+
+A process started by a command that watches it (the bring-up starts each node so, the experiment
+and the benchmark start the bring-up so) has ``WMR_PARENT_PID`` set to the starter's pid: it then
+asks the kernel for SIGTERM when the starter dies (``PR_SET_PDEATHSIG``), so that a starter
+killed outright (SIGKILL, an out-of-memory kill) leaves no node stepping on by itself; the node
+stops as on any SIGTERM, its bag closed.
+
+A process started behind a start gate (``WMR_START_GATE`` names a pipe's read end: the bring-up
+starts its processes while it looks for another graph on the domain, so that their imports overlap
+that wait) waits, its modules imported, before it joins the domain (:func:`wait_at_gate`, just
+before ``rclpy.init``): one byte opens the gate, the end of the pipe without one (the run refused,
+or its starter gone) ends the process at once with status 0, having joined nothing.
 """
 from __future__ import annotations
 
+import ctypes
 import importlib
+import os
 import signal
+
+PARENT_VARIABLE = 'WMR_PARENT_PID'
+GATE_VARIABLE = 'WMR_START_GATE'
+_PR_SET_PDEATHSIG = 1
+
+
+def end_with_parent() -> None:
+    """SIGTERM to this process when the process named by ``$WMR_PARENT_PID`` ends (Linux), or at
+    once if it has ended already."""
+    parent = os.environ.get(PARENT_VARIABLE, '')
+    if not parent.isdigit():
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: no such request
+        return
+    if os.getppid() != int(parent):    # the starter ended before the request
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def wait_at_gate() -> None:
+    """Wait at the start gate named by ``$WMR_START_GATE``, if any (once: the variable is removed)."""
+    gate = os.environ.pop(GATE_VARIABLE, '')
+    if not gate.isdigit():
+        return
+    try:
+        opened = os.read(int(gate), 1)
+        os.close(int(gate))
+    except OSError:
+        opened = b''
+    if not opened:
+        os._exit(0)
+
+
+def child_environment(env: dict | None = None) -> dict:
+    """``env`` (default: this process's environment) with ``WMR_PARENT_PID`` naming this process,
+    for a child that must not outlive it (:func:`end_with_parent`)."""
+    return {**(os.environ if env is None else env), PARENT_VARIABLE: str(os.getpid())}
 
 
 def node_main(target: str):
@@ -19,6 +71,7 @@ def node_main(target: str):
 
     def main():
         signal.signal(signal.SIGINT, signal.SIG_DFL)
+        end_with_parent()
         return getattr(importlib.import_module(module_name), function)()
 
     main.__doc__ = f'{target}, started with SIGINT at its default action until the node is up.'

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, TypeVar
 
 import rclpy
 import yaml
@@ -45,6 +45,9 @@ def write_parameter_file(path: Path, sections: Mapping[str, Mapping[str, Any]]) 
     return path
 
 
+NodeT = TypeVar('NodeT', bound=Node)
+
+
 class Graph:
     """Nodes in one process: a private context, one executor, a wall-time-bounded spin."""
 
@@ -66,7 +69,7 @@ class Graph:
         self.executor = events_executor(self.context)
         self.nodes: list[Node] = []
 
-    def add(self, factory: Callable[..., Node], **kwargs) -> Node:
+    def add(self, factory: Callable[..., NodeT], **kwargs) -> NodeT:
         """Build a node with ``factory(context=..., **kwargs)`` and spin it with the others."""
         node = factory(context=self.context, **kwargs)
         self.nodes.append(node)

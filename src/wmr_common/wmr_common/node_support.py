@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 import weakref
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -24,6 +24,8 @@ from rclpy.task import Future
 
 from .params import (DOUBLE, DOUBLE_ARRAY, INTEGER, STRING_ARRAY, ConfigError, Param,
                      load_parameter_files, validate)
+from . import intra
+from .entry import wait_at_gate
 from .shared import SHARED_NAMES
 
 # Exit status of a node that refused its configuration.
@@ -40,6 +42,97 @@ STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# graph_events (the bring-up's report of the processes that exited; codec.encode_graph_events):
+# latched, and each message holds every node gone so far, so the newest one is enough.
+GRAPH_EVENTS = 'graph_events'
+GRAPH_EVENTS_QOS = LATCHED_QOS
+GRAPH_EVENTS_POLL = 0.02  # s (wall) between two looks at graph_events on a node's step path
+
+
+class GraphEvents:
+    """``node``'s view of ``graph_events``: ``callback(msg)`` for each message, from a callback
+    subscription (an idle node hears it at once) and from :meth:`poll`, which a node whose
+    executor may be behind (a queue of step messages before the event) calls on its step path: a
+    clock read a step, and a take (a hidden node of its own, never spun) at most every
+    ``GRAPH_EVENTS_POLL`` s. Nothing else per step: the topic is published only when a process
+    exits."""
+
+    def __init__(self, node: Node, callback: Callable[[Any], None]):
+        import time as _time
+        from diagnostic_msgs.msg import DiagnosticArray
+        self._time = _time.monotonic
+        self._callback = callback
+        self._type = DiagnosticArray
+        node.create_subscription(DiagnosticArray, GRAPH_EVENTS, callback, GRAPH_EVENTS_QOS)
+        self._node = Node(f'_{node.get_name()}_graph_events', namespace=node.get_namespace(),
+                          context=node.context, use_global_arguments=False, enable_rosout=False,
+                          start_parameter_services=False)
+        newest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._taken = self._node.create_subscription(
+            DiagnosticArray, node.resolve_topic_name(GRAPH_EVENTS), lambda _: None, newest)
+        self._next = 0.0
+
+    def poll(self) -> None:
+        now = self._time()
+        if now < self._next:
+            return
+        self._next = now + GRAPH_EVENTS_POLL
+        taken = self._taken.handle.take_message(self._type, False)
+        if taken is not None:
+            self._callback(taken[0])
+
+    def destroy(self) -> None:
+        self._node.destroy_node()
+
+
+def enable_bus(context) -> 'intra.Bus':
+    """Deliver the step topics between the nodes built on ``context`` from now on in the process
+    (:mod:`wmr_common.intra`), with the depth of :data:`STEP_QOS`'s history."""
+    return intra.enable(context, STEP_QOS.depth)
+
+
+def step_publisher(node: Node, msg_type, topic: str):
+    """``node``'s publisher of step topic ``topic`` (:data:`STEP_QOS`; it publishes CDR bytes):
+    DDS, and the nodes of the process too where its context has a bus (:mod:`wmr_common.intra`)."""
+    publisher = node.create_publisher(msg_type, topic, STEP_QOS)
+    bus = intra.bus_of(node.context)
+    return publisher if bus is None else intra.LocalPublisher(bus, publisher)
+
+
+def step_subscription(node: Node, msg_type, topic: str, callback: Callable[[bytes], Any],
+                      name_node: Node | None = None):
+    """``node``'s subscription to step topic ``topic`` (CDR bytes to ``callback``): DDS
+    (:data:`STEP_QOS`), or the bus where the context has one. ``name_node`` resolves the name
+    (default: ``node``)."""
+    bus = intra.bus_of(node.context)
+    if bus is None:
+        return node.create_subscription(msg_type, topic, callback, STEP_QOS, raw=True)
+    return bus.subscribe(node, msg_type, (name_node or node).resolve_topic_name(topic), callback)
+
+
+def publishers_not_heard(subscription) -> int:
+    """Publishers of ``subscription``'s topic that it does not hear: on a bus, those outside the
+    process (0 for a DDS subscription, which hears every one)."""
+    if isinstance(subscription, intra.LocalSubscription):
+        return subscription.publishers_outside()
+    return 0
+
+
+def take_waiting(subscription) -> None:
+    """Take every message waiting in ``subscription``'s reader, in order, to its callback (one
+    not in an executor); the bus delivers as it goes, so there is nothing waiting in its own."""
+    if isinstance(subscription, intra.LocalSubscription):
+        return
+    take = subscription.handle.take_message
+    while True:
+        with subscription.handle:
+            taken = take(subscription.msg_type, True)
+        if taken is None:
+            return
+        subscription.callback(taken[0])
 
 
 _EMPTY_ARRAY_TYPE = {DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY, STRING_ARRAY: Parameter.Type.STRING_ARRAY}
@@ -72,7 +165,7 @@ def declare_schema(node: Node, schema: Sequence[Param], allowed_extra: Iterable[
     Raises ConfigError.
     """
     given = given_parameters(node)
-    command_line = _COMMAND_LINES.get(node.context)
+    command_line = command_line_of(node)
     if command_line is not None:
         _check_files_applied(schema, given, node.get_name(), node.get_namespace(), *command_line)
     values = validate(schema, given, node.get_name(), allowed_extra)
@@ -95,8 +188,24 @@ def given_parameters(node: Node) -> dict[str, Any]:
     return {name: parameter.value for name, parameter in node._parameter_overrides.items()}
 
 
-# The parameter files and the names set with -p of each context that run_node initialised.
+# The parameter files and the names set with -p of each context that run_nodes initialised: by
+# node name for a node given arguments of its own (a composed process), None for the context's.
 _COMMAND_LINES: 'weakref.WeakKeyDictionary' = weakref.WeakKeyDictionary()
+
+
+def register_command_line(context, argv: Sequence[str], node_name: str | None = None) -> None:
+    """Record the ROS arguments ``argv`` of ``context`` (``node_name`` None) or of the node named
+    ``node_name`` in it (its own arguments, ``Node(cli_args=...)``), so that :func:`declare_schema`
+    checks the values rcl applied against those parameter files."""
+    _COMMAND_LINES.setdefault(context, {})[node_name] = parameter_arguments(argv)
+
+
+def command_line_of(node: Node):
+    """The (parameter files, ``-p`` names) ``node`` was started with, or None if unknown."""
+    lines = _COMMAND_LINES.get(node.context)
+    if not lines:
+        return None
+    return lines.get(node.get_name(), lines.get(None))
 
 
 def parameter_arguments(argv: Sequence[str]) -> tuple[list[str], set[str]]:
@@ -179,14 +288,21 @@ class StopRequest:
 
     def __init__(self):
         self.signal: int | None = None
+        self._callbacks: list[Callable[[], None]] = []
 
     def install(self) -> 'StopRequest':
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
         return self
 
+    def on_request(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` when the stop is requested (in the main thread, from the handler)."""
+        self._callbacks.append(callback)
+
     def _on_signal(self, signum, _frame) -> None:
         self.signal = signum
+        for callback in self._callbacks:
+            callback()
 
     def __bool__(self) -> bool:
         return self.signal is not None
@@ -215,12 +331,22 @@ def spin(executor, context, stop: StopRequest | None = None) -> None:
     SingleThreadedExecutor rebuilds its wait set in Python before every callback (docs/results.md,
     "Performance"). A stop request is seen within :data:`SPIN_SLICE`.
     """
-    # A future that never completes: each call dispatches every callback that becomes ready within
-    # the slice, where spin_once would return to Python after each one (about 5 us of CPU per
-    # message fewer; docs/results.md, "Performance").
-    idle = Future()
+    # A future that completes at the stop request or the context's shutdown: each call dispatches
+    # every callback that becomes ready, where spin_once would return to Python after each one
+    # (about 5 us of CPU per message fewer; docs/results.md, "Performance"). The EventsExecutor
+    # returns at its timeout only when no event is waiting: several nodes of one process that
+    # answer each other (the composed loop) always have one, so the future must end the spin.
+    done = Future()
+
+    def finish():
+        if not done.done():
+            done.set_result(True)
+
+    if stop is not None:
+        stop.on_request(finish)
+    context.on_shutdown(finish)
     while context.ok() and not stop:
-        executor.spin_until_future_complete(idle, timeout_sec=SPIN_SLICE)
+        executor.spin_until_future_complete(done, timeout_sec=SPIN_SLICE)
 
 
 def resolve_topic_names(node: Node, names: Sequence[str], parameter: str) -> frozenset[str] | None:
@@ -278,45 +404,81 @@ def asks_for_help(args: Sequence[str] | None) -> bool:
     return any(a in HELP_FLAGS for a in args)
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             after_spin: Callable[[Node], int] | None = None,
+NodeT = TypeVar('NodeT', bound=Node)
+
+
+def run_node(factory: Callable[[], NodeT], args: Sequence[str] | None = None,
+             after_spin: Callable[[NodeT], int] | None = None,
              usage: str | Callable[[], str] | None = None, exit_process: bool = True) -> int:
-    """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up.
+    """Initialise rclpy, build the node with ``factory``, spin it until shutdown, clean up: one
+    node of its own process (:func:`run_nodes` with one member)."""
+    def setup(_context, members, _stop):
+        members.append(Member(factory(), after_spin))
+    return run_nodes(setup, args, usage, exit_process)
+
+
+class Member:
+    """A node of a process run by :func:`run_nodes`, and what runs at its stop: ``after_spin(node)``
+    with the context still up (its exit status; the recorder closes its bag there)."""
+
+    def __init__(self, node: Node, after_spin: Callable[[Any], int] | None = None):
+        self.node, self.after_spin = node, after_spin
+
+
+def run_nodes(setup: Callable[[Any, list, 'StopRequest'], None], args: Sequence[str] | None = None,
+              usage: str | Callable[[], str] | None = None, exit_process: bool = True,
+              before_spin: Callable[[list], None] | None = None) -> int:
+    """Initialise rclpy, build the process's nodes, spin them on one executor in this thread until
+    shutdown, clean up.
+
+    ``setup(context, members, stop)`` builds the nodes in order, appending a :class:`Member` for
+    each as soon as it exists (so that a later node's failure still destroys the earlier ones); it
+    may wait on the graph before building one (a composed loop starts its supervisor once its
+    listeners are there), and then ends its wait when ``stop`` is requested. ``before_spin(members)``
+    runs after the last node exists and before the executor does (real-time settings of the loop
+    thread). Then one EventsExecutor spins every node.
 
     With ``-h`` or ``--help`` on the command line, prints ``usage`` (:func:`node_usage`) and returns
-    0 without starting anything. A :class:`ConfigError` raised by ``factory`` is printed as one line
-    and gives status 2. SIGINT and SIGTERM end the spin (:class:`StopRequest`) and give status 0 (or
-    what ``after_spin`` returns); ``after_spin`` runs with the context still up.
+    0 without starting anything. A :class:`ConfigError` raised while building is printed as one
+    line and gives status 2. SIGINT and SIGTERM end the spin (:class:`StopRequest`); then each
+    member's ``after_spin`` runs, in order (the first non-zero status is the process's), and, with
+    ``$WMR_REPORT_DIR`` set, each node's :func:`node_report` is written to
+    ``$WMR_REPORT_DIR/<node>.json`` (what the bring-up puts in run.json).
 
-    With ``exit_process`` (a node's executable), the process ends as soon as the node, its executor
-    and the context are shut down: stdout and stderr are flushed and ``os._exit`` skips the
-    interpreter's finalisation, which tears down every imported module and took about a second of
-    wall time per node on the loaded 2-core machine (so that a graph's nodes did not stop within
-    their stop timeout). Nothing is lost by it: every file a node writes (the recorder's bag) is
-    closed in ``after_spin`` or ``destroy_node``, before this point. A teardown of the executor,
-    the node or the context (not ``after_spin``) still running :data:`SLOW_CLEANUP` s later prints
-    the stack of each thread to stderr (``faulthandler``), so that a shutdown that hangs names
-    where.
+    With ``exit_process`` (a node's executable), the process ends as soon as the nodes, the
+    executor and the context are shut down: stdout and stderr are flushed and ``os._exit`` skips
+    the interpreter's finalisation, which tears down every imported module and took about a second
+    of wall time per node on the loaded 2-core machine. Nothing is lost by it: every file a node
+    writes (the recorder's bag) is closed in ``after_spin`` or ``destroy_node``, before this point.
+    A teardown of the executor, a node or the context (not ``after_spin``) still running
+    :data:`SLOW_CLEANUP` s later prints the stack of each thread to stderr (``faulthandler``), so
+    that a shutdown that hangs names where.
     """
     if usage is not None and asks_for_help(args if args is None else args[1:]):
         print(usage() if callable(usage) else usage)
         return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    wait_at_gate()  # started behind the bring-up's start gate: wait, imported, until it opens
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)  # type: ignore[arg-type]  # read, not changed
     stop = StopRequest().install()
     context = rclpy.get_default_context()
-    _COMMAND_LINES[context] = parameter_arguments(args if args is not None else sys.argv)
-    node = None
+    register_command_line(context, args if args is not None else sys.argv)
+    members: list[Member] = []
     status = 0
-    executor = events_executor()
+    executor = None
     try:
-        node = factory()
-        executor.add_node(node)
+        setup(context, members, stop)
+        if before_spin is not None:
+            before_spin(members)
+        executor = events_executor()
+        for member in members:
+            executor.add_node(member.node)
+        intra.attach(context, executor)
         spin(executor, context, stop)
     except ConfigError as exc:
         print(f'[{exc.node or _program()}] error: {exc}', file=sys.stderr)
         status = EXIT_CONFIG
     except ExternalShutdownException:
-        pass  # the node shut its context down itself (the monitor's verdict, a failed start-up)
+        pass  # a node shut its context down itself (the monitor's verdict, a failed start-up)
     except (RCLError, RuntimeError):
         # rclpy fails a take or a wait on a context that is being shut down: once a stop was
         # requested or the context is down, that is the end, not a failure.
@@ -327,13 +489,21 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         watch(True)
         # The executor's guard conditions go before the context does (left to the garbage
         # collector, their destruction can fail after the shutdown and print a traceback).
-        executor.shutdown(timeout_sec=0.0)
-        if node is not None:
-            if after_spin is not None and status == 0:
+        # Nothing spins any more, so shutdown takes the spin lock at once and unregisters every
+        # callback the EventsExecutor set on the nodes' entities before destroy_node destroys them
+        # (the order rclpy#255/#260 ask for); if it could not, say so.
+        if executor is not None and not executor.shutdown(timeout_sec=0.0):
+            print(f'[{_program()}] warning: the executor did not stop at once; its callbacks are '
+                  'still registered on the entities destroy_node destroys', file=sys.stderr)
+        for member in members:
+            if member.after_spin is not None and status != EXIT_CONFIG:
                 watch(False)  # the node's own work (the recorder closing its bag) may take time
-                status = after_spin(node)
+                result = member.after_spin(member.node)
+                status = status or result
                 watch(True)
-            node.destroy_node()
+        _write_reports(member.node for member in members)
+        for member in reversed(members):
+            member.node.destroy_node()
         rclpy.try_shutdown()
         context.destroy()
         watch(False)
@@ -344,11 +514,51 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     return status
 
 
+REPORT_DIR = 'WMR_REPORT_DIR'
+
+
+def fifo_permitted(priority: int) -> bool:
+    """Whether a program may run under SCHED_FIFO ``priority`` here (``chrt``)."""
+    import subprocess
+    try:
+        return subprocess.run(['chrt', '-f', str(priority), 'true'],
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
+def node_report(node: Node) -> dict:
+    """What a node says of its run at its stop: ``node.report()`` if it has one, else nothing."""
+    report = getattr(node, 'report', None)
+    return dict(report()) if callable(report) else {}
+
+
+def _write_reports(nodes: Iterable[Node]) -> None:
+    """Each node's :func:`node_report` as ``$WMR_REPORT_DIR/<node>.json`` (if the variable is set:
+    the bring-up sets it for every process it starts)."""
+    import json
+    directory = os.environ.get(REPORT_DIR)
+    if not directory:
+        return
+    for node in nodes:
+        try:
+            report = node_report(node)
+            report['node'] = node.get_fully_qualified_name()
+            path = os.path.join(directory, f'{node.get_name()}.json')
+            with open(path + '.tmp', 'w', encoding='utf-8') as f:
+                json.dump(report, f, indent=1)
+            os.replace(path + '.tmp', path)
+        except (OSError, TypeError, ValueError) as exc:
+            print(f'[{node.get_name()}] could not write its report to {directory}: {exc}',
+                  file=sys.stderr)
+
+
 def _teardown_watch(on: bool) -> None:
     """Arm (``on``) or disarm the dump of every thread's stack that a teardown step of
     :func:`run_node` still running :data:`SLOW_CLEANUP` s later prints to stderr."""
     if on:
-        faulthandler.dump_traceback_later(SLOW_CLEANUP, exit=False, file=sys.__stderr__)
+        faulthandler.dump_traceback_later(SLOW_CLEANUP, exit=False,
+                                          file=sys.__stderr__)  # type: ignore[arg-type]  # a node's process has one
     else:
         faulthandler.cancel_dump_traceback_later()
 

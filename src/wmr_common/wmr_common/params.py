@@ -182,7 +182,10 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
 
 
 def nested(flat: Mapping[str, Any]) -> dict:
-    """{'friction.enabled': True} -> {'friction': {'enabled': True}} (a parameter file's shape; the inverse of how :func:`read_parameter_file` flattens a section)."""
+    """{'friction.enabled': True} -> {'friction': {'enabled': True}}.
+
+    A parameter file's shape; the inverse of how :func:`read_parameter_file` flattens a section.
+    """
     tree: dict = {}
     for name, value in flat.items():
         *parents, leaf = name.split('.')
@@ -216,19 +219,36 @@ def section_matches(section: str, node_name: str, namespace: str = '/') -> bool:
     return _tokens_match([t for t in section.split('/') if t], fqn)
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML parser's error in one line: what is wrong and where ("expected ',' or ']', but got
+    '<stream end>' at line 2, column 1")."""
+    problem = getattr(exc, 'problem', None) or str(exc).strip().splitlines()[0]
+    mark = getattr(exc, 'problem_mark', None)
+    return f'{problem} at line {mark.line + 1}, column {mark.column + 1}' if mark else problem
+
+
+def file_error(path: str, reason: str) -> ConfigError:
+    """A ConfigError for the parameter file ``path`` as a whole, its message naming the file."""
+    error = ConfigError(str(path), reason)
+    error.args = (f'parameter file {path}: {reason}',)
+    return error
+
+
 def read_parameter_file(path: str) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 parameter file: ``{section: {dotted name: value}}`` (sections as written)."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream)
     except OSError as exc:
-        raise ConfigError(str(path), f'cannot read parameter file: {exc.strerror}') from None
+        raise file_error(path, f'cannot read it ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise file_error(path, f'not a text file (byte {exc.start} is not UTF-8)') from None
     except yaml.YAMLError as exc:
-        raise ConfigError(str(path), f'not valid YAML: {exc}') from None
+        raise file_error(path, f'not valid YAML ({yaml_problem(exc)})') from None
     if document is None:
         return {}
     if not isinstance(document, Mapping):
-        raise ConfigError(str(path), 'a parameter file must map node names to sections')
+        raise file_error(path, 'a parameter file must map node names to sections')
     sections = {}
     for section, body in document.items():
         if not isinstance(body, Mapping) or set(body) != {'ros__parameters'}:

@@ -14,8 +14,11 @@ The offline runner and the nodes of the graph call these functions, so a rule ha
   supervisor sets the generator's ``corner_rate`` parameter with it); :data:`KNOWN_RESETS`, every
   reset an edge may name;
 * :func:`reference_finished` -- when the reference has reached the end of the trajectory;
-* :func:`run_complete` and :func:`run_failed` -- when a run is complete, and when it can no longer
-  be (the monitor's verdict, the offline runner's stop, the metrics' completion).
+* :func:`goal_reached` -- when the robot has reached the goal (the reference finished, P_c within
+  the tolerance), whatever its speed; :func:`at_rest` -- when it is at rest;
+* :func:`run_complete` and :func:`run_failed` -- when a run is complete (at rest at the goal),
+  and when it can no longer be (the monitor's verdict, the offline runner's stop, the metrics'
+  completion).
 
 Times are integer nanoseconds where they accumulate (so that they are exact) and float seconds
 where the cores compare them.
@@ -127,11 +130,28 @@ def reference_finished(progress, duration: float):
     return progress >= duration - END_TOLERANCE
 
 
-def run_complete(progress, duration: float, distance, goal_tolerance: float):
-    """A run is complete at the first step at which the reference has finished and P_c is within
-    ``goal_tolerance`` [m] of the goal (``distance`` [m]). Works on floats or elementwise on numpy
-    arrays of progress and distance (one per step)."""
+def goal_reached(progress, duration: float, distance, goal_tolerance: float):
+    """The reference has finished and P_c is within ``goal_tolerance`` [m] of the goal
+    (``distance`` [m]): the robot has *reached* the goal, whatever its speed (the paper's "time to
+    reach the goal"). Works on floats or elementwise on numpy arrays (one value per step)."""
     return reference_finished(progress, duration) & (distance <= goal_tolerance)
+
+
+def at_rest(v, omega, rest_speed: float, rest_rate: float):
+    """The robot is at rest: its forward speed |v| [m/s] below ``rest_speed`` and its turning rate
+    |omega| [rad/s] below ``rest_rate``. Works on floats or elementwise on numpy arrays."""
+    return (abs(v) < rest_speed) & (abs(omega) < rest_rate)
+
+
+def run_complete(progress, duration: float, distance, v, omega, *, goal_tolerance: float,
+                 rest_speed: float, rest_rate: float):
+    """A run is complete at the first step at which the robot is *at rest at the goal*: it has
+    reached the goal (:func:`goal_reached`: the reference has finished, P_c within
+    ``goal_tolerance`` [m]) and is at rest (:func:`at_rest`: |v| < ``rest_speed`` [m/s], |omega|
+    < ``rest_rate`` [rad/s]) at that step. ``v`` and ``omega`` are the step's /odom twist. Works
+    on floats or elementwise on numpy arrays of progress, distance, v and omega (one per step)."""
+    return (goal_reached(progress, duration, distance, goal_tolerance)
+            & at_rest(v, omega, rest_speed, rest_rate))
 
 
 def run_failed(stamp: float, duration: float, held_total: float, current_hold: float,
@@ -157,7 +177,7 @@ class ReferenceProgress:
     its target (r, or 1 when ``corner_rate`` is None) linearly, by ``rate_change`` per second, and
     the progress integrates it (each step's share rounded to the nanosecond). ``rate_dot`` is the
     rate's slope over the coming step. At rate 1 with no ramp the progress advances by exactly the
-    elapsed time, as it always did. ``lost_ns`` is the time the reference has lost on the clock,
+    elapsed time. ``lost_ns`` is the time the reference has lost on the clock,
     held or slowed (elapsed time minus progress): without rate resets it equals ``held_ns``; the
     scenario monitor measures the same (simulated time minus progress) for the settle deadline.
     """

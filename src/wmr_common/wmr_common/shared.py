@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 from .params import DOUBLE, Param
 
@@ -42,10 +42,15 @@ TIMING = (
 )
 
 SCENARIO = (
-    Param('scenario.goal_tolerance', DOUBLE, 0.02, 'a run is complete when the reference has '
+    Param('scenario.goal_tolerance', DOUBLE, 0.02, 'the goal is reached when the reference has '
           'reached its end and P_c is within this distance of the goal', 'm', low=0.0, low_open=True),
+    Param('scenario.rest_speed', DOUBLE, 0.01, 'a run is complete when, the goal reached, the '
+          'robot is at rest: its forward speed |v| below this', 'm/s', low=0.0, low_open=True),
+    Param('scenario.rest_rate', DOUBLE, 0.05, '... and its turning rate |omega| below this', 'rad/s',
+          low=0.0, low_open=True),
     Param('scenario.settle_time', DOUBLE, 20.0, 'simulated time allowed after the reference ends '
-          'for P_c to reach the goal; later the run has failed', 's', low=0.0, low_open=True),
+          'for the robot to come to rest at the goal; later the run has failed', 's', low=0.0,
+          low_open=True),
     Param('scenario.corner_window', DOUBLE, 1.5, 'corner overshoot is measured over the samples of '
           'P_c whose closest point of the path lies within this distance of a corner, along the '
           'path', 'm', low=0.0, low_open=True),
@@ -59,7 +64,7 @@ class _Section:
     """A dataclass holding one section of the shared parameters, ``_SCHEMA``: its fields are the
     parameters' names without the section prefix (``robot.d`` -> ``d``)."""
 
-    _SCHEMA = ()
+    _SCHEMA: ClassVar[tuple[Param, ...]] = ()
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]):
@@ -106,6 +111,8 @@ class ScenarioParams(_Section):
     _SCHEMA = SCENARIO
 
     goal_tolerance: float = 0.02
+    rest_speed: float = 0.01
+    rest_rate: float = 0.05
     settle_time: float = 20.0
     corner_window: float = 1.5
 

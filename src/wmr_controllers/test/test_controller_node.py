@@ -26,12 +26,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import ConfigError, load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
-from wmr_controllers.controllers import controller_values, make_controller
+from wmr_controllers.registry import controller_values, make_controller
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
-from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import (hand_over_msg, inputs, ns_of, odom_msg, reference_msg,  # noqa: E402
+from wmr_common.graph import Graph
+from messages import (hand_over_msg, inputs, ns_of, odom_msg, reference_msg,
                       seconds, stamp_of, wheels_msg)
 
 CONFIG = ROOT / 'config'
@@ -216,6 +216,38 @@ def test_at_a_switch_a_lagging_incoming_controller_answers_nothing_of_the_outgoi
     assert graph.spin_until(lambda: fake.stamps() == [k + PERIOD_NS])
     graph.spin_for(0.2)
     assert fake.stamps() == [k + PERIOD_NS]
+
+
+def test_without_new_supervisor_states_the_node_stops_commanding(graph):
+    """supervisor_timeout 30 ms: with the newest /supervisor/state taken at step 0, the node
+    commands steps 0-30 (within 30 ms of step 0) and none after; a new state brings the commands
+    back at the next step."""
+    controller, fake = setup_controller(
+        graph, parameter_overrides=[Parameter('supervisor_timeout', value=0.03)])
+    states = fake.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+    assert graph.spin_until(lambda: states.get_subscription_count() >= 1)
+
+    def state(ns):
+        msg = DiagnosticArray()
+        msg.header.stamp = stamp_of(ns)
+        return msg
+    set_enabled(graph, fake, True)
+    states.publish(state(0))
+    graph.spin_for(0.2)
+    steps = [k * PERIOD_NS for k in range(36)]
+    for k, ns in enumerate(steps):
+        publish_step(graph, fake, ns)
+        if k <= 30:
+            assert graph.spin_until(lambda: ns in fake.stamps()), k
+    graph.spin_for(0.3)
+    assert fake.stamps() == steps[:31]
+    assert controller.halted_steps == 5
+    states.publish(state(steps[-1]))
+    graph.spin_for(0.2)
+    later = 36 * PERIOD_NS
+    publish_step(graph, fake, later)
+    assert graph.spin_until(lambda: later in fake.stamps())
+    assert fake.stamps() == steps[:31] + [later]
 
 
 CASES = [  # (odom, wheel rates and torques applied over the last period, reference)

@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 from wmr_common.conventions import Measurement, Reference, wrap_angle
 from wmr_common.shared import Limits, RobotParams
 from wmr_common.params import ConfigError
-from wmr_controllers.controllers import (HeadingController, PositionController, controller_class,
-                                         controller_values, make_controller, register)
+from wmr_controllers.controllers import HeadingController, PositionController
+from wmr_controllers.registry import controller_class, controller_values, make_controller, register
 from wmr_dynamics_sim.model import NO_FRICTION, Integrator, Model, kinematic_matrix, odom_fields
 
 PAPER = RobotParams()
@@ -148,7 +148,7 @@ def circle_reference(radius, speed):
 
 # --- strategies ------------------------------------------------------------------------------------
 
-finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
+finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 robots = st.builds(RobotParams, d=finite(0.005, 0.2), b=finite(0.05, 0.3), r=finite(0.02, 0.1),
                    mass=finite(1.0, 20.0), inertia=finite(0.005, 0.5),
                    wheel_mass=finite(0.0, 1.0), wheel_inertia=finite(0.0, 1e-3),
@@ -480,7 +480,7 @@ def test_the_registry_builds_each_kind_from_its_validated_values():
         assert type(ctrl) is cls
         assert (ctrl.kp, ctrl.kd, ctrl.period, ctrl.robot.d) == ((1.0, 2.0), (3.0, 4.0), 0.005, 0.02)
         assert ctrl.compensation  # the schema's default
-    with pytest.raises(ConfigError, match="'kind'.*must be one of position, heading"):
+    with pytest.raises(ConfigError, match="'kind'.*must be one of heading, (\\w+, )*position"):
         controller_values({'kind': 'pid'})
     with pytest.raises(ConfigError, match="'kind'.*required"):
         controller_values({'kp': [1.0, 1.0]})

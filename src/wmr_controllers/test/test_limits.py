@@ -27,7 +27,7 @@ PAPER = RobotParams()
 PLANT_FRICTION = Friction(True, 0.01, 0.0005, 0.5)     # config/plant.yaml
 TOL = 1e-9
 
-finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
+finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 limits = st.builds(Limits, max_speed=finite(0.05, 5.0), max_lateral_accel=finite(0.05, 10.0),
                    max_angular_accel=finite(0.05, 10.0))
 periods = finite(1e-4, 0.1)

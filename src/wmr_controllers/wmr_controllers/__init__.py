@@ -1,1 +1,2 @@
-"""Input-output linearizing trajectory-tracking controllers (eqs. 6-11), limits and Lyapunov functions, one node per controller."""
+"""Input-output linearizing trajectory-tracking controllers (eqs. 6-11), limits and Lyapunov functions,
+one node per controller."""

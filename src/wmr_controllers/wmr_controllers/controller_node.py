@@ -1,5 +1,6 @@
-"""The controller node: runs one registered controller kind (``wmr_controllers.controllers``)
-behind ``odom`` + ``reference`` -> ``wheel_torque_cmd``.
+"""The controller node: runs one controller kind (any of ``wmr_controllers.registry``: the entry
+points of group ``wmr_controllers.kinds``, from whichever package publishes them) behind
+``odom`` + ``reference`` -> ``wheel_torque_cmd``.
 
 ``ros2 run wmr_controllers controller --ros-args -r __node:=<name> --params-file ...`` runs the
 kind its ``kind`` parameter names (the section ``<name>:`` of config/controllers.yaml);
@@ -40,7 +41,18 @@ it and not yet answered by it, the node answers it in the service callback.
 That is what gives step 0 its command when the supervisor enables the initial controller after the
 plant has published the first step. No other controller can have answered a step handed to this
 one: each hand-over names one controller, so the node does not listen to ``wheel_torque_cmd``,
-nor to the per-step ``supervisor/state`` (four deliveries a step fewer).
+nor does it take the per-step ``supervisor/state`` in a callback.
+
+Fail-safe: the node commands no step more than ``supervisor_timeout`` (simulated time) after the
+step at which it last received a new ``supervisor/state`` -- a supervisor stuck or gone stops the
+commands, and the plant then applies zero torque after its ``command_timeout``. A supervisor that
+lags behind the plant (real time) but still publishes does not: what counts is that states keep
+coming, not their stamps. In lockstep each step follows its predecessor's state, so it never
+fires. The state is read on the step's path
+only: a depth-1 reader on a hidden node (``_<name>_supervision``) that no executor spins, taken
+once for each command the node is about to publish (one take, no wake-up); composed, the loop's
+bus hands each state over (wmr_common.intra). Once the bring-up's
+latched ``graph_events`` reports the supervisor gone, the node stops commanding at once.
 """
 from __future__ import annotations
 
@@ -50,25 +62,33 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (CodecError, decode_handover, decode_odom, decode_path,
+from wmr_common.codec import (CodecError, decode_graph_events, decode_handover, decode_odom,
+                              decode_path,
                               decode_reference, decode_wheel_states, leading_stamp_ns,
                               torque_command_bytes)
-from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
-                                     node_usage, run_node)
+from wmr_common.intra import bus_of
+from wmr_common.node_support import (LATCHED_QOS, declare_schema, given_parameters, node_usage,
+                                     run_node, step_publisher, step_subscription, take_waiting)
 from wmr_common.params import ConfigError
 from wmr_common.shared import SHARED
 
-from .controllers import controller_schema, controller_values, kinds, make_controller
+from .registry import (controller_schema, controller_values, kind_parameter, kinds,
+                       make_controller)
 
 _NO_STAMP = -1
 DRAIN_PERIOD = 0.01  # s (wall) between two takes of a disabled controller's inputs (at 50 ms,
 # its burst of observer updates held up the real-time loop at every take)
 _HANDOVERS_KEPT = 64  # recent supervisor/handover stamps (and whether they name this node)
 _REFERENCES_KEPT = 8  # recent references (the newest may be a step ahead of the newest odom)
+# The newest supervisor state only, taken when a command is about to go out.
+_NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 
 class ControllerNode(Node):
@@ -79,7 +99,7 @@ class ControllerNode(Node):
     node_name : default ``<kind>_controller`` for a named kind, else ``controller``; a
         ``__node`` remapping overrides it.
     kind : the kind a named executable runs (the ``kind`` parameter, if given, must equal it);
-        None: the ``kind`` parameter chooses any registered kind.
+        None: the ``kind`` parameter chooses any kind there is (``registry.kinds``).
     **kwargs : passed to :class:`rclpy.node.Node` (context, parameter_overrides, ...).
 
     Raises
@@ -101,7 +121,7 @@ class ControllerNode(Node):
         # node does not wait for /wheel_states.
         self._needs_wheels = self.core.needs_wheel_states
         # A path follower (``needs_path``) gets /reference_path (latched) before its first command.
-        self._needs_path = bool(getattr(self.core, 'needs_path', False))
+        self._needs_path = self.core.needs_path
         self._has_path = False
         self.enabled = False
         self.commands_published = 0
@@ -115,7 +135,7 @@ class ControllerNode(Node):
         self._observed_ns = _NO_STAMP  # newest /wheel_states fed to the observer
         self._answered_ns = _NO_STAMP  # newest stamp this node has answered
         self._handovers: dict[int, bool] = {}  # stamp -> whether that hand-over names this node
-        self._publisher = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
+        self._publisher = step_publisher(self, JointState, 'wheel_torque_cmd')
         # The per-step inputs live on a node of their own (hidden: its name starts with '_'), which
         # is in the executor only while this node is enabled: a disabled controller is not woken
         # three times a step, it takes what has arrived every DRAIN_PERIOD (and at enable(true)).
@@ -125,8 +145,7 @@ class ControllerNode(Node):
                             context=self.context, use_global_arguments=False, enable_rosout=False,
                             start_parameter_services=False)
         self._input_subscriptions = [
-            self._inputs.create_subscription(msg_type, self.resolve_topic_name(topic), callback,
-                                             STEP_QOS, raw=True)
+            step_subscription(self._inputs, msg_type, topic, callback, name_node=self)
             for msg_type, topic, callback in (
                 (JointState, 'wheel_states', self._on_wheel_states),
                 (Odometry, 'odom', self._on_odom),
@@ -138,6 +157,27 @@ class ControllerNode(Node):
         if self._needs_path:
             self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
         self.create_service(SetBool, '~/enable', self._on_enable)
+        # Fail-safe: the supervisor's newest state, taken on the step's path (never spun).
+        self._supervisor_timeout_ns = round(values['supervisor_timeout'] * 1e9)
+        self._supervised_ns = -1      # newest supervisor state taken
+        self._fresh_at_ns = 0         # the step answered when a new one was last taken
+        self._supervisor_gone: str | None = None
+        self.halted_steps = 0         # steps not commanded for want of supervision
+        self._supervision = Node(f'_{name}_supervision', namespace=self.get_namespace(),
+                                 context=self.context, use_global_arguments=False,
+                                 enable_rosout=False, start_parameter_services=False)
+        self._newest_state: bytes | None = None   # composed: the bus hands each state here
+        self._state_on_bus = bus_of(self.context) is not None
+        if not self._state_on_bus:
+            self._supervisor_state = self._supervision.create_subscription(
+                DiagnosticArray, self.resolve_topic_name('supervisor/state'), lambda _: None,
+                _NEWEST_QOS, raw=True)
+        else:
+            self._supervisor_state = step_subscription(
+                self._supervision, DiagnosticArray, 'supervisor/state', self._keep_state,
+                name_node=self)
+        self.create_subscription(DiagnosticArray, 'graph_events', self._on_graph_events,
+                                 LATCHED_QOS)
         self.get_logger().info(f'{chosen} controller ready, disabled ({self.core.describe()})')
 
     # --- callbacks -------------------------------------------------------------------------------
@@ -191,6 +231,47 @@ class ControllerNode(Node):
             del self._handovers[min(self._handovers)]
         self._answer()
 
+    def _on_graph_events(self, msg: DiagnosticArray) -> None:
+        for gone in decode_graph_events(msg):
+            if gone.node == 'supervisor' and self._supervisor_gone is None:
+                self._supervisor_gone = gone.what
+                self.get_logger().warn(f'graph_events: supervisor gone ({gone.what}): no further '
+                                       'commands')
+            elif gone.node == 'plant':
+                self.get_logger().warn(f'graph_events: plant gone ({gone.what})',
+                                       once=True)
+
+    def _keep_state(self, data: bytes) -> None:
+        self._newest_state = data
+
+    def _take_state(self) -> bytes | None:
+        """The supervisor state received since the last take, if any (the newest)."""
+        if self._state_on_bus:
+            data, self._newest_state = self._newest_state, None
+            return data
+        taken = self._supervisor_state.handle.take_message(DiagnosticArray, True)
+        return None if taken is None else taken[0]
+
+    def _supervised(self, ns: int) -> bool:
+        """Whether step ``ns`` is within ``supervisor_timeout`` of the newest supervisor state
+        (taken now: one take of a depth-1 reader)."""
+        if self._supervisor_gone is not None:
+            return False
+        data = self._take_state()
+        if data is not None:
+            stamp = leading_stamp_ns(data)
+            if stamp > self._supervised_ns:
+                self._supervised_ns, self._fresh_at_ns = stamp, ns
+        if ns - self._fresh_at_ns <= self._supervisor_timeout_ns:
+            return True
+        if self.halted_steps == 0:
+            self.get_logger().error(
+                f'no new supervisor/state for {(ns - self._fresh_at_ns) * 1e-9:.3f} s of simulated '
+                f'time (the newest, t = {self._supervised_ns * 1e-9:.3f} s, came at step t = '
+                f'{self._fresh_at_ns * 1e-9:.3f} s; supervisor_timeout '
+                f'{self._supervisor_timeout_ns * 1e-9:g} s): no command from t = {ns * 1e-9:.3f} s')
+        return False
+
     def _handed(self, ns: int) -> bool:
         """Whether step ``ns`` is handed to this node: step 0 always; a later one when the newest
         hand-over seen from before it names this node."""
@@ -207,6 +288,7 @@ class ControllerNode(Node):
             return response
         self.enabled = request.data
         response.message = state
+        assert self.executor is not None  # a service call comes from the executor spinning this node
         if self.enabled:
             self._take_inputs()  # the observer current, the newest step in
             self.executor.add_node(self._inputs)  # from now on each message as it comes
@@ -223,11 +305,7 @@ class ControllerNode(Node):
         """Take every input that has arrived, in order (the observer sees every /wheel_states,
         the newest /odom and /reference are kept)."""
         for subscription in self._input_subscriptions:
-            while True:
-                taken = subscription.handle.take_message(subscription.msg_type, True)
-                if taken is None:
-                    break
-                subscription.callback(taken[0])
+            take_waiting(subscription)
 
     # --- the step --------------------------------------------------------------------------------
     def _answer(self) -> None:
@@ -238,6 +316,10 @@ class ControllerNode(Node):
         if (not self.enabled or reference is None or ns <= self._answered_ns
                 or (self._needs_wheels and ns != self._observed_ns)
                 or (self._needs_path and not self._has_path) or not self._handed(ns)):
+            return
+        if not self._supervised(ns):
+            self._answered_ns = ns
+            self.halted_steps += 1
             return
         tau_r, tau_l = self.core.torques(decode_odom(self._odom), decode_reference(reference))
         self._answered_ns = ns
@@ -253,6 +335,7 @@ class ControllerNode(Node):
             except Exception:  # noqa: BLE001 - an executor already shut down holds no node
                 pass
         self._inputs.destroy_node()
+        self._supervision.destroy_node()
         super().destroy_node()
         self.get_logger().info(f'{self.commands_published} torque commands published')
 
@@ -267,19 +350,24 @@ def main_for(kind: str | None, args=None) -> int:
 
 def _usage(executable: str, kind: str | None) -> str:
     shown = (kind,) if kind else kinds()
-    notes = ('The node runs the controller kind its `kind` parameter names (registered kinds: '
+    notes = ('The node runs the controller kind its `kind` parameter names (the kinds found: '
              f"{', '.join(kinds())}); its section is /**/<node>: of config/controllers.yaml, so "
              'the node name chooses it: -r __node:=NAME (scripts/run_controller.sh NAME).')
-    schema = tuple(p for k in shown for p in controller_schema(k)[1:])
-    names = {}
-    for p in schema:
-        names.setdefault(p.name, p)
+    names: dict = {}
+    for k in shown:
+        try:
+            schema = controller_schema(k)[1:]
+        except ConfigError as exc:  # a plugin that does not import: named, its parameters not
+            notes += f' Kind {k!r}: {exc.reason}.'
+            continue
+        for p in schema:
+            names.setdefault(p.name, p)
     return node_usage('wmr_controllers', executable, __doc__,
-                      (controller_schema(shown[0])[0],) + tuple(names.values()), notes)
+                      (kind_parameter(shown[0]),) + tuple(names.values()), notes)
 
 
 def main(args=None) -> int:
-    """``controller``: any registered kind, chosen by the ``kind`` parameter."""
+    """``controller``: any kind (``registry.kinds``), chosen by the ``kind`` parameter."""
     return main_for(None, args)
 
 

@@ -38,11 +38,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, Param, validate
-from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams
-from wmr_dynamics_sim.model import (body_jacobian, body_to_wheel, coriolis, kinematic_matrix,
-                                    mass_matrix, wheel_to_body)
+from wmr_common.model import (body_jacobian, body_to_wheel, coriolis, kinematic_matrix,
+                              mass_matrix, wheel_to_body)
+from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, Param
+from wmr_common.shared import Limits, RobotParams
 
+from .interface import Controller
 from .limits import limit_accelerations
 from .lyapunov import lyapunov_matrix, quadratic
 
@@ -100,7 +101,58 @@ class BodyTorques:
         return float(tau[0]), float(tau[1])
 
 
-TRACKING_SCHEMA = (
+class VelocityLoop:
+    """The inner loop of a kinematic controller (one that commands a twist (v_c, omega_c): the
+    Nav2 peer, a kinematic tracking law): (v, omega) follow the command as a first-order system,
+    v' = (v_c - v) / T_v, omega' = (omega_c - omega) / T_omega, through :class:`BodyTorques` (the
+    limits, the nominal model, the disturbance estimate of its own :class:`DisturbanceObserver`
+    with compensation on). Its parameters are :data:`VELOCITY_LOOP_SCHEMA`."""
+
+    def __init__(self, robot: RobotParams, limits: Limits, period: float,
+                 time_constant: Sequence[float] = (0.05, 0.05), compensation: bool = True,
+                 observer_gain: float = 1.0):
+        self.time_constant = (float(time_constant[0]), float(time_constant[1]))
+        self.compensation = compensation
+        self.observer = DisturbanceObserver(robot, observer_gain)
+        self._body_torques = BodyTorques(robot, limits, period)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'VelocityLoop':
+        """The loop from the validated values of :data:`VELOCITY_LOOP_SCHEMA` and the shared ones."""
+        return cls(RobotParams.from_values(values), Limits.from_values(values),
+                   values['control_period'], values['inner_loop.time_constant'],
+                   values['disturbance_compensation'], values['disturbance_gain'])
+
+    def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
+        self.observer.update(stamp, omega_r, omega_l, applied)
+
+    def torques(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
+        """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega."""
+        t_v, t_w = self.time_constant
+        return self._body_torques(self.observer.estimate if self.compensation else None, m.v,
+                                  m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
+
+    def lyapunov(self, m: Measurement, v_c: float, omega_c: float) -> float:
+        """(T_v e_v)^2 / 2 + (T_omega e_omega)^2 / 2 of the loop's error (v_c - v, omega_c - omega)."""
+        t_v, t_w = self.time_constant
+        return 0.5 * (t_v * (v_c - m.v)) ** 2 + 0.5 * (t_w * (omega_c - m.omega)) ** 2
+
+    def describe(self) -> str:
+        return (f'inner loop T={list(self.time_constant)} s, disturbance compensation '
+                f'{"on" if self.compensation else "off"}')
+
+
+VELOCITY_LOOP_SCHEMA = (
+    Param('inner_loop.time_constant', DOUBLE_ARRAY, [0.05, 0.05], 'time constants T_v, T_omega '
+          'of the first-order inner loop on (v, omega)', 's', low=0.0, low_open=True, length=2),
+    Param('disturbance_compensation', BOOL, True, 'compensate the disturbance estimated from the '
+          'last period (as the paper\'s controllers here)'),
+    Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
+          'estimate', '', low=0.0, low_open=True, high=1.0),
+)
+
+
+TRACKING_SCHEMA: tuple[Param, ...] = (
     Param('kp', DOUBLE_ARRAY, [16.0, 16.0], 'proportional gains K_p of the two output channels',
           '1/s^2', low=0.0, low_open=True, length=2),
     Param('kd', DOUBLE_ARRAY, [8.0, 8.0], 'derivative gains K_d of the two output channels',
@@ -112,10 +164,9 @@ TRACKING_SCHEMA = (
 )
 
 
-class TrackingController:
+class TrackingController(Controller):
     """Common pipeline of the input-output linearising controllers; subclasses give the output."""
 
-    kind = ''
     SCHEMA = TRACKING_SCHEMA
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
@@ -142,7 +193,7 @@ class TrackingController:
                    values['disturbance_gain'])
 
     @property
-    def needs_wheel_states(self) -> bool:
+    def needs_wheel_states(self) -> bool:  # type: ignore[override]  # the interface's default is a class attribute
         """Whether a step's torques need that step's wheel_states first (the observer's estimate
         enters them only with compensation on)."""
         return self.compensation
@@ -245,75 +296,3 @@ class HeadingController(TrackingController):
         _, _, eta_r_ddot = self._frame(m, ref)
         nu = self.outer_loop(m, ref, (eta_r_ddot, ref.yaw_accel))
         return self.jacobian_inv @ nu  # Phi_2 = J and Phi_2' = 0
-
-
-# --- the registry of controller kinds ---------------------------------------------------------------
-_KINDS: dict[str, type] = {}
-
-
-def register(cls: type) -> type:
-    """Class decorator: make ``cls`` a controller kind, by its ``kind`` attribute.
-
-    A kind gives ``kind`` (its name), ``SCHEMA`` (its own parameters, besides ``kind`` and the
-    shared robot / limits / period ones), ``from_values(values)`` (an instance from the validated
-    values of both), and the instance methods ``observe``, ``torques`` and ``lyapunov`` of
-    :class:`TrackingController`. Registering is all it takes for the controller node, the
-    supervisor and the offline runner to run it (docs/architecture.md, "Adding a controller").
-    """
-    if not cls.kind or not cls.kind.isidentifier():
-        raise ValueError(f'controller kind {cls.kind!r} of {cls.__name__} is not a valid name')
-    if _KINDS.get(cls.kind, cls) is not cls:
-        raise ValueError(f'controller kind {cls.kind!r} is already registered '
-                         f'({_KINDS[cls.kind].__name__})')
-    _KINDS[cls.kind] = cls
-    return cls
-
-
-def kinds() -> tuple[str, ...]:
-    """The registered controller kinds, in registration order."""
-    return tuple(_KINDS)
-
-
-def controller_class(kind: str) -> type:
-    """The class registered as ``kind``; ValueError for an unknown kind."""
-    try:
-        return _KINDS[kind]
-    except KeyError:
-        raise ValueError(f"unknown controller kind {kind!r} (known: {', '.join(_KINDS)})") from None
-
-
-def kind_parameter(default: str = '') -> Param:
-    """The ``kind`` parameter: one of the registered kinds (the choices are read when called)."""
-    return Param('kind', STRING, default, 'which controller this node runs', choices=kinds())
-
-
-def controller_schema(kind: str) -> tuple[Param, ...]:
-    """Every parameter a controller of ``kind`` reads besides the shared ones: ``kind`` (defaulting
-    to ``kind``) and the kind's own ``SCHEMA``. ValueError for an unknown kind."""
-    return (kind_parameter(kind),) + tuple(controller_class(kind).SCHEMA)
-
-
-def controller_values(raw: Mapping[str, Any], node: str = '', kind: str = '') -> dict[str, Any]:
-    """Validate the parameters a controller node receives (``raw``, by dotted name): ``kind`` first
-    (``kind`` here is its default), then the kind's own schema and the shared parameters.
-
-    Raises ConfigError naming the node and the parameter (an unknown kind lists the known ones).
-    """
-    chosen = kind_parameter(kind).check(raw.get('kind', kind), node) if 'kind' in raw or kind else ''
-    if not chosen:
-        raise ConfigError('kind', f"required: which controller this node runs (one of: "
-                          f"{', '.join(kinds())})", node)
-    return validate(controller_schema(chosen) + SHARED, raw, node, SHARED_NAMES)
-
-
-def make_controller(values: Mapping[str, Any]):
-    """The controller of ``values['kind']`` from the validated values of
-    ``controller_schema(kind) + SHARED``; ValueError for an unknown kind."""
-    return controller_class(values['kind']).from_values(values)
-
-
-register(PositionController)
-register(HeadingController)
-
-# Kinds defined in modules of their own register themselves on import (after the names above exist).
-from . import nav2_peer  # noqa: E402,F401

@@ -44,5 +44,5 @@ def lyapunov_matrix(kp: Sequence[float], kd: Sequence[float]) -> np.ndarray:
 
 def quadratic(p: np.ndarray, e: Sequence[float]) -> float:
     """e^T P e."""
-    e = np.asarray(e, dtype=float)
-    return float(e @ p @ e)
+    v = np.asarray(e, dtype=float)
+    return float(v @ p @ v)

@@ -31,7 +31,7 @@ SETTINGS = settings(deadline=None, max_examples=60, suppress_health_check=[Healt
 
 def robots(wheels: bool = True):
     """Admissible robots: d, b, r, M_c, J_c > 0; wheel mass and inertias >= 0 (optionally zero)."""
-    pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
+    pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
     wheel = (lambda lo, hi: pos(lo, hi)) if wheels else (lambda lo, hi: st.just(0.0))
     return st.builds(RobotParams, d=pos(1e-3, 0.2), b=pos(0.03, 0.4), r=pos(0.01, 0.2),
                      mass=pos(0.5, 50.0), inertia=pos(1e-3, 2.0), wheel_mass=wheel(0.0, 3.0),
@@ -215,7 +215,7 @@ def test_mass_matrix_is_symmetric_positive_definite(robot):
 def test_mass_matrix_is_the_hessian_of_the_kinetic_energy(robot):
     """T = 1/2 Theta'^T M Theta': recover M by polarisation of the independent T."""
     e = np.eye(2)
-    t = lambda x: kinetic_energy(robot, x[0], x[1])  # noqa: E731
+    t = lambda x: kinetic_energy(robot, x[0], x[1])
     expected = np.array([[t(e[i] + e[j]) - t(e[i]) - t(e[j]) if i != j else 2.0 * t(e[i])
                           for j in range(2)] for i in range(2)])
     # the off-diagonal polarisation is a difference of energies up to |M| larger than itself: its
@@ -433,7 +433,7 @@ def test_axle_never_slips_sideways_along_integrated_runs(seed):
         vel = (nxt[:2] - prev[:2]) / (2 * h)
         phi = cur[2]
         worst_lat = max(worst_lat, abs(-math.sin(phi) * vel[0] + math.cos(phi) * vel[1]))
-        pc = lambda x: np.array([x[0] + robot.d * math.cos(x[2]), x[1] + robot.d * math.sin(x[2])])  # noqa
+        pc = lambda x: np.array([x[0] + robot.d * math.cos(x[2]), x[1] + robot.d * math.sin(x[2])])
         qd = np.concatenate([(pc(nxt) - pc(prev)) / (2 * h), (nxt[3:5] - prev[3:5]) / (2 * h)])
         worst_aq = max(worst_aq, np.abs(constraint_matrix(robot, phi) @ qd).max())
         np.testing.assert_allclose(qd, kinematic_matrix(robot, phi) @ cur[5:7], atol=1e-5)

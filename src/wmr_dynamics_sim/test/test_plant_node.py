@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from rclpy.executors import ExternalShutdownException
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
@@ -24,7 +25,9 @@ from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
 from wmr_dynamics_sim.plant_node import PlantNode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / 'test'))
-from graph import CONFIG, Graph  # noqa: E402
+from wmr_common.graph import Graph
+from wmr_common.params import default_config_dir
+CONFIG = Path(default_config_dir())
 
 PERIOD = load_parameter_files([str(CONFIG / 'robot.yaml')], 'plant')['control_period']
 T_NS = round(PERIOD * 1e9)  # control period of config/robot.yaml [ns]
@@ -190,7 +193,6 @@ def test_invalid_commands_are_counted_and_never_integrated(tmp_path):
     nan = float('nan')
 
     def hostile(step, stamp):
-        wrong_stamp = type(stamp)(sec=stamp.sec + 1, nanosec=stamp.nanosec)
         tau = torque_of(step)
         return [
             joint_state(stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), (nan, 0.0)),
@@ -199,7 +201,6 @@ def test_invalid_commands_are_counted_and_never_integrated(tmp_path):
             joint_state(stamp, (RIGHT_WHEEL_JOINT, RIGHT_WHEEL_JOINT), (5.0, 5.0)),
             joint_state(stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT, 'caster'), (5.0, 5.0, 0.0)),
             joint_state(stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), (5.0,)),
-            joint_state(wrong_stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), (5.0, 5.0)),
             joint_state(stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), tau),
             supervisor_state(stamp),
         ]
@@ -212,8 +213,36 @@ def test_invalid_commands_are_counted_and_never_integrated(tmp_path):
     assert bad['not_finite'] == 2 * n
     assert bad['joints'] == 3 * n
     assert bad['effort'] == n
-    assert bad['future_stamp'] == n
+    assert bad['future_stamp'] == 0
     assert plant.command_timeouts == 0
+    assert plant.failure is None
+
+
+def test_a_command_stamped_in_the_future_stops_the_run_as_another_graphs(tmp_path):
+    """No controller of the graph can answer a step the plant has not published: a command
+    stamped one step ahead comes from another graph's nodes. The plant counts it, never integrates
+    it, and stops the run (its context shut down) saying why."""
+    def from_elsewhere(step, stamp):
+        ahead = type(stamp)(sec=stamp.sec, nanosec=stamp.nanosec + 1_000_000)
+        if step < 3:
+            return [joint_state(stamp, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), torque_of(step)),
+                    supervisor_state(stamp)]
+        return [joint_state(ahead, (RIGHT_WHEEL_JOINT, LEFT_WHEEL_JOINT), (5.0, 5.0))]
+
+    graph = Graph(tmp_path)
+    try:
+        graph.add(ScriptedGraph, script=from_elsewhere)
+        plant = graph.add(PlantNode)
+        try:
+            graph.spin_until(lambda: plant.failure is not None, 20.0, 'the plant to stop the run')
+        except ExternalShutdownException:
+            pass  # the context the plant shut down ends the spin
+        assert plant.step == 3 and plant.invalid_commands['future_stamp'] >= 1
+        assert 'another graph runs on ROS_DOMAIN_ID' in plant.failure
+        assert 'in the future of the pending step t = 0.003 s' in plant.failure
+        assert not graph.context.ok()
+    finally:
+        graph.close()
 
 
 def test_a_step_needs_both_inputs_and_takes_the_first_valid_command(tmp_path):
@@ -369,3 +398,39 @@ def test_bad_parameters_are_refused_before_anything_runs(tmp_path):
             graph.add(PlantNode)
         finally:
             graph.close()
+
+
+def test_the_robot_description_reaches_a_subscriber_that_comes_later(tmp_path):
+    """/robot_description as robot_state_publisher offers it (reliable, transient local, depth 1):
+    one std_msgs/String with the URDF of config/robot.yaml, received by a subscription made after
+    it was published (as the recorder's or a viewer's)."""
+    import xml.etree.ElementTree as ET
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from wmr_common.urdf import robot_urdf
+
+    graph = Graph(tmp_path)
+    try:
+        plant = graph.add(PlantNode)
+        late = graph.add(Node, node_name='late_viewer')
+        received = []
+        graph.spin_until(lambda: late.get_publishers_info_by_topic('/robot_description'), 10.0,
+                         'the publisher discovered')
+        late.create_subscription(String, '/robot_description', received.append, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        graph.spin_until(lambda: received, 10.0, '/robot_description')
+        (offered,) = late.get_publishers_info_by_topic('/robot_description')
+        assert offered.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        assert offered.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        # (the depth is not announced in discovery: rmw reports 0)
+        assert len(received) == 1
+        assert received[0].data == robot_urdf(plant_config().robot)
+        robot = load_parameter_files([str(CONFIG / 'robot.yaml')], 'plant')
+        joint = ET.fromstring(received[0].data).find("joint[@name='left_wheel_joint']/origin")
+        assert [float(v) for v in joint.get('xyz').split()] == [0.0, robot['robot.b'],
+                                                                robot['robot.r']]
+        assert plant.step == 0  # published at start-up, before any step
+    finally:
+        graph.close()

@@ -22,7 +22,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wmr_common.model import (body_inertia, body_jacobian, body_to_wheel, constraint_matrix,
+                              coriolis, coriolis_terms, kinematic_matrix, mass_matrix,
+                              wheel_to_body)
 from wmr_common.shared import RobotParams
+
+# The friction-free terms are the nominal model's (wmr_common.model), named here too for the
+# plant's callers.
+__all__ = ['STATE_SIZE', 'X', 'Y', 'PHI', 'THETA_R', 'THETA_L', 'OMEGA_R', 'OMEGA_L', 'Friction',
+           'NO_FRICTION', 'Model', 'Integrator', 'initial_state', 'odom_fields', 'wheel_to_body',
+           'body_to_wheel', 'body_jacobian', 'body_inertia', 'mass_matrix', 'coriolis_terms',
+           'coriolis', 'kinematic_matrix', 'constraint_matrix']
 
 STATE_SIZE = 7
 X, Y, PHI, THETA_R, THETA_L, OMEGA_R, OMEGA_L = range(STATE_SIZE)
@@ -52,75 +62,6 @@ class Friction:
 
 
 NO_FRICTION = Friction(enabled=False)
-
-
-def wheel_to_body(robot: RobotParams, omega_r: float, omega_l: float) -> tuple[float, float]:
-    """(v, omega): forward speed of P_o and yaw rate from the wheel rates."""
-    return 0.5 * robot.r * (omega_r + omega_l), robot.c * (omega_r - omega_l)
-
-
-def body_to_wheel(robot: RobotParams, v: float, omega: float) -> tuple[float, float]:
-    """(omega_r, omega_l) from the forward speed of P_o and the yaw rate."""
-    return (v + robot.b * omega) / robot.r, (v - robot.b * omega) / robot.r
-
-
-def body_jacobian(robot: RobotParams) -> np.ndarray:
-    """J with (v, omega) = J Theta'."""
-    return np.array([[0.5 * robot.r, 0.5 * robot.r], [robot.c, -robot.c]])
-
-
-def body_inertia(robot: RobotParams) -> tuple[float, float]:
-    """(m, I_o): total mass and moment of inertia about the vertical axis through P_o."""
-    m = robot.mass + 2.0 * robot.wheel_mass
-    inertia = (robot.inertia + robot.mass * robot.d ** 2 + 2.0 * robot.wheel_mass * robot.b ** 2
-               + 2.0 * robot.wheel_inertia_diameter)
-    return m, inertia
-
-
-def mass_matrix(robot: RobotParams) -> np.ndarray:
-    """M of eq. (2): symmetric positive definite, constant."""
-    jac = body_jacobian(robot)
-    m, inertia = body_inertia(robot)
-    return jac.T @ np.diag([m, inertia]) @ jac + robot.wheel_inertia * np.eye(2)
-
-
-def coriolis_terms(r: float, c: float, md: float, omega_r: float,
-                   omega_l: float) -> tuple[float, float]:
-    """(C_r, C_l) = C(Theta') of eq. (2) = J^T (-md omega^2, md v omega) for wheel radius ``r``,
-    c = r/(2b) and md = M_c d, with (v, omega) = J Theta' (:func:`wheel_to_body`)."""
-    v = 0.5 * r * (omega_r + omega_l)
-    omega = c * (omega_r - omega_l)
-    f_v, f_w = -md * omega * omega, md * v * omega
-    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
-
-
-def coriolis(robot: RobotParams, omega_r: float, omega_l: float) -> np.ndarray:
-    """C(Theta') of eq. (2): the centrifugal term of the offset centre of mass."""
-    return np.array(coriolis_terms(robot.r, robot.c, robot.mass * robot.d, omega_r, omega_l))
-
-
-def kinematic_matrix(robot: RobotParams, phi: float) -> np.ndarray:
-    """S(q) of eq. (3) with d kept: q' = S Theta' for q = (x_c, y_c, theta_r, theta_l).
-
-    Its first two rows are Phi_1 of eq. (9). With d = 0 it is the S printed in the paper.
-    """
-    c, b, d = robot.c, robot.b, robot.d
-    cos, sin = math.cos(phi), math.sin(phi)
-    return np.array([[c * (b * cos - d * sin), c * (b * cos + d * sin)],
-                     [c * (b * sin + d * cos), c * (b * sin - d * cos)],
-                     [1.0, 0.0],
-                     [0.0, 1.0]])
-
-
-def constraint_matrix(robot: RobotParams, phi: float) -> np.ndarray:
-    """A(q) of eq. (1) with d kept: A q' = 0 for q = (x_c, y_c, theta_r, theta_l).
-
-    Row 1: no lateral slip of the axle; row 2: rolling without slip. A S = 0.
-    """
-    cos, sin = math.cos(phi), math.sin(phi)
-    cd = robot.c * robot.d
-    return np.array([[-sin, cos, -cd, cd],
-                     [-cos, -sin, 0.5 * robot.r, 0.5 * robot.r]])
 
 
 class Model:

@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wmr_common.params import BOOL, DOUBLE, ConfigError, Param
+from wmr_common.params import BOOL, DOUBLE, INTEGER, ConfigError, Param
 from wmr_common.shared import RobotParams, steps_of
 
 from .model import Friction, Integrator, Model, initial_state
@@ -31,6 +31,16 @@ PLANT_SCHEMA = (
           'which zero torque is applied', 's', low=0.0, low_open=True),
     Param('lockstep_timeout', DOUBLE, 5.0, 'lockstep: wall time a step waits for its command and '
           'supervisor state before it proceeds with zero torque', 's', low=0.0, low_open=True),
+    Param('failsafe.max_consecutive_misses', INTEGER, 200, 'real time: more deadlines missed in a '
+          'row than this (steps without a punctual command, and periods by which a tick of the '
+          'loop came late) stop the robot: zero torque, the run failed once at rest; 0: no limit',
+          'steps', low=0),
+    Param('failsafe.max_speed', DOUBLE, 3.0, 'real time: a forward speed |v| of P_o above this '
+          'stops the robot (the envelope)', 'm/s', low=0.0, low_open=True),
+    Param('failsafe.max_rate', DOUBLE, 20.0, 'real time: a turning rate |omega| above this stops '
+          'the robot (the envelope)', 'rad/s', low=0.0, low_open=True),
+    Param('failsafe.max_distance', DOUBLE, 1000.0, 'real time: P_o farther than this from its '
+          'initial position stops the robot (the envelope)', 'm', low=0.0, low_open=True),
 )
 
 
@@ -44,6 +54,10 @@ class PlantConfig:
     realtime_factor: float
     command_timeout: float
     lockstep_timeout: float
+    max_consecutive_misses: int = 200
+    max_speed: float = 3.0
+    max_rate: float = 20.0
+    max_distance: float = 1000.0
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any], node: str = 'plant') -> 'PlantConfig':
@@ -58,7 +72,9 @@ class PlantConfig:
                             values['friction.viscous'], values['friction.coulomb_smoothing'])
         return cls(RobotParams.from_values(values), friction, period, substeps,
                    initial_state(values['initial.x'], values['initial.y'], values['initial.yaw']),
-                   values['realtime_factor'], values['command_timeout'], values['lockstep_timeout'])
+                   values['realtime_factor'], values['command_timeout'], values['lockstep_timeout'],
+                   values['failsafe.max_consecutive_misses'], values['failsafe.max_speed'],
+                   values['failsafe.max_rate'], values['failsafe.max_distance'])
 
     def integrator(self) -> Integrator:
         return Integrator(Model(self.robot, self.friction), self.period, self.substeps)

@@ -70,7 +70,7 @@ def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
         assert steps == expected
         if steps:
             first_switches.add(tuple(k for k, _ in steps))
-        want = compute_metrics(scalar, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+        want = compute_metrics(scalar, cfg.scenario)
         got = batch.metrics[index]
         for key in ('completed', 'switch_count', 'mlf_condition_held', 'completion_time_s'):
             assert got[key] == want[key], key
@@ -103,7 +103,7 @@ def test_a_whole_dense_staircase_run_is_the_scalar_run_bit_for_bit():
         assert batch.modes[0] == list(scalar.mode)
         assert [(k, edge) for _, k, edge, _ in batch.transitions] == \
             [(round(tr['stamp'] / cfg.period), tr['edge']) for tr in scalar.transitions]
-        want = compute_metrics(scalar, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+        want = compute_metrics(scalar, cfg.scenario)
         got = batch.metrics[0]
         assert got['completed']
         for key, value in want.items():  # the RMS error: a sum in another order (numpy's pairwise)

@@ -5,6 +5,7 @@ A small study on a short polyline keeps it fast."""
 import csv
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -183,7 +184,7 @@ def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(
         assert [r['sample'] for r in rows] == [1, 2] and {r['scheme'] for r in rows} == {scheme}
         for row, p in zip(rows, study.samples_of(1, 3)):
             data = simulate(cfg, perturbation=p).data
-            expected = compute_metrics(data, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+            expected = compute_metrics(data, cfg.scenario)
             shared = [k for k in FIGURES if k in expected]
             assert {k: row[k] for k in shared} == {k: expected[k] for k in shared}, scheme
             assert row['mlf_violations'] == [t['mlf_held'] for t in data.transitions].count(False)
@@ -208,14 +209,133 @@ def test_the_two_paths_give_the_same_rows_for_a_scheme_both_can_run(tmp_path):
         assert {k: row[k] for k in others} == {k: scalar[k] for k in others}
 
 
-def test_the_time_left_weighs_a_scalar_run_as_a_hundred_compiled_ones(monkeypatch):
-    """100 compiled runs done in 10 s (0.1 s each), 4 scalar runs of 100 times the cost to go:
-    40 s left, not the 0.4 s an estimate by the count of runs would promise."""
+def test_the_time_left_is_measured_on_warm_tasks_and_estimating_before(monkeypatch):
+    """Two workers; 100 compiled and 4 scalar runs. The first task of each worker (10 runs in
+    30 s: the kernel's compilation) says "estimating"; a warm task of 10 runs in 1 s gives 0.1 s
+    a compiled run, and the scalar runs, not measured yet, cost SCALAR_COST times that: (80 x 0.1
+    + 4 x 0.1 x 100) / 2 workers = 24 s left -- not the 30 s x 9 the first task alone would
+    extrapolate to."""
     import io
     from wmr_robustness import monte_carlo
-    clock = iter([0.0, 10.0])
+    clock = iter([0.0, 30.0, 31.0, 40.0])
     monkeypatch.setattr(monte_carlo.time, 'perf_counter', lambda: next(clock))
     stream = io.StringIO()
-    progress = monte_carlo.Progress(104, stream=stream, work=100 + 4 * monte_carlo.SCALAR_COST)
-    progress.update(100, 100)
-    assert stream.getvalue().strip().endswith('100/104 runs, 10 s elapsed, 40 s left')
+    progress = monte_carlo.Progress(104, 2, {False: 100, True: 4}, stream=stream)
+    progress.update(10, False, 30.0, warm=False)
+    assert stream.getvalue().splitlines()[-1].endswith(
+        '10/104 runs, 30 s elapsed, time left: estimating')
+    progress.update(10, False, 1.0, warm=True)
+    assert monte_carlo.SCALAR_COST == 100
+    assert stream.getvalue().splitlines()[-1].endswith('20/104 runs, 31 s elapsed, 24 s left')
+    progress.update(4, True, 20.0, warm=True)  # measured: 5 s a scalar run; none left of them
+    assert stream.getvalue().splitlines()[-1].endswith('24/104 runs, 40 s elapsed, 4 s left')
+
+
+# --- Ctrl-C, SIGTERM and --resume, with the real processes -------------------------------------------
+@pytest.fixture(scope='module')
+def interrupt_study(tmp_path_factory) -> Path:
+    """Scheme 1 on the dense staircase, one sample a task: 120 runs that finish one after the
+    other over some 15-30 s on two workers. One file for every run (summary.json names it)."""
+    study = yaml.safe_load((CONFIG / 'studies' / 'robustness.yaml').read_text())
+    study.update(trajectories=['dense'], schemes=['1'], samples=120, batch_size=1)
+    path = tmp_path_factory.mktemp('study') / 'interrupt.yaml'
+    path.write_text(yaml.safe_dump(study))
+    return path
+
+
+@pytest.fixture(scope='module')
+def uninterrupted(tmp_path_factory, interrupt_study):
+    """The study run to its end without a signal, on one worker: its folder."""
+    out = tmp_path_factory.mktemp('uninterrupted') / 'out'
+    done = run(['--study', str(interrupt_study), '--out', str(out), '--workers', '1'], ROOT)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def live_children(pid: int) -> list[int]:
+    found = subprocess.run(['pgrep', '-P', str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in found.split()]
+
+
+def alive(pid: int) -> bool:
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return False
+    return 'State:\tZ' not in status  # a zombie no init reaps here has ended
+
+
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize('signum, to_group, status', [
+    (2, True, 130),    # SIGINT to the process group: a terminal's Ctrl-C
+    (15, False, 143),  # SIGTERM to the process alone
+], ids=['sigint-to-the-group', 'sigterm-to-the-process'])
+def test_a_signal_keeps_the_finished_runs_and_resume_completes_the_study(
+        tmp_path, interrupt_study, uninterrupted, signum, to_group, status):
+    """Once some runs have finished, the signal: one line, the exit status, no traceback and no
+    warning (Dask's, the resource tracker's), no worker left; runs.csv holds the finished rows,
+    summary.json says partial and how many of how many. ``--resume DIR`` then runs the rest: the
+    files equal the uninterrupted run's, byte for byte."""
+    import signal as signals
+    out = tmp_path / 'out'
+    proc = subprocess.Popen([str(SCRIPT), '--study', str(interrupt_study), '--out', str(out),
+                             '--workers', '2'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=dict(os.environ, WMR_ROOT=str(ROOT)),
+                            start_new_session=True)
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if re.search(r'\] ([5-9]|\d\d)/120 runs', line):
+            break
+    else:
+        pytest.fail('no progress line: ' + ''.join(lines))
+    workers = live_children(proc.pid)
+    (os.killpg if to_group else os.kill)(proc.pid, signum)
+    stdout, rest = proc.communicate(timeout=120)
+    stderr = ''.join(lines) + rest
+    assert proc.returncode == status, stderr
+    assert 'Traceback' not in stderr and 'WARNING' not in stderr and 'leaked' not in stderr, stderr
+    assert 'Warning' not in stderr, stderr
+    after = [line for line in rest.splitlines() if not line.startswith('[monte_carlo] [')]
+    name = signals.Signals(signum).name
+    assert len(after) == 1 and after[0].startswith(f'[monte_carlo] interrupted ({name}): '), rest
+    time.sleep(0.5)
+    assert not [pid for pid in workers if alive(pid)], 'a process of the cluster is still running'
+
+    summary = json.loads((out / 'summary.json').read_text())
+    with open(out / 'runs.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert summary['partial'] is True and summary['runs_total'] == 120
+    assert 5 <= summary['runs_done'] == len(rows) < 120
+    assert f"{summary['runs_done']} of 120 runs kept in {out}" in after[0]
+    with open(uninterrupted / 'runs.csv', newline='') as f:
+        full = {row['sample']: row for row in csv.DictReader(f)}
+    for row in rows:  # each finished row is the uninterrupted run's row of that sample
+        assert row == full[row['sample']]
+
+    resumed = run(['--resume', str(out), '--workers', '2'], ROOT)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"120 runs (120 samples x 1 schemes x 1 trajectories, {120 - len(rows)} of them left)" \
+        in resumed.stderr
+    assert f'{len(rows) + 1}/120 runs' in resumed.stderr  # it counts on from the kept ones
+    for name in ('runs.csv', 'summary.json'):
+        assert (out / name).read_bytes() == (uninterrupted / name).read_bytes(), name
+    assert json.loads((out / 'summary.json').read_text())['partial'] is False
+
+
+def test_resume_refuses_a_folder_without_a_study_and_a_changed_study(tmp_path, uninterrupted):
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    result = run(['--resume', str(empty)], ROOT)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert 'cannot read' in result.stderr and 'summary.json' in result.stderr
+    copy = tmp_path / 'copy'
+    shutil.copytree(uninterrupted, copy)
+    summary = json.loads((copy / 'summary.json').read_text())
+    summary['study']['seed'] += 1
+    (copy / 'summary.json').write_text(json.dumps(summary))
+    result = run(['--resume', str(copy)], ROOT)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert 'the study differs' in result.stderr and 'seed' in result.stderr
+    result = run(['--resume', str(uninterrupted), '--samples', '3'], ROOT)
+    assert result.returncode == 2 and 'not with --samples' in result.stderr

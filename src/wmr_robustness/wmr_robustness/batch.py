@@ -38,7 +38,7 @@ import math
 import time
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -105,7 +105,7 @@ def pack_circle(traj: Circle):
 
 
 # trajectory class -> its packer: (kernel code, parameters, segment table) for ``kernel.sample``
-VECTOR_TRAJECTORIES = {Polyline: pack_polyline, Circle: pack_circle}
+VECTOR_TRAJECTORIES: dict[type, Callable[[Any], tuple]] = {Polyline: pack_polyline, Circle: pack_circle}
 
 # The signals the kernel computes (wmr_supervisor.signals.BASE_SIGNALS, V.<mode>, the core's).
 COMPUTED_SIGNALS = frozenset(K.SIGNAL_NAMES)
@@ -117,7 +117,7 @@ def unsupported(cfg: ScenarioConfig) -> str | None:
     """Why the batch runner cannot run scenario ``cfg`` (one line), or None when it can."""
     for name in cfg.automaton.controllers:
         core = cfg.controllers[name]
-        kind = getattr(core, 'kind', type(core).__name__)
+        kind = core.kind
         entry = VECTOR_KINDS.get(kind)
         if entry is None or type(core) is not entry[0]:
             return (f"scheme {cfg.scheme}: controller '{name}' is of kind '{kind}', which has no "
@@ -188,10 +188,12 @@ class BatchRunner:
         goal = cfg.trajectory.goal
         sc = np.zeros(K.SC_SIZE)
         sc[[K.SC_PERIOD, K.SC_H, K.SC_D, K.SC_GOAL_X, K.SC_GOAL_Y, K.SC_TOL, K.SC_DURATION,
-            K.SC_SETTLE, K.SC_WINDOW, K.SC_ABS_TOL, K.SC_REL_TOL]] = (
+            K.SC_SETTLE, K.SC_WINDOW, K.SC_ABS_TOL, K.SC_REL_TOL, K.SC_REST_SPEED,
+            K.SC_REST_RATE]] = (
             cfg.period, cfg.plant.period / cfg.plant.substeps, cfg.robot.d, goal[0], goal[1],
             cfg.scenario.goal_tolerance, cfg.trajectory.duration, cfg.scenario.settle_time,
-            cfg.scenario.corner_window, *cfg.mlf_tolerances)
+            cfg.scenario.corner_window, *cfg.mlf_tolerances, cfg.scenario.rest_speed,
+            cfg.scenario.rest_rate)
         self.sc = sc
 
     def _pack_automaton(self, automaton):
@@ -260,8 +262,8 @@ class BatchRunner:
         r = self._initial()
         limit = -1 if max_steps is None else max_steps
         tx = np.zeros((TX_CAPACITY, 4), dtype=np.int64)
-        transitions = []
-        traces = [[] for _ in range(n)]
+        transitions: list = []
+        traces: list[list] = [[] for _ in range(n)]
         depth = NOISE_BLOCK if record else 0
         active = np.arange(n)
         k0 = 0

@@ -43,7 +43,8 @@ def _worker_batch(cfg, study, n, steps, offset):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='benchmark --batch', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='benchmark --batch', description=__doc__.split('\n\n')[0])
     parser.add_argument('--steps', type=int, default=1000, help='steps of each run (default 1000)')
     parser.add_argument('--sizes', default='16,256,1024,4096',
                         help='batch sizes N measured in this process (default 16,256,1024,4096)')

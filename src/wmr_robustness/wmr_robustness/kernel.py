@@ -62,8 +62,8 @@ O_WR, O_WL, O_EV, O_EW = range(4)
 
 # the scenario's constants
 (SC_PERIOD, SC_H, SC_D, SC_GOAL_X, SC_GOAL_Y, SC_TOL, SC_DURATION, SC_SETTLE, SC_WINDOW,
- SC_ABS_TOL, SC_REL_TOL) = range(11)
-SC_SIZE = 11
+ SC_ABS_TOL, SC_REL_TOL, SC_REST_SPEED, SC_REST_RATE) = range(13)
+SC_SIZE = 13
 
 # the signals the kernel computes, by index; V.<mode> of mode q follows at SIG_V_MODE + q
 SIGNAL_NAMES = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
@@ -229,7 +229,7 @@ def closest(seg, px, py):
 # --- controllers: the shared pipeline of TrackingController, then one function set per kind ------
 @jit
 def coriolis(r, c, md, wr, wl):
-    """``wmr_dynamics_sim.model.coriolis_terms``."""
+    """``wmr_common.model.coriolis_terms``."""
     v = 0.5 * r * (wr + wl)
     omega = c * (wr - wl)
     f_v, f_w = -md * omega * omega, md * v * omega
@@ -532,8 +532,11 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             if k > 0:
                 f[S_MAX_ANG] = max(f[S_MAX_ANG], abs(w_true - f[S_PREV_OMEGA]) / period)
             f[S_PREV_OMEGA] = w_true
-            # 6. completion, failure (np.hypot: the C library's, as numba's math.hypot)
-            complete = finished and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
+            # 6. completion (at rest at the goal: wmr_common.protocol.run_complete, on the true
+            # state as the offline runner), failure (np.hypot: the C library's, as numba's math.hypot)
+            complete = (finished
+                        and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
+                        and abs(v_true) < sc[SC_REST_SPEED] and abs(w_true) < sc[SC_REST_RATE])
             failed = not complete and (
                 stamp > sc[SC_DURATION] + it[I_HELD_NS] * 1e-9 + sc[SC_SETTLE]
                 or it[I_HOLD_NS] * 1e-9 > sc[SC_SETTLE])

@@ -1,7 +1,7 @@
 """The Monte Carlo driver: a robustness study split into batches and run on dask.distributed.
 
 ``scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--trajectory NAME] [--scheduler ADDRESS]
-[--workers N]``
+[--workers N]``; ``scripts/monte_carlo.sh --resume DIR [--scheduler ADDRESS] [--workers N]``
 
 Every (trajectory, scheme) pair of the study is split into batches of ``batch_size`` consecutive
 samples; each batch is one Dask task that draws its samples from the study's seed
@@ -24,8 +24,16 @@ Writes into DIR:
   ``overshoot_drivers.png`` (each run's worst overshoot against the perturbation whose rank
   correlation with it is the strongest, per trajectory and scheme).
 
+Ctrl-C (SIGINT) or SIGTERM writes the finished runs -- ``runs.csv``, the figures and a
+``summary.json`` with ``"partial": true``, ``runs_done`` and ``runs_total`` -- shuts the cluster
+down (:class:`Signals`, :func:`_stop_local_workers`), says so in one line and exits 130 (143).
+``--resume DIR`` reads the study from ``DIR/summary.json`` and the finished rows from
+``DIR/runs.csv`` (:func:`read_rows`), runs only the batches whose rows are missing (a batch is
+identified by trajectory, scheme and sample range, :func:`plan`), and writes the complete files.
+
 Bad input (study file, scheme, a scheme the batch runner has no compiled implementation for, an
-unreachable scheduler) is one line on stderr and exit status 2.
+output folder that holds files or cannot be written, an unreachable scheduler) is one line on
+stderr and exit status 2, before a LocalCluster starts.
 """
 from __future__ import annotations
 
@@ -33,15 +41,19 @@ import argparse
 import csv
 import io
 import json
+import logging
 import math
 import os
+import signal
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
 from wmr_analysis.perturbation import FIELDS
 from wmr_analysis.scenario import load_scenario
+from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import ConfigError, default_config_dir
 
 from .batch import BatchRunner, unsupported
@@ -91,7 +103,7 @@ def scalar_figures(cfg, perturbation) -> dict:
     from wmr_analysis.metrics import compute_metrics
     from wmr_analysis.offline_runner import simulate
     data = simulate(cfg, perturbation=perturbation).data
-    figures = compute_metrics(data, cfg.scenario.goal_tolerance, cfg.scenario.corner_window)
+    figures = compute_metrics(data, cfg.scenario)
     figures['mlf_violations'] = sum(1 for t in data.transitions if not t['mlf_held'])
     figures['simulated_time_s'] = float(data.t[-1])
     return figures
@@ -178,10 +190,13 @@ def drivers(rows: list[dict], fields) -> list[tuple[str, float]]:
     return sorted(out, key=lambda item: -abs(item[1]))
 
 
-def write_figures(out: str, groups: dict, study: Study) -> list[str]:
+def write_figures(out: str, groups: dict, study: Study, partial: str = '') -> list[str]:
+    """distributions.png and overshoot_drivers.png; ``partial``: a note for an interrupted study's
+    title."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
     written = []
     trajectories, schemes = study.trajectories, study.schemes
     fig, axes = plt.subplots(len(trajectories), 2, figsize=(11, 3.4 * len(trajectories)),
@@ -199,9 +214,11 @@ def write_figures(out: str, groups: dict, study: Study) -> list[str]:
         axes[i, 1].set_xlabel(f'{trajectory}: completion time [s]')
         for ax in axes[i]:
             ax.set_ylabel('runs')
-            ax.legend(fontsize=8)
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of runs
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8)
             ax.grid(alpha=0.3)
-    fig.suptitle(f'{study.samples} perturbed plants per scheme and trajectory')
+    fig.suptitle(f'{study.samples} perturbed plants per scheme and trajectory{partial}')
     fig.tight_layout()
     path = os.path.join(out, 'distributions.png')
     fig.savefig(path, dpi=110)
@@ -239,73 +256,224 @@ def write_figures(out: str, groups: dict, study: Study) -> list[str]:
 
 
 class Progress:
-    """One line: runs done of the total, elapsed and estimated remaining wall time. The estimate
-    weighs each run by its cost (``update``'s ``work``: a run of the scalar runner costs about a
-    hundred of the compiled one's), so a study mixing both does not promise too early an end."""
+    """One line per finished task: runs done of the total, elapsed wall time, and the time left.
 
-    def __init__(self, total: int, stream=sys.stderr, work: float | None = None):
-        self.total, self.done, self.stream = total, 0, stream
-        self.work, self.work_done = (total if work is None else work), 0.0
+    The time left is measured, not extrapolated from the start: each task reports its own wall
+    time, and the first task of each kind (compiled or scalar) in a worker process is warm-up (it
+    imports, loads or compiles the kernel) and is left out. The time left is the remaining runs of
+    each kind at the measured seconds per run of warm tasks of that kind, shared by the workers;
+    a kind not measured yet is costed from the other at ``SCALAR_COST`` compiled runs per scalar
+    run. Until a warm task has finished, the line says "estimating"."""
+
+    def __init__(self, total: int, workers: int, remaining: dict[bool, int] | None = None,
+                 stream=sys.stderr, done: int = 0):
+        self.total, self.done, self.workers, self.stream = total, done, max(1, workers), stream
+        self.remaining = dict(remaining or {False: total - done})  # scalar? -> runs to go
+        self.measured: dict[bool, list[float]] = {False: [0.0, 0], True: [0.0, 0]}
         self.started = time.perf_counter()
         self.tty = hasattr(stream, 'isatty') and stream.isatty()
 
-    def update(self, runs: int, work: float | None = None) -> None:
+    def seconds_left(self) -> float | None:
+        per_run: dict[bool, Any] = {kind: (seconds / runs if runs else None)  # None: not measured yet
+                                    for kind, (seconds, runs) in self.measured.items()}
+        if per_run[False] is None and per_run[True] is None:
+            return None
+        if per_run[False] is None:
+            per_run[False] = per_run[True] / SCALAR_COST
+        if per_run[True] is None:
+            per_run[True] = per_run[False] * SCALAR_COST
+        return sum(n * per_run[kind] for kind, n in self.remaining.items()) / self.workers
+
+    def update(self, runs: int, scalar: bool = False, seconds: float | None = None,
+               warm: bool = False) -> None:
+        """``runs`` finished in one task of ``seconds`` wall time (``warm``: not its worker's first
+        of that kind)."""
         self.done += runs
-        self.work_done += runs if work is None else work
+        self.remaining[scalar] = max(0, self.remaining.get(scalar, 0) - runs)
+        if warm and seconds is not None:
+            self.measured[scalar][0] += seconds
+            self.measured[scalar][1] += runs
         elapsed = time.perf_counter() - self.started
-        left = (elapsed / self.work_done * (self.work - self.work_done) if self.work_done
-                else float('nan'))
+        seconds_left = self.seconds_left()
+        left = 'time left: estimating' if seconds_left is None else f'{seconds_left:.0f} s left'
         width = 30
         filled = int(width * self.done / self.total) if self.total else width
         line = (f'[monte_carlo] [{"#" * filled}{"." * (width - filled)}] {self.done}/{self.total} '
-                f'runs, {elapsed:.0f} s elapsed, {left:.0f} s left')
+                f'runs, {elapsed:.0f} s elapsed, {left}')
         self.stream.write(('\r' + line) if self.tty else (line + '\n'))
         if self.tty and self.done >= self.total:
             self.stream.write('\n')
         self.stream.flush()
 
+    def end_line(self) -> None:
+        """Ends a progress line left open on a terminal (before an interruption's message)."""
+        if self.tty and self.done < self.total:
+            self.stream.write('\n')
+            self.stream.flush()
 
-def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dict:
-    """Run ``study`` on the Dask ``client`` and write DIR's files; the summary."""
+
+_WARM: set[bool] = set()  # in a worker process: the kinds (scalar?) it has run a task of
+
+
+def run_task(cfg, study: Study, start: int, stop: int):
+    """One Dask task: :func:`run_batch`'s rows, the task's wall time, and whether this worker
+    process had run a task of the same kind before (False: the time includes the warm-up)."""
+    scalar = unsupported(cfg) is not None
+    warm = scalar in _WARM
+    started = time.perf_counter()
+    rows = run_batch(cfg, study, start, stop)
+    _WARM.add(scalar)
+    return rows, time.perf_counter() - started, warm
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM reached the study (``signum``). Like KeyboardInterrupt, not an
+    Exception: no ``except Exception`` on the way (a task's failure, Dask's own) takes it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class Signals:
+    """SIGINT and SIGTERM for the study: recorded while the cluster starts, raised as
+    :class:`Interrupted` once armed (while the runs go), and only recorded again while the files
+    are written and the cluster is shut down (a second Ctrl-C does not cut that short)."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self.armed = False
+        self.previous = {sig: signal.signal(sig, self._on_signal)
+                         for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+
+    def _on_signal(self, signum, _frame):
+        first = self.signum is None
+        self.signum = self.signum or signum
+        if first and self.armed:
+            self.armed = False
+            raise Interrupted(signum)
+
+    def arm(self) -> None:
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+        self.armed = True
+
+    def disarm(self) -> None:
+        self.armed = False
+
+
+class _SigintIgnored:
+    """SIGINT ignored while the LocalCluster spawns its worker processes: they inherit the
+    disposition and keep it (Python installs its KeyboardInterrupt handler only where SIGINT is
+    not ignored), so a terminal's Ctrl-C, sent to the whole process group, stops this process
+    alone, which then ends the workers in order. A Ctrl-C in these few seconds is lost; SIGTERM
+    is recorded throughout."""
+
+    def __enter__(self):
+        self.previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self.previous)
+
+
+def _stop_local_workers(cluster) -> None:
+    """End the worker processes of a LocalCluster at once: a compiled batch holds the GIL for
+    its whole length, so a worker asked to close would not answer before its batch ends (Dask
+    would wait 4 s, warn and kill it). Each nanny is told first that its worker goes for good
+    (no restart); the process then gets SIGTERM, which it leaves at its default action."""
+    deadline = time.monotonic() + 5.0
+    while cluster.scheduler.tasks and time.monotonic() < deadline:  # none to be lost or rerun
+        time.sleep(0.02)
+    for nanny in list(getattr(cluster, 'workers', {}).values()):
+        nanny.close_gracefully(reason='monte_carlo interrupted')
+        pid = nanny.pid
+        if pid:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+
+
+def study_record(study: Study, config_dir: str) -> dict:
+    """The study as summary.json records it (and ``--resume`` checks it against)."""
+    return {'file': study.path, 'config': os.path.abspath(config_dir), 'samples': study.samples,
+            'seed': study.seed, 'batch_size': study.batch_size,
+            'limit_tolerance': study.limit_tolerance, 'schemes': list(study.schemes),
+            'trajectories': list(study.trajectories),
+            'perturbations': {k: d.describe() for k, d in study.distributions.items()}}
+
+
+def plan(study: Study, scenarios: dict) -> list[tuple[str, str, int, int, bool]]:
+    """Every task of the study: (trajectory, scheme, first sample, stop, scalar?). A scenario the
+    compiled runner cannot run is cut into ``SCALAR_BATCH`` samples a task."""
+    tasks = []
+    for (trajectory, scheme), cfg in scenarios.items():
+        scalar = unsupported(cfg) is not None
+        size = SCALAR_BATCH if scalar else study.batch_size
+        tasks += [(trajectory, scheme, lo, hi, scalar) for lo, hi in batches(study.samples, size)]
+    return tasks
+
+
+def run_tasks(tasks, scenarios: dict, study: Study, client, rows: list, signals: Signals,
+              workers: int, done: int) -> None:
+    """Run ``tasks`` on ``client``, appending each finished task's rows to ``rows`` (so that an
+    :class:`Interrupted` leaves the finished ones there)."""
     from distributed import as_completed
-    scenarios = {}
-    for trajectory in study.trajectories:
-        for scheme in study.schemes:
-            scenarios[trajectory, scheme] = load_scenario(trajectory, scheme, config_dir)
     futures = {}
     # The study and the scenario travel with each task (a few kB), not scattered: scattered data
     # has no recipe, so a worker lost with it could leave the tasks that need it forgotten
     # (FutureCancelledError) instead of retried on another worker.
-    for (trajectory, scheme), cfg in scenarios.items():
-        scalar = unsupported(cfg) is not None
-        size, cost = (SCALAR_BATCH, SCALAR_COST) if scalar else (study.batch_size, 1)
-        for lo, hi in batches(study.samples, size):
-            key = f'wmr-batch-{trajectory}-{scheme}-{lo}-{hi}-{time.time_ns()}'
-            future = client.submit(run_batch, cfg, study, lo, hi, key=key,
-                                   retries=RETRIES, pure=False)
-            futures[future] = (hi - lo, (hi - lo) * cost)
-    progress = Progress(sum(n for n, _ in futures.values()),
-                        work=sum(w for _, w in futures.values()))
-    rows = []
-    for future in as_completed(list(futures)):
-        try:
-            rows.extend(future.result())
-        except Exception as exc:  # the task failed RETRIES + 1 times
-            raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
-                             f'{type(exc).__name__}: {exc}') from None
-        progress.update(*futures[future])
+    for trajectory, scheme, lo, hi, scalar in tasks:
+        key = f'wmr-batch-{trajectory}-{scheme}-{lo}-{hi}-{time.time_ns()}'
+        future = client.submit(run_task, scenarios[trajectory, scheme], study, lo, hi, key=key,
+                               retries=RETRIES, pure=False)
+        futures[future] = (hi - lo, scalar)
+    every = list(futures)
+    remaining = {False: 0, True: 0}
+    for n, scalar in futures.values():
+        remaining[scalar] += n
+    progress = Progress(done + sum(remaining.values()), workers, remaining, done=done)
+    try:
+        signals.arm()
+        for future in as_completed(every):
+            try:
+                task_rows, seconds, warm = future.result()
+            except Exception as exc:  # the task failed RETRIES + 1 times
+                raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
+                                 f'{type(exc).__name__}: {exc}') from None
+            future.release()  # its rows are here now: the worker's copy can go
+            rows.extend(task_rows)
+            n, scalar = futures.pop(future)
+            progress.update(n, scalar, seconds, warm)
+        signals.disarm()
+    except Interrupted:
+        signals.disarm()
+        progress.end_line()
+        # Forget every task at the scheduler (those running and those done alike), so that
+        # ending the workers loses nothing it would recompute or warn about.
+        client.cancel(every)
+        raise
+    finally:
+        futures.clear()
+        every.clear()
+
+
+def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, config_dir: str,
+                  total: int) -> dict:
+    """runs.csv, summary.json and the figures of ``rows`` (sorted); the summary, marked partial
+    when ``rows`` holds fewer than ``total`` runs."""
     rows.sort(key=lambda r: (study.trajectories.index(r['trajectory']),
                              study.schemes.index(r['scheme']), r['sample']))
     os.makedirs(out, exist_ok=True)
     write_csv(os.path.join(out, 'runs.csv'), rows)
     groups = {key: [r for r in rows if (r['trajectory'], r['scheme']) == key] for key in scenarios}
-    summary = {
-        'study': {'file': study.path, 'samples': study.samples, 'seed': study.seed,
-                  'batch_size': study.batch_size, 'limit_tolerance': study.limit_tolerance,
-                  'schemes': list(study.schemes), 'trajectories': list(study.trajectories),
-                  'perturbations': {k: d.describe() for k, d in study.distributions.items()}},
-        'results': [],
-    }
+    summary: dict[str, Any] = {'study': study_record(study, config_dir),
+                               'partial': len(rows) < total, 'runs_done': len(rows), 'runs_total': total,
+                               'results': []}
     for (trajectory, scheme), group in groups.items():
         entry = {'trajectory': trajectory, 'scheme': scheme}
         entry.update(summarise(group, scenarios[trajectory, scheme].limits, study.limit_tolerance))
@@ -315,14 +483,38 @@ def run_study(study: Study, out: str, config_dir: str, client, log=print) -> dic
     with open(os.path.join(out, 'summary.json'), 'w', encoding='utf-8') as f:
         json.dump(summary, f, indent=2)
         f.write('\n')
-    write_figures(out, groups, study)
+    write_figures(out, groups, study, f" (interrupted: {len(rows)} of {total} runs)"
+                  if summary['partial'] else '')
     return summary
 
 
+def read_rows(path: str) -> list[dict]:
+    """The rows of a runs.csv as :func:`run_batch` gave them (the inverse of :func:`_cell`: a
+    float is written by repr, so it reads back exactly)."""
+    def value(column, cell):
+        if column in ('trajectory', 'scheme'):
+            return cell
+        if column == 'corner_overshoots_m':
+            return [float(v) for v in cell.split(';')] if cell else []
+        if cell == '':
+            return None
+        if cell in ('true', 'false'):
+            return cell == 'true'
+        return int(cell) if cell.lstrip('-').isdigit() else float(cell)
+
+    with open(path, newline='', encoding='utf-8') as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if tuple(header or ()) != COLUMNS:
+            raise ValueError('its columns are not those of this version of monte_carlo')
+        return [{c: value(c, cell) for c, cell in zip(COLUMNS, line)} for line in reader]
+
+
 def table(summary: dict) -> str:
-    """The summary as a markdown table."""
+    """The summary as a markdown table; the limit violations say which limit was broken."""
     lines = ['| trajectory | scheme | runs | completed | worst overshoot p50 / p95 / max [cm] | '
-             'completion time p50 / p95 / max [s] | limit violations | MLF violations (runs) |',
+             'completion time p50 / p95 / max [s] | limit violations (runs) | '
+             'MLF violations (runs) |',
              '|---|---|---|---|---|---|---|---|']
 
     def triple(d, scale=1.0, fmt='.1f'):
@@ -330,19 +522,73 @@ def table(summary: dict) -> str:
             return 'n/a'
         return ' / '.join(format(scale * d[k], fmt) for k in ('p50', 'p95', 'max'))
 
+    def limits(v):
+        broken = [f'{LIMIT_NAMES[name]} {v[name]}' for name in LIMIT_FIGURES if v[name]]
+        return f"{v['any']} ({', '.join(broken)})" if broken else '0'
+
     for e in summary['results']:
-        lines.append(f"| {e['trajectory']} | {e['scheme']} | {e['runs']} | "
-                     f"{100 * e['completion_rate']:.1f} % | {triple(e['worst_overshoot_m'], 100)} | "
-                     f"{triple(e['completion_time_s'])} | {e['limit_violations']['any']} | "
-                     f"{e['mlf_violations']['runs']} |")
+        rate = 'n/a' if e['completion_rate'] is None else f"{100 * e['completion_rate']:.1f} %"
+        lines.append(f"| {e['trajectory']} | {e['scheme']} | {e['runs']} | {rate} | "
+                     f"{triple(e['worst_overshoot_m'], 100)} | {triple(e['completion_time_s'])} | "
+                     f"{limits(e['limit_violations'])} | {e['mlf_violations']['runs']} |")
     return '\n'.join(lines)
 
 
+LIMIT_NAMES = {'max_speed': 'speed', 'max_lateral_accel': 'lateral accel',
+               'max_angular_accel': 'angular accel'}
+
+
+class _Fail(Exception):
+    """Bad input: one line, exit status 2."""
+
+
+def _load_resume(folder: str):
+    """The study, config directory and finished rows of the interrupted study in ``folder``."""
+    path = os.path.join(folder, 'summary.json')
+    try:
+        with open(path, encoding='utf-8') as f:
+            summary = json.load(f)
+        recorded = summary['study']
+        partial = summary['partial']
+    except OSError as exc:
+        raise _Fail(f'--resume {folder}: cannot read {path} ({exc.strerror})') from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise _Fail(f'--resume {folder}: {path} is not the summary of a study '
+                    f'({type(exc).__name__}: {exc})') from None
+    try:
+        config_dir = recorded['config']
+        base = load_study(recorded['file'], config_dir)
+        study = Study(base.path, base.schemes, tuple(recorded['trajectories']),
+                      int(recorded['samples']), base.seed, base.batch_size, base.limit_tolerance,
+                      base.distributions)
+    except StudyError as exc:
+        raise _Fail(f'--resume {folder}: {exc}') from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _Fail(f'--resume {folder}: {path} does not record the study '
+                    f'({type(exc).__name__}: {exc})') from None
+    mine = study_record(study, config_dir)
+    changed = [k for k in mine if mine[k] != recorded.get(k)]
+    if changed:
+        raise _Fail(f'--resume {folder}: the study differs from the one the folder was run with '
+                    f"({', '.join(changed)}; file {recorded['file']})")
+    try:
+        rows = read_rows(os.path.join(folder, 'runs.csv'))
+    except (OSError, ValueError, KeyError, StopIteration) as exc:
+        raise _Fail(f"--resume {folder}: cannot read its runs.csv ({exc})") from None
+    return study, config_dir, rows, partial
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='monte_carlo', description='Run a robustness study '
-                                     '(config/studies/*.yaml) on dask.distributed.')
-    parser.add_argument('--study', required=True, help='the study file')
-    parser.add_argument('--out', required=True, help='output directory')
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog='monte_carlo',
+        description='Run a robustness study (config/studies/*.yaml) on dask.distributed. '
+        'Ctrl-C or SIGTERM writes the finished runs (summary.json marked partial) and exits 130 '
+        '(143); --resume DIR runs the rest.')
+    parser.add_argument('--study', help='the study file')
+    parser.add_argument('--out', help='output directory (new or empty)')
+    parser.add_argument('--resume', metavar='DIR', default=None,
+                        help='finish the interrupted study in DIR: run only its missing runs and '
+                        'write the complete files there (with --scheduler/--workers only)')
     parser.add_argument('--samples', type=int, default=None,
                         help="samples per scheme and trajectory (overrides the study's)")
     parser.add_argument('--trajectory', action='append', default=None, metavar='NAME',
@@ -358,68 +604,134 @@ def main(argv=None) -> int:
         print(f'monte_carlo: error: {message}', file=sys.stderr)
         return 2
 
-    config_dir = args.config or default_config_dir()
-    try:
-        study = load_study(args.study, config_dir)
-    except StudyError as exc:
-        return fail(str(exc))
-    if args.samples is not None and args.samples < 1:
-        return fail(f'--samples must be >= 1 (got {args.samples})')
-    for name in args.trajectory or ():
-        if name not in study.trajectories:
-            return fail(f"--trajectory {name}: not one of the study's trajectories "
-                        f"({', '.join(study.trajectories)})")
-    study = Study(study.path, study.schemes,
-                  tuple(t for t in study.trajectories if t in (args.trajectory or study.trajectories)),
-                  args.samples or study.samples, study.seed, study.batch_size,
-                  study.limit_tolerance, study.distributions)
     if args.workers is not None and args.workers < 1:
         return fail(f'--workers must be >= 1 (got {args.workers})')
+    rows: list[dict] = []
     try:
-        for trajectory in study.trajectories:
-            for scheme in study.schemes:
-                reason = unsupported(load_scenario(trajectory, scheme, config_dir))
-                if reason:
-                    print(f'[monte_carlo] {reason}: its runs go through the scalar offline '
-                          'runner, about a hundred times slower', file=sys.stderr)
-    except ConfigError as exc:
-        return fail(str(exc))
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        return fail(f'--out {args.out} exists and is not a directory')
-
-    from distributed import Client, LocalCluster
-    cluster = None
-    try:
-        if args.scheduler:
-            try:
-                client = Client(args.scheduler, timeout='10s')
-            except (OSError, TimeoutError) as exc:
-                return fail(f'cannot reach the scheduler {args.scheduler} ({exc})')
+        if args.resume:
+            given = [f'--{k}' for k in ('study', 'out', 'samples', 'trajectory', 'config')
+                     if getattr(args, k) is not None]
+            if given:
+                return fail(f'--resume takes the study from DIR/summary.json: not with '
+                            f'{", ".join(given)}')
+            out = args.resume
+            study, config_dir, rows, partial = _load_resume(out)
+            check_output_dir(out, empty=False, what='--resume')
         else:
-            workers = args.workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-        workers = len(client.scheduler_info()['workers'])
-        total = study.samples * len(study.schemes) * len(study.trajectories)
-        print(f'[monte_carlo] {total} runs ({study.samples} samples x {len(study.schemes)} schemes '
-              f'x {len(study.trajectories)} trajectories) in batches of {study.batch_size} on '
-              f'{workers} worker(s) at {client.scheduler.address}', file=sys.stderr)
-        started = time.perf_counter()
+            if not args.study or not args.out:
+                return fail('--study and --out are required (or --resume DIR)')
+            out, config_dir = args.out, args.config or default_config_dir()
+            try:
+                study = load_study(args.study, config_dir)
+            except StudyError as exc:
+                return fail(str(exc))
+            if args.samples is not None and args.samples < 1:
+                return fail(f'--samples must be >= 1 (got {args.samples})')
+            for name in args.trajectory or ():
+                if name not in study.trajectories:
+                    return fail(f"--trajectory {name}: not one of the study's trajectories "
+                                f"({', '.join(study.trajectories)})")
+            study = Study(study.path, study.schemes,
+                          tuple(t for t in study.trajectories
+                                if t in (args.trajectory or study.trajectories)),
+                          args.samples or study.samples, study.seed, study.batch_size,
+                          study.limit_tolerance, study.distributions)
+        scenarios = {(trajectory, scheme): load_scenario(trajectory, scheme, config_dir)
+                     for trajectory in study.trajectories for scheme in study.schemes}
+        if not args.resume:
+            try:
+                check_output_dir(out, empty=True)
+            except OutputDirError as exc:
+                hint = ''
+                if os.path.isfile(os.path.join(out, 'summary.json')):
+                    hint = ' (an interrupted study there goes on with --resume DIR)'
+                return fail(f'{exc}{hint}')
+    except (ConfigError, OutputDirError) as exc:
+        return fail(str(exc))
+    except _Fail as exc:
+        return fail(str(exc))
+    for cfg in scenarios.values():
+        reason = unsupported(cfg)
+        if reason:
+            print(f'[monte_carlo] {reason}: its runs go through the scalar offline runner, about '
+                  'a hundred times slower', file=sys.stderr)
+
+    total = study.samples * len(study.schemes) * len(study.trajectories)
+    tasks = plan(study, scenarios)
+    if args.resume:
+        have = {(r['trajectory'], r['scheme'], r['sample']) for r in rows}
+        todo = [t for t in tasks if not all((t[0], t[1], i) in have for i in range(t[2], t[3]))]
+        redo = {(t[0], t[1], i) for t in todo for i in range(t[2], t[3])}
+        rows = [r for r in rows if (r['trajectory'], r['scheme'], r['sample']) not in redo]
+        if not todo:
+            write_outputs(out, rows, study, scenarios, config_dir, total)
+            print(f'[monte_carlo] {out}: all {total} runs were there; files rewritten',
+                  file=sys.stderr)
+            return 0
+        tasks = todo
+
+    signals = Signals()
+    from distributed import Client, LocalCluster
+    cluster = client = None
+    wall = 0.0
+    try:
         try:
-            summary = run_study(study, args.out, config_dir, client)
+            if args.scheduler:
+                try:
+                    client = Client(args.scheduler, timeout='10s')
+                except (OSError, TimeoutError) as exc:
+                    return fail(f'cannot reach the scheduler {args.scheduler} ({exc})')
+            else:
+                with _SigintIgnored():
+                    cluster = LocalCluster(n_workers=args.workers or os.cpu_count() or 1,
+                                           threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
+                client = Client(cluster)
+            workers = len(client.scheduler_info()['workers'])
+            again = f', {total - len(rows)} of them left' if args.resume else ''
+            print(f'[monte_carlo] {total} runs ({study.samples} samples x {len(study.schemes)} '
+                  f'schemes x {len(study.trajectories)} trajectories{again}) in batches of '
+                  f'{study.batch_size} on {workers} worker(s) at {client.scheduler.address}',
+                  file=sys.stderr)
+            started = time.perf_counter()
+            run_tasks(tasks, scenarios, study, client, rows, signals, workers, len(rows))
+            wall = time.perf_counter() - started
         except BatchError as exc:
             print(f'monte_carlo: error: {exc}', file=sys.stderr)
             return 1
-        wall = time.perf_counter() - started
-        client.close()
+        except Interrupted as stop:
+            signals.disarm()
+            # the teardown of an interrupted study closes comms in flight, which distributed logs
+            # at INFO with their tracebacks: only its errors are news now
+            logging.getLogger('distributed').setLevel(logging.ERROR)
+            summary = write_outputs(out, rows, study, scenarios, config_dir, total)
+            if cluster is not None:
+                # the scheduler forgets this client's tasks, done or running
+                client.close()  # type: ignore[union-attr]  # None only if stopped before Client()
+                client = None
+                _stop_local_workers(cluster)
+            print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} runs "
+                  f"kept in {out} (runs.csv; summary.json marked partial); "
+                  f"scripts/monte_carlo.sh --resume {out} runs the other "
+                  f"{total - summary['runs_done']}", file=sys.stderr, flush=True)
+            return 128 + stop.signum
+        finally:
+            signals.disarm()
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
     finally:
-        if cluster is not None:
-            cluster.close()
+        signals.restore()
+    summary = write_outputs(out, rows, study, scenarios, config_dir, total)
     print(table(summary))
-    print(f'\n{total} runs in {wall:.1f} s wall; files in {args.out}')
+    print(f'\n{total} runs in {wall:.1f} s wall; files in {out}')
     return 0
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # Run from the importable module, not from __main__: the tasks then reach the workers as
+    # references to wmr_robustness.monte_carlo (not pickled by value), so a worker process keeps
+    # its state between tasks (_WARM).
+    from wmr_robustness.monte_carlo import main as module_main
+    sys.exit(module_main())

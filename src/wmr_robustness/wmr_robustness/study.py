@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from wmr_analysis.perturbation import FIELDS, NOMINAL, Perturbation
+from wmr_common.params import yaml_problem
 
 __all__ = ['StudyError', 'Distribution', 'Study', 'load_study', 'parse_study']
 
@@ -243,6 +244,8 @@ def load_study(path: str, config_dir: str | None = None) -> Study:
             data = yaml.safe_load(f)
     except OSError as exc:
         raise StudyError(f'study {path}: cannot read it ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise StudyError(f'study {path}: not a text file (byte {exc.start} is not UTF-8)') from None
     except yaml.YAMLError as exc:
-        raise StudyError(f'study {path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+        raise StudyError(f'study {path}: not valid YAML ({yaml_problem(exc)})') from None
     return parse_study(data, os.fspath(path), config_dir)

@@ -6,7 +6,8 @@ import pytest
 import yaml
 
 from wmr_common.params import ConfigError
-from wmr_supervisor.schemes import controllers_of, main, scheme_file, scheme_names
+from wmr_supervisor.schemes import (controllers_of, installed_schemes, main, scheme_file,
+                                    scheme_names)
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config'
 
@@ -22,6 +23,22 @@ def automaton(modes: dict, initial: str | None = None) -> dict:
     """The supervisor section of an automaton with ``modes`` (mode -> controller) and no edges."""
     return {'automaton': {'initial_mode': initial or next(iter(modes)), 'modes': list(modes),
                           'mode': {m: {'controller': c} for m, c in modes.items()}, 'edges': []}}
+
+
+@pytest.fixture(autouse=True)
+def no_installed_schemes(monkeypatch, tmp_path_factory):
+    """No installed package announces a scheme (an empty ament prefix), unless a test sets one."""
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path_factory.mktemp('empty_prefix')))
+
+
+def announce(prefix: Path, package: str, lines: list[str]) -> None:
+    """An installed package ``package`` under ``prefix`` whose ament resource index marker of type
+    wmr_schemes lists ``lines`` (paths under share/<package>/)."""
+    index = prefix / 'share' / 'ament_index' / 'resource_index'
+    for kind in ('packages', 'wmr_schemes'):
+        (index / kind).mkdir(parents=True, exist_ok=True)
+    (index / 'packages' / package).write_text('')
+    (index / 'wmr_schemes' / package).write_text(''.join(f'{line}\n' for line in lines))
 
 
 @pytest.fixture
@@ -49,6 +66,34 @@ def test_names_are_the_files_supervisor_name_yaml_sorted(config):
 
 def test_names_of_a_missing_directory_are_none(tmp_path):
     assert scheme_names(str(tmp_path / 'absent')) == []
+
+
+def test_a_package_s_schemes_from_the_ament_resource_index(config, tmp_path, monkeypatch):
+    """Two prefixes: pkg_z announces x (present), y (listed, absent) and a file not named
+    supervisor_<NAME>.yaml; pkg_a, later on the path, announces x again and 'three', which the
+    config directory also has: x is pkg_z's (the first on the path), three the config
+    directory's."""
+    first, second = tmp_path / 'prefix_a', tmp_path / 'prefix_b'
+    announce(first, 'pkg_z', ['config/supervisor_x.yaml', 'config/supervisor_y.yaml',
+                              'config/other.yaml'])
+    announce(second, 'pkg_a', ['supervisor_x.yaml', 'schemes/supervisor_three.yaml'])
+    x_z = first / 'share' / 'pkg_z' / 'config' / 'supervisor_x.yaml'
+    for path in (x_z, first / 'share' / 'pkg_z' / 'config' / 'other.yaml',
+                 second / 'share' / 'pkg_a' / 'supervisor_x.yaml',
+                 second / 'share' / 'pkg_a' / 'schemes' / 'supervisor_three.yaml'):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(path, {'supervisor': automaton({'track': 'position_controller'})})
+    monkeypatch.setenv('AMENT_PREFIX_PATH', f'{first}:{second}')
+    assert installed_schemes() == {'x': str(x_z), 'three': str(
+        second / 'share' / 'pkg_a' / 'schemes' / 'supervisor_three.yaml')}
+    assert scheme_names(str(config)) == ['1', 'solo', 'three', 'x']
+    assert scheme_names(str(config), installed=False) == ['1', 'solo', 'three']
+    assert scheme_file('x', str(config)) == str(x_z)
+    assert scheme_file('three', str(config)) == str(config / 'supervisor_three.yaml')
+    assert controllers_of('x', str(config)) == ['position_controller']
+    with pytest.raises(ConfigError, match=r"unknown scheme 'y' .*nor in an installed package; "
+                       r'the schemes: 1, solo, three, x\)'):
+        scheme_file('y', str(config))
 
 
 def test_file_of_a_name(config):

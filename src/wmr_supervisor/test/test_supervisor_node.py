@@ -17,6 +17,7 @@ import subprocess
 import sys
 
 import pytest
+import rclpy.task
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
@@ -30,14 +31,14 @@ from wmr_common.codec import decode_handover, decode_supervisor_state
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 from wmr_common.params import load_parameter_files
 from wmr_controllers.controller_node import ControllerNode
-from wmr_controllers.controllers import controller_values, make_controller
+from wmr_controllers.registry import controller_values, make_controller
 from wmr_supervisor.signals import BASE_SIGNALS
 from wmr_supervisor.supervisor_node import SupervisorNode
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / 'test'))
-from graph import Graph  # noqa: E402  (the shared in-process harness, test/graph.py)
-from messages import inputs, ns_of, odom_msg, reference_msg, wheels_msg  # noqa: E402
+from wmr_common.graph import Graph
+from messages import inputs, ns_of, odom_msg, reference_msg, wheels_msg
 
 CONFIG = ROOT / 'config'
 FILES = ('robot.yaml', 'scenario.yaml', 'controllers.yaml', 'supervisor_1.yaml')
@@ -359,6 +360,57 @@ def test_missing_controller_is_a_fault_state(events):
         assert not supervisor.started and supervisor.exit_status() == 1
         assert not nodes['position'].enabled
         assert [e for e in events if e[0] == 'enable'] == []
+    finally:
+        graph.close()
+
+
+def test_the_active_controller_s_service_gone_is_a_fault(scheme1, events):
+    """A controller gone with no bring-up to tell (one started by hand): its enable service leaves
+    the graph, and the supervisor, which looks for the active controller's service on its wall
+    timer (every 0.05 s), faults naming it; the next step's state says so."""
+    graph, nodes, fake, supervisor = scheme1
+    assert graph.spin_until(lambda: supervisor.started)
+    t0, t1 = 0, PERIOD_NS
+    state = run_step(graph, fake, t0, odom_msg(t0, 0.0, 0.0, 0.0), reference_msg(t0, D, 0.0, 0.0, 0.0))
+    assert state.status[0].level == DiagnosticStatus.OK
+    position = nodes['position']
+    graph.executor.remove_node(position)
+    graph.nodes.remove(position)
+    position.destroy_node()
+    assert graph.spin_until(lambda: supervisor.supervisor.faulted, 2.0)
+    state = run_step(graph, fake, t1, odom_msg(t1, 0.0, 0.0, 0.0), reference_msg(t1, D, 0.0, 0.0, 0.0))
+    assert state.status[0].level == DiagnosticStatus.ERROR
+    assert state.status[0].message == (
+        "fault: controller 'position_controller' is gone: service /position_controller/enable "
+        'is no longer available')
+
+
+def lose_first_request(client):
+    """Make ``client``'s first request vanish on its way (never sent, never answered), as a request
+    can be lost while discovery completes."""
+    call_async = client.call_async
+    calls = []
+
+    def losing_the_first(request):
+        calls.append(request)
+        return rclpy.task.Future() if len(calls) == 1 else call_async(request)
+    client.call_async = losing_the_first
+
+
+def test_a_call_that_gets_no_answer_is_sent_again(events):
+    """The supervisor's first request on every controller's enable and get_parameters service is
+    lost; it sends each again after 1 s without an answer, so the start-up completes (in about 4 s:
+    four lost requests, one after the other) and the first step has a state."""
+    graph, nodes, fake, supervisor = make_graph(events, timeout=5.0)
+    try:
+        for client in list(supervisor._enable.values()) + list(supervisor._get_parameters.values()):
+            lose_first_request(client)
+        assert graph.spin_until(lambda: supervisor.started, 15.0)
+        assert events == [('enable', 'heading_controller', False),
+                          ('enable', 'position_controller', True)]
+        assert nodes['position'].enabled and not nodes['heading'].enabled
+        state = run_step(graph, fake, 0, odom_msg(0, 0.0, 0.0, 0.0), reference_msg(0, D, 0.0, 0.0, 0.0))
+        assert state.status[0].level == DiagnosticStatus.OK, state.status[0].message
     finally:
         graph.close()
 

@@ -172,7 +172,7 @@ class Predicate:
             return False
         if self.op is None:
             return x != 0.0
-        return _OPERATORS[self.op](x, self.value)
+        return _OPERATORS[self.op](x, self.value)  # type: ignore[arg-type]  # set with op
 
     def __str__(self) -> str:
         return self.text

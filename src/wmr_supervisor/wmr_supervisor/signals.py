@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
-from typing import Mapping
+from typing import Any, Mapping
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate
@@ -67,7 +67,8 @@ def corner_rate_of(automaton) -> float | None:
              for reset in edge.reset if parse_rate_reset(reset)[0]} - {None}
     if len(rates) != 1:
         raise ValueError('guards that read time_to_turn or time_past_turn need exactly one '
-                         f'corner_rate reset value (got {sorted(rates) or "none"})')
+                         'corner_rate reset value (got '
+                         f'{sorted(rates) or "none"})')  # type: ignore[type-var]  # None is taken out
     return rates.pop()
 
 
@@ -109,7 +110,7 @@ class CornerSignals:
 class SignalComputer:
     """Computes the signals of one step; keeps the previous reference heading for its rate."""
 
-    def __init__(self, d: float, period: float, lyapunov_by_mode: Mapping[str, object],
+    def __init__(self, d: float, period: float, lyapunov_by_mode: Mapping[str, Any],
                  corners: CornerSignals | None = None):
         """``lyapunov_by_mode``: mode name -> an object with ``lyapunov(measurement, reference)``
         (the mode's controller core); ``corners``: the corner signals, or None (an automaton

@@ -13,13 +13,20 @@ Start-up (a coroutine driven by the futures it awaits; nothing blocks the execut
    ``/trajectory_generator/hold``, a rate reset, for ``/trajectory_generator/set_parameters``;
 3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
 
-Each wait and each call is allowed ``service_timeout`` s of wall time. Only then are steps
+Each wait and each call is allowed ``service_timeout`` s of wall time; a call without an answer
+after 1 s is sent again (a request can be lost while discovery completes). Only then are steps
 processed, strictly in stamp order, one at a time (docs/architecture.md, lockstep step 4). A
 start-up that fails is a fault: published, logged, and -- when the node runs as its own process --
 the end of it, with exit status 1. A call that fails or times out later is a fault too: the automaton
 stops switching, ``/supervisor/state`` says ``fault: <reason>`` with level ERROR, and the node
 keeps publishing its state every step so that the graph does not stall. docs/nodes_control.md has
 the details.
+
+A controller the modes name whose process has exited, as the bring-up's latched ``graph_events``
+reports it, is a fault at once (``controller 'x' is gone: its process x exited with status 137
+(killed by SIGKILL) (graph_events)``), published with the next state; without ``graph_events``
+(a node started by hand) the active controller's ``enable`` service vanishing at its DDS lease
+is the fault, as is a switch's call that gets no answer.
 """
 from __future__ import annotations
 
@@ -27,6 +34,7 @@ import functools
 import math
 import time
 import traceback
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
@@ -42,15 +50,17 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (CodecError, SupervisorState, decode_odom, decode_path,
+from wmr_common.codec import (CodecError, SupervisorState, decode_graph_events, decode_odom,
+                              decode_path,
                               decode_reference, encode_handover, encode_supervisor_state,
                               leading_stamp_ns)
-from wmr_common.node_support import (LATCHED_QOS, STEP_QOS, declare_schema, given_parameters,
-                                     node_usage, run_node)
+from wmr_common.node_support import (LATCHED_QOS, GraphEvents, declare_schema, given_parameters,
+                                     node_usage, run_node, step_publisher, step_subscription)
 from wmr_common.params import ConfigError
 from wmr_common.protocol import KNOWN_RESETS, RESET_HOLD, parse_rate_reset
 from wmr_common.shared import SHARED
-from wmr_controllers.controllers import controller_schema, controller_values, make_controller
+from wmr_controllers.interface import Controller
+from wmr_controllers.registry import controller_schema, controller_values, make_controller
 
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, make_trajectory
 
@@ -65,6 +75,12 @@ GENERATOR = 'trajectory_generator'
 _POLL = 0.05        # s (wall) between two looks at the graph while waiting for a service, and
                     # the period of the timer that ends waits whose time is up
 _WAITING_NOTICE = 1.0  # s (wall) without a service after which the supervisor says it waits for it
+# s (wall) without an answer after which a call is sent again (the earlier request stays pending;
+# the first answer wins). A request sent while discovery is still completing can go unanswered
+# (ros2/rmw_cyclonedds#74 describes the race; a get_parameters at start-up went unanswered for
+# 10 s on a loaded test machine here), and every call here is idempotent: reading parameters,
+# enable(x), hold(x), corner_rate := x.
+_RESEND = 1.0
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
 
 
@@ -156,7 +172,7 @@ class SupervisorNode(Node):
         self._held = False
         self.enabled_controller: str | None = None  # the one this node has enabled, if any
         self._handed_to: str | None = None  # the controller the last /supervisor/handover named
-        self._cores: dict[str, object] = {}
+        self._cores: dict[str, Controller] = {}
         self._signals: SignalComputer | None = None
         self._odom: dict[int, bytes] = {}       # stamp [ns] -> the odom of that step, as received
         self._reference: dict[int, bytes] = {}  # stamp [ns] -> its reference, as received
@@ -167,8 +183,8 @@ class SupervisorNode(Node):
         self._latest_ns = 0
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self._enable = {}
-        self._get_parameters = {}
+        self._enable: dict = {}
+        self._get_parameters: dict = {}
         for mode in self.automaton.modes.values():
             controller = mode.controller
             if controller in self._enable:
@@ -193,17 +209,19 @@ class SupervisorNode(Node):
             if self._scheme_corner_rate is not None else None
         # /supervisor/state gets its publisher when the start-up is over: the plant starts the first
         # step's timeout only once that topic has a publisher.
-        self._state_publisher = None
-        self._handover_publisher = None
+        self._state_publisher: Any = None     # Publishers, created at the end of the start-up
+        self._handover_publisher: Any = None
         # Taken raw and decoded by the codec: only the numbers the signals need.
-        self.create_subscription(Odometry, 'odom', self._on_odom, STEP_QOS, raw=True)
-        self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference, STEP_QOS,
-                                 raw=True)
-        self.create_subscription(JointState, 'wheel_torque_cmd', self._on_command, STEP_QOS, raw=True)
+        step_subscription(self, Odometry, 'odom', self._on_odom)
+        step_subscription(self, MultiDOFJointTrajectory, 'reference', self._on_reference)
+        step_subscription(self, JointState, 'wheel_torque_cmd', self._on_command)
         # The path (latched, once a run): a controller kind that follows it (``needs_path``) needs
         # it for its V too.
         self._path: Path | None = None
         self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
+        # The bring-up's report of the processes that exited (latched, rare: nothing per step).
+        self._gone: set[str] = set()
+        self._graph_events = GraphEvents(self, self._on_graph_events)
         # The coroutine that runs start-up and then the steps is driven by the futures it awaits
         # (_drive): each callback that completes one resumes it, so a step is processed in the
         # callback of the message that completes it. A wall timer ends the waits that time out.
@@ -231,6 +249,16 @@ class SupervisorNode(Node):
 
     def _on_path(self, msg: Path) -> None:
         self._path = msg
+
+    def _on_graph_events(self, msg: DiagnosticArray) -> None:
+        """A process exited: a controller of the modes gone is a fault at once."""
+        for gone in decode_graph_events(msg):
+            if gone.node in self._gone or gone.node == self.get_name():
+                continue
+            self._gone.add(gone.node)
+            self.get_logger().warn(f'graph_events: {gone.node} gone ({gone.what})')
+            if gone.node in self._enable:
+                self._fault(f'controller {gone.node!r} is gone: {gone.what} (graph_events)')
 
     def _on_command(self, data: bytes) -> None:
         ns = leading_stamp_ns(data)
@@ -265,7 +293,7 @@ class SupervisorNode(Node):
                                                          LATCHED_QOS)
         # the initial controller, from step 1 on (step 0: its enable alone)
         self._hand_over(0, self.automaton.initial_mode)
-        self._state_publisher = self.create_publisher(DiagnosticArray, 'supervisor/state', STEP_QOS)
+        self._state_publisher = step_publisher(self, DiagnosticArray, 'supervisor/state')
         self._signals = SignalComputer(self._d, self._period, {
             name: self._cores.get(mode.controller, _Unavailable())
             for name, mode in self.automaton.modes.items()}, self._corners)
@@ -341,7 +369,7 @@ class SupervisorNode(Node):
     async def _give_path(self) -> str | None:
         """Hand /reference_path to the cores that follow it (``needs_path``), waiting for it up to
         ``service_timeout``; the reason it failed, or None (also when no core needs it)."""
-        followers = [name for name, core in self._cores.items() if getattr(core, 'needs_path', False)]
+        followers = [name for name, core in self._cores.items() if core.needs_path]
         if not followers:
             return None
         if not await self._wait_until(lambda: self._path is not None, self._timeout):
@@ -370,19 +398,18 @@ class SupervisorNode(Node):
         except (ConfigError, ValueError) as exc:
             return f'trajectory of {GENERATOR}: {exc}'
         self._corners = CornerSignals(trajectory, self._shared['limits.max_angular_accel'],
-                                      self._scheme_corner_rate)
+                                      self._scheme_corner_rate)  # type: ignore[arg-type]  # read: not None
         return None
 
     async def _get(self, client, controller: str, names: list[str], role: str = 'controller'):
         """The values of parameters ``names`` of node ``controller`` (by name; ``role`` names it
         in messages), and the reason it failed or None."""
-        future = client.call_async(GetParameters.Request(names=names))
-        if not await self._wait_for(future, self._timeout):
-            client.remove_pending_request(future)
+        answer = await self._call(client, GetParameters.Request(names=names))
+        if answer is None:
             return None, (f'{role} {controller!r}: no answer from {self._service(client)} '
                           f'within {self._timeout:g} s')
         got = {name: parameter_value_to_python(value)
-               for name, value in zip(names, future.result().values)}
+               for name, value in zip(names, answer.values)}
         missing = [name for name in names if got.get(name) is None]
         if missing:
             return None, f"{role} {controller!r} has no parameter {', '.join(missing)}"
@@ -390,6 +417,7 @@ class SupervisorNode(Node):
 
     # --- one step --------------------------------------------------------------------------------
     async def _step(self, ns: int) -> None:
+        self._graph_events.poll()  # a process gone, though this executor is behind
         odom = self._odom.pop(ns)
         reference = self._reference.pop(ns)
         self._last_ns = ns
@@ -397,13 +425,9 @@ class SupervisorNode(Node):
             for stale in [s for s in pending if s < ns]:
                 del pending[stale]
         measurement = decode_odom(odom)
+        assert self._signals is not None  # built at the start-up
         signals = self._signals.compute(measurement, decode_reference(reference), self._held,
                                         self._corner_rate)
-        if not self.supervisor.faulted:
-            active = self.automaton.modes[self.supervisor.mode].controller
-            if not self._enable[active].service_is_ready():
-                self._fault(f'controller {active!r} is gone: service '
-                            f'{self._service(self._enable[active])} is no longer available')
         decision = self.supervisor.step(measurement.stamp, signals)
         if decision.transition is not None:
             self.transitions.append(decision.transition)
@@ -457,16 +481,16 @@ class SupervisorNode(Node):
         value = 0.0 if rate is None else rate
         what = f'{reset}: {GENERATOR} corner_rate := {value:g}'
         client = self._rate
+        assert client is not None  # a scheme with a rate reset has the client
         if not client.service_is_ready():
             return f'{what}: service {self._service(client)} is not available'
         request = SetParameters.Request(parameters=[Parameter(
             name='corner_rate', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                      double_value=value))])
-        future = client.call_async(request)
-        if not await self._wait_for(future, self._timeout):
-            client.remove_pending_request(future)
+        answer = await self._call(client, request)
+        if answer is None:
             return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
-        result = future.result().results[0]
+        result = answer.results[0]
         if not result.successful:
             return f'{what}: refused ({result.reason})'
         self._corner_rate = rate
@@ -519,6 +543,7 @@ class SupervisorNode(Node):
     def destroy_node(self) -> None:
         """Destroy the node, then log the count of transitions (after the destruction, so that the
         line is printed even when a signal has already shut the context down)."""
+        self._graph_events.destroy()
         super().destroy_node()
         text = f'{len(self.transitions)} transitions'
         if self.supervisor.faulted:
@@ -545,8 +570,41 @@ class SupervisorNode(Node):
             self._deadlines.pop(wake, None)
         return future.done()
 
+    async def _call(self, client, request):
+        """``client``'s answer to ``request``, sent again every ``_RESEND`` s without one, for at
+        most ``service_timeout`` s in all; None without an answer (every request is then withdrawn)."""
+        deadline = time.monotonic() + self._timeout
+        answered = Future()
+
+        def on_answer(future: Future) -> None:
+            if not answered.done():
+                answered.set_result(future.result())
+
+        futures: list[Future] = []
+        try:
+            while True:
+                futures.append(client.call_async(request))
+                futures[-1].add_done_callback(on_answer)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    return None
+                if await self._wait_for(answered, min(_RESEND, remaining)):
+                    return answered.result()
+                if time.monotonic() >= deadline:
+                    return None
+        finally:
+            for future in futures:
+                if not future.done():
+                    client.remove_pending_request(future)
+
     def _on_deadline_timer(self) -> None:
-        """End the waits whose time is up."""
+        """End the waits whose time is up; while stepping, look for the active controller's
+        service (a controller gone without a bring-up to tell, as one started by hand)."""
+        if self._signals is not None and not self.supervisor.faulted:
+            active = self.automaton.modes[self.supervisor.mode].controller
+            if active in self._enable and not self._enable[active].service_is_ready():
+                self._fault(f'controller {active!r} is gone: service '
+                            f'{self._service(self._enable[active])} is no longer available')
         now = time.monotonic()
         for wake in [w for w, deadline in self._deadlines.items() if deadline <= now]:
             self._deadlines.pop(wake, None)
@@ -616,11 +674,9 @@ class SupervisorNode(Node):
         """Call a std_srvs/SetBool service and await its answer; the reason it failed, or None."""
         if not client.service_is_ready():
             return f'{what}: service {self._service(client)} is not available'
-        future = client.call_async(SetBool.Request(data=value))
-        if not await self._wait_for(future, self._timeout):
-            client.remove_pending_request(future)
+        response = await self._call(client, SetBool.Request(data=value))
+        if response is None:
             return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
-        response = future.result()
         if not response.success:
             return f'{what}: refused ({response.message})'
         return None

@@ -20,7 +20,9 @@ from wmr_common.protocol import END_TOLERANCE
 from wmr_trajectory.trajectories import make_trajectory, reference_at
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / 'test'))
-from graph import CONFIG, Graph  # noqa: E402
+from wmr_common.graph import Graph
+from wmr_common.params import default_config_dir
+CONFIG = Path(default_config_dir())
 
 NS = 1_000_000_000
 T_NS = round(load_parameter_files([str(CONFIG / 'robot.yaml')], 'trajectory_generator')['control_period'] * NS)

@@ -37,7 +37,10 @@ def brute_force(points, polyline):
 
 
 coordinate = st.floats(-20.0, 20.0, allow_nan=False)
-point_lists = lambda lo, hi: st.lists(st.tuples(coordinate, coordinate), min_size=lo, max_size=hi)
+
+
+def point_lists(lo, hi):
+    return st.lists(st.tuples(coordinate, coordinate), min_size=lo, max_size=hi)
 
 
 @settings(max_examples=100, deadline=None)

@@ -233,7 +233,7 @@ def finite_difference_check(traj: Trajectory, progress: float, radius: float, h:
     """Central differences (step ``h`` s) of position, velocity, yaw and yaw rate against the
     reported derivatives, to 1e-6 of each derivative's natural scale for speed v and size R:
     v, v^2 / R, v / R and v^2 / R^2."""
-    v = traj.speed
+    v = traj.speed  # type: ignore[attr-defined]  # the constant-speed trajectories tested here
     lo, mid, hi = traj.sample(progress - h), traj.sample(progress), traj.sample(progress + h)
     pairs = [
         ((position(hi) - position(lo)) / (2 * h), velocity(mid), v),

@@ -40,7 +40,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_common.codec import (encode_events, event_status, leading_stamp_ns, reference_bytes,
                               set_stamp)
 from wmr_common.conventions import ODOM_FRAME, yaw_to_quaternion
-from wmr_common.node_support import LATCHED_QOS, STEP_QOS, declare_schema, node_usage, run_node
+from wmr_common.node_support import (LATCHED_QOS, declare_schema, node_usage, run_node,
+                                     step_publisher, step_subscription)
 from wmr_common.protocol import ReferenceProgress
 from wmr_common.shared import SHARED
 
@@ -76,16 +77,15 @@ class TrajectoryGeneratorNode(Node):
         self._step_ns = None            # stamp of the newest reference published [ns]
         self.published = 0              # /reference messages
 
-        self._reference_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference', STEP_QOS)
+        self._reference_pub = step_publisher(self, MultiDOFJointTrajectory, 'reference')
         self._path_pub = self.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self._events_pub = self.create_publisher(DiagnosticArray, 'reference_events', LATCHED_QOS)
-        self.create_subscription(ClockMsg, 'clock', self._on_clock, STEP_QOS, raw=True)
+        step_subscription(self, ClockMsg, 'clock', self._on_clock)
         # The state of step k has settled the hold of step k + 1 (the supervisor calls ~/hold
         # before it publishes that state), so the reference of k + 1 goes out on it, while the
         # plant integrates step k: off the critical path of the step (docs/architecture.md).
         self._period_ns = round(values['control_period'] * 1e9)
-        self.create_subscription(DiagnosticArray, 'supervisor/state', self._on_supervisor_state,
-                                 STEP_QOS, raw=True)
+        step_subscription(self, DiagnosticArray, 'supervisor/state', self._on_supervisor_state)
         self.create_service(SetBool, '~/hold', self._on_hold)
         self.declare_parameter('corner_rate', 0.0, ParameterDescriptor(
             name='corner_rate', description='set at run time by the rate resets: 0 = full rate, '

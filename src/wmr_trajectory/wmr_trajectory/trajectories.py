@@ -256,7 +256,7 @@ class Polyline(Trajectory):
         self._seg_lengths = lengths
         self._cumulative = cumulative
         self._t_start = [s / speed for s in cumulative[:-1]]  # progress at the start of each segment
-        corners = []
+        corners: list[Corner] = []
         for i in range(1, len(xs) - 1):
             before, after = headings[i - 1], headings[i]
             if abs(wrap_angle(after - before)) > MIN_CORNER_ANGLE:
@@ -560,7 +560,7 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
     elif corner_rate is not None or rate != 1.0 or rate_dot != 0.0:
         yaw, yaw_rate, yaw_accel = s.yaw, s.yaw_rate, s.yaw_accel
         turning = None if corner_rate is None or finished else \
-            traj.turn_heading(progress, corner_rate, alpha)
+            traj.turn_heading(progress, corner_rate, alpha)  # type: ignore[arg-type]  # given with a corner_rate
         if turning is not None:
             yaw, yaw_rate, yaw_accel = turning
         r2 = rate * rate

@@ -35,7 +35,8 @@ tree's replanning rate): the route from the robot's position on, which re-arms t
 The inner loop (an addition: Nav2 hands the twist to a base controller) makes (v, omega) follow the
 held command (v_c, omega_c) as a first-order system, v' = (v_c - v) / T_v,
 omega' = (omega_c - omega) / T_omega, through the same limits and the same torque map (eq. 6 of the
-nominal model, disturbance compensation) as the paper's controllers (``controllers.BodyTorques``).
+nominal model, disturbance compensation) as the paper's controllers
+(``wmr_controllers.controllers.VelocityLoop``).
 Without friction, compensation and active limits, and at omega = 0, one control period T takes
 v to v + (T / T_v) (v_c - v) exactly (the model's Coriolis term vanishes), so a step in v_c gives
 v_k = v_c (1 - (1 - T / T_v)^k).
@@ -66,10 +67,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, ConfigError, Param
+from wmr_common.params import BOOL, DOUBLE, ConfigError, Param
 from wmr_common.shared import Limits, RobotParams
-
-from .controllers import BodyTorques, DisturbanceObserver, register
+from wmr_controllers.controllers import VELOCITY_LOOP_SCHEMA, VelocityLoop
+from wmr_controllers.interface import Controller
 
 
 # --- Rotation Shim ------------------------------------------------------------------------------
@@ -184,7 +185,7 @@ def lookahead_point(local: np.ndarray, distance: float) -> np.ndarray:
     return circle_segment_intersection(local[i - 1], local[i], distance)
 
 
-def curvature(point: Sequence[float]) -> float:
+def curvature(point: Sequence[float] | np.ndarray) -> float:
     """``calculateCurvature``: 2 y / (x^2 + y^2) of the point (robot frame), 0 within 0.001 m^2."""
     dist2 = point[0] * point[0] + point[1] * point[1]
     return 2.0 * point[1] / dist2 if dist2 > 0.001 else 0.0
@@ -343,17 +344,11 @@ NAV2_PEER_SCHEMA = (
           '(default: half the local costmap)', 'm', low=0.0, low_open=True),
     Param('rpp.local_plan_extent', DOUBLE, 1.5, 'poses farther from the robot are left out of '
           'the local plan (half the local costmap)', 'm', low=0.0, low_open=True),
-    Param('inner_loop.time_constant', DOUBLE_ARRAY, [0.05, 0.05], 'time constants T_v, T_omega '
-          'of the first-order inner loop on (v, omega)', 's', low=0.0, low_open=True, length=2),
-    Param('disturbance_compensation', BOOL, True, 'compensate the disturbance estimated from the '
-          'last period (as the paper\'s controllers here)'),
-    Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
-          'estimate', '', low=0.0, low_open=True, high=1.0),
+    *VELOCITY_LOOP_SCHEMA,
 )
 
 
-@register
-class Nav2PeerController:
+class Nav2PeerController(Controller):
     """Rotation Shim around Regulated Pure Pursuit, through a first-order inner loop on (v, omega).
 
     ``set_path(points)`` gives it the route (the poses of /reference_path) before the first step
@@ -381,18 +376,17 @@ class Nav2PeerController:
         self.dt = self.tick_ns * 1e-9
         self.xy_goal_tolerance, self.yaw_goal_tolerance = xy_goal_tolerance, yaw_goal_tolerance
         self.search, self.extent = max_robot_pose_search_dist, local_plan_extent
-        self.time_constant = (float(time_constant[0]), float(time_constant[1]))
-        self.compensation = compensation
-        self.observer = DisturbanceObserver(robot, observer_gain)
-        self._body_torques = BodyTorques(robot, limits, period)
+        self.loop = VelocityLoop(robot, limits, period, time_constant, compensation, observer_gain)
+        self.time_constant, self.compensation = self.loop.time_constant, compensation
+        self.observer = self.loop.observer
         self.route: Route | None = None
         self.command = (0.0, 0.0)   # the held twist (v_c, omega_c)
         self.goal_reached = False
         self._xy_reached = False
         self._carrot_at_goal = False
         self.rotating = False       # the current twist is a rotation in place (shim or RPP)
-        self._tick = None
-        self._plan = None
+        self._tick: int | None = None
+        self._plan: int | None = None
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'Nav2PeerController':
@@ -429,15 +423,14 @@ class Nav2PeerController:
                    compensation=values['disturbance_compensation'],
                    observer_gain=values['disturbance_gain'])
 
-    # --- the interface of a controller kind ---------------------------------------------------
+    # --- the interface of a controller kind (wmr_controllers.interface.Controller) -----------
     @property
-    def needs_wheel_states(self) -> bool:
+    def needs_wheel_states(self) -> bool:  # type: ignore[override]  # the interface's default is a class attribute
         return self.compensation
 
     def describe(self) -> str:
-        return (f'Rotation Shim + Regulated Pure Pursuit at {1e9 / self.tick_ns:g} Hz, inner loop '
-                f'T={list(self.time_constant)} s, disturbance compensation '
-                f'{"on" if self.compensation else "off"}')
+        return (f'Rotation Shim + Regulated Pure Pursuit at {1e9 / self.tick_ns:g} Hz, '
+                f'{self.loop.describe()}')
 
     def set_path(self, points: Sequence[Sequence[float]]) -> None:
         """The route: the poses (x, y) of /reference_path, start to goal."""
@@ -447,7 +440,7 @@ class Nav2PeerController:
         self.goal_yaw = math.atan2(pts[-1, 1] - pts[-2, 1], pts[-1, 0] - pts[-2, 0])
 
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
-        self.observer.update(stamp, omega_r, omega_l, applied)
+        self.loop.observe(stamp, omega_r, omega_l, applied)
 
     def torques(self, m: Measurement, ref: Reference | None = None) -> tuple[float, float]:
         """(tau_r, tau_l) [N m]: the inner loop towards the held twist, under the limits."""
@@ -455,18 +448,16 @@ class Nav2PeerController:
 
     def inner_loop(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega,
-        under the limits, through the nominal model (``controllers.BodyTorques``)."""
-        t_v, t_w = self.time_constant
-        return self._body_torques(self.observer.estimate if self.compensation else None, m.v,
-                                  m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
+        under the limits, through the nominal model (``wmr_controllers.controllers.VelocityLoop``)."""
+        return self.loop.torques(m, v_c, omega_c)
 
     def lyapunov(self, m: Measurement, ref: Reference | None = None) -> float:
         """V (module docstring)."""
         v_c, w_c = self.twist(m)
+        assert self.route is not None  # twist() has checked it
         e_d, heading = self.route.distance_and_heading(m.x, m.y, self.search)
-        t_v, t_w = self.time_constant
         return (0.5 * e_d * e_d + 1.0 - math.cos(wrap_angle(heading - m.yaw))
-                + 0.5 * (t_v * (v_c - m.v)) ** 2 + 0.5 * (t_w * (w_c - m.omega)) ** 2)
+                + self.loop.lyapunov(m, v_c, w_c))
 
     # --- the Nav2 controller -------------------------------------------------------------------
     def twist(self, m: Measurement) -> tuple[float, float]:
@@ -491,6 +482,7 @@ class Nav2PeerController:
         if self.goal_reached or self._at_goal(m):
             self.goal_reached = True
             return 0.0, 0.0
+        assert self.route is not None  # twist() has checked it
         local = self.route.local_plan(m.x, m.y, m.yaw, self.search, self.extent)
         # The shim's plan: a new plan from the robot's position along the rest of the route.
         plan = np.vstack([[0.0, 0.0], local])

@@ -8,11 +8,11 @@ import pytest
 
 from wmr_common.conventions import Measurement
 from wmr_common.shared import Limits, RobotParams
-from wmr_controllers.controllers import controller_class, kinds
-from wmr_controllers.nav2_peer import (Nav2PeerController, RotationShim, Route, RppParams,
-                                       ShimParams, approach_constraint, curvature,
-                                       curvature_constraint, lookahead_distance, lookahead_point,
-                                       regulated_speed, rotate_to_heading, sampled_point)
+from wmr_controllers.registry import controller_class, kinds
+from wmr_nav2_peer.nav2_peer import (Nav2PeerController, RotationShim, Route, RppParams,
+                                     ShimParams, approach_constraint, curvature,
+                                     curvature_constraint, lookahead_distance, lookahead_point,
+                                     regulated_speed, rotate_to_heading, sampled_point)
 from wmr_dynamics_sim.model import Integrator, Model, initial_state, odom_fields
 
 SHIM = ShimParams(max_angular_accel=3.0)  # Nav2's thresholds, the paper's angular limit
@@ -180,7 +180,7 @@ def test_the_kind_is_registered_and_follows_the_path_without_the_reference():
 
 
 def test_rpp_rotates_in_place_to_a_carrot_beyond_its_minimum_angle_and_to_the_goal_heading():
-    from wmr_controllers.nav2_peer import rpp_rotation
+    from wmr_nav2_peer.nav2_peer import rpp_rotation
     off = (0.9 * math.cos(0.8), 0.9 * math.sin(0.8))               # 0.8 rad > 0.785
     assert rpp_rotation(off, 0.0, 0.0, False, RPP) == pytest.approx(0.8)
     assert rpp_rotation((0.9 * math.cos(0.78), -0.9 * math.sin(0.78)), 0.0, 0.0, False, RPP) is None
@@ -190,7 +190,7 @@ def test_rpp_rotates_in_place_to_a_carrot_beyond_its_minimum_angle_and_to_the_go
 
 def test_crossed_lookahead_bounds_or_hysteresis_are_refused_naming_the_parameter():
     from wmr_common.params import ConfigError
-    from wmr_controllers.controllers import controller_values, make_controller
+    from wmr_controllers.registry import controller_values, make_controller
     base = {'kind': 'nav2_peer'}
     assert isinstance(make_controller(controller_values(base)), Nav2PeerController)
     for key, value in (('rpp.min_lookahead_dist', 1.0), ('shim.angular_disengage_threshold', 0.8)):

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>wmr_kanayama</name>
+  <version>0.1.0</version>
+  <description>Kanayama's kinematic tracking controller (ICRA 1990) as a controller kind of wmr_controllers, on an inner (v, omega) loop.</description>
+  <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>wmr_common</exec_depend>
+  <exec_depend>wmr_controllers</exec_depend>
+
+  <test_depend>wmr_analysis</test_depend>
+  <test_depend>wmr_bringup</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""The bring-up of the graph (docs/architecture.md, "Layouts")."""

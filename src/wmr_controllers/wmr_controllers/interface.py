@@ -1,0 +1,64 @@
+"""The interface of a controller kind (no rclpy): what the controller node, the supervisor's
+Lyapunov copies and the offline runner call, whichever package the kind comes from.
+
+A kind is a subclass of :class:`Controller` published under the entry-point group
+``wmr_controllers.kinds`` (``wmr_controllers.registry``; docs/architecture.md, "Writing a
+controller package"). Its optional needs are class or instance attributes with the defaults here:
+
+* ``needs_wheel_states``: a step's torques need that step's ``/wheel_states`` first (the
+  disturbance observer's estimate); the node waits for it before it answers;
+* ``needs_path``: a path follower; ``set_path(points)`` gets the poses (x, y) of
+  ``/reference_path`` before the first step (the node subscribes to the latched topic, the
+  supervisor reads it for its copy, the offline runner gives
+  ``trajectories.reference_path_points``).
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Mapping, Sequence
+
+from wmr_common.conventions import Measurement, Reference
+from wmr_common.params import Param
+
+__all__ = ['Controller']
+
+
+class Controller(ABC):
+    """One controller kind: built from its validated parameters, fed every step's wheel state, asked
+    for the torques of the steps it commands and for its Lyapunov function at every step."""
+
+    kind: ClassVar[str] = ''
+    """The kind's name: the ``kind`` parameter's value and the entry point's name."""
+    SCHEMA: ClassVar[tuple[Param, ...]] = ()
+    """Its own parameters, besides ``kind`` and the shared robot / limits / period ones
+    (``wmr_common.shared.SHARED``)."""
+    needs_wheel_states: bool = False
+    needs_path: bool = False
+
+    @classmethod
+    @abstractmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'Controller':
+        """An instance from the validated values of ``SCHEMA`` and the shared parameters; raises
+        ``wmr_common.params.ConfigError`` for values that are valid alone but not together."""
+
+    @abstractmethod
+    def describe(self) -> str:
+        """One line on its parameters, for the node's start-up line."""
+
+    @abstractmethod
+    def observe(self, stamp: float, omega_r: float, omega_l: float,
+                applied: tuple[float, float]) -> None:
+        """Feed one step's wheel state: the stamp [s], the wheel rates [rad/s] and the torques
+        [N m] applied over the period that ended then (``/wheel_states``)."""
+
+    @abstractmethod
+    def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
+        """(tau_r, tau_l) [N m] for the step of measurement ``m`` and reference ``ref``."""
+
+    @abstractmethod
+    def lyapunov(self, m: Measurement, ref: Reference) -> float:
+        """Its Lyapunov function at this step (the supervisor's ``V.<mode>``)."""
+
+    def set_path(self, points: Sequence[Sequence[float]]) -> None:
+        """The reference path (poses (x, y), start to goal); called only when ``needs_path``."""
+        raise NotImplementedError(f'controller kind {self.kind!r} does not follow a path')
