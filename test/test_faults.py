@@ -116,7 +116,7 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
     runs = [ScenarioRun(tmp_path / f'run{i}', d, params=params) for i, d in enumerate(domains)]
     try:
         for domain in domains:
-            names = graph_node_names(domain, [n for n in NODES if n != 'recorder'])
+            names = graph_node_names(domain, NODES)
             for node in NODES:
                 assert names.count(node) == 1, (domain, names)
         for run in runs:
