@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from . import numeric
 from .shared import RobotParams
 
 __all__ = ['wheel_to_body', 'body_to_wheel', 'body_jacobian', 'body_inertia', 'mass_matrix',
@@ -53,14 +54,9 @@ def mass_matrix(robot: RobotParams) -> np.ndarray:
     return jac.T @ np.diag([m, inertia]) @ jac + robot.wheel_inertia * np.eye(2)
 
 
-def coriolis_terms(r: float, c: float, md: float, omega_r: float,
-                   omega_l: float) -> tuple[float, float]:
-    """(C_r, C_l) = C(Theta') of eq. (2) = J^T (-md omega^2, md v omega) for wheel radius ``r``,
-    c = r/(2b) and md = M_c d, with (v, omega) = J Theta' (:func:`wheel_to_body`)."""
-    v = 0.5 * r * (omega_r + omega_l)
-    omega = c * (omega_r - omega_l)
-    f_v, f_w = -md * omega * omega, md * v * omega
-    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
+coriolis_terms = numeric.coriolis
+"""(C_r, C_l) = C(Theta') of eq. (2) for wheel radius ``r``, c = r/(2b) and md = M_c d:
+``coriolis_terms(r, c, md, omega_r, omega_l)`` (compiled: :func:`wmr_common.numeric.coriolis`)."""
 
 
 def coriolis(robot: RobotParams, omega_r: float, omega_l: float) -> np.ndarray:

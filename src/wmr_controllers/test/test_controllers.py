@@ -468,7 +468,8 @@ def test_phi_2_is_constant_and_regular():
     robot = PAPER
     ctrl = HeadingController(robot, NO_LIMITS, (16, 25), (8, 10), 0.005)
     phi_2 = np.array([[robot.r / 2, robot.r / 2], [robot.c, -robot.c]])
-    np.testing.assert_allclose(ctrl.jacobian, phi_2, rtol=1e-15)
+    from wmr_controllers.core import CP_J
+    np.testing.assert_allclose(ctrl.params[CP_J:CP_J + 4].reshape(2, 2), phi_2, rtol=1e-15)
     assert np.linalg.det(phi_2) == pytest.approx(-robot.r * robot.c, rel=1e-12)
 
 

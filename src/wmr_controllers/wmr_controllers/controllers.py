@@ -32,20 +32,17 @@ V~_2 = (x_e^2 + y_e^2) / 2 (Kanayama position error, the internal dynamics of Co
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from wmr_common.conventions import Measurement, Reference, wrap_angle
-from wmr_common.model import (body_jacobian, body_to_wheel, coriolis, kinematic_matrix,
-                              mass_matrix, wheel_to_body)
+from wmr_common.conventions import Measurement, Reference
 from wmr_common.params import BOOL, DOUBLE, DOUBLE_ARRAY, Param
 from wmr_common.shared import Limits, RobotParams
 
+from . import core
 from .interface import Controller
-from .limits import limit_accelerations
-from .lyapunov import lyapunov_matrix, quadratic
+from .lyapunov import lyapunov_matrix
 
 
 class DisturbanceObserver:
@@ -54,51 +51,36 @@ class DisturbanceObserver:
     ``update`` takes each step's wheel rates (from /wheel_states) and the torques applied over the
     period that ended then (its effort): residual = (v, omega)' measured over the period minus
     J M^-1 (tau - C(Theta'_prev)); the estimate moves towards it by ``gain`` (1: the last residual).
+    The rule is :func:`core.observe`, on the controller's row ``params`` (``core.CP_*``).
     """
 
-    def __init__(self, robot: RobotParams, gain: float = 1.0):
-        self.robot = robot
-        self.gain = gain
-        self._jm = body_jacobian(robot) @ np.linalg.inv(mass_matrix(robot))
-        self.estimate = (0.0, 0.0)
-        self._last: tuple[float, float, float] | None = None
+    def __init__(self, params: np.ndarray):
+        self.params = params
+        self.gain = float(params[core.CP_GAIN])
+        self.state = np.zeros(core.O_SIZE)
+
+    @property
+    def estimate(self) -> tuple[float, float]:
+        return float(self.state[core.O_EV]), float(self.state[core.O_EW])
 
     def update(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
-        last = self._last
-        self._last = (stamp, omega_r, omega_l)
-        if last is None or not stamp > last[0]:
-            return
-        dt = stamp - last[0]
-        v0, w0 = wheel_to_body(self.robot, last[1], last[2])
-        v1, w1 = wheel_to_body(self.robot, omega_r, omega_l)
-        nominal = self._jm @ (np.asarray(applied, dtype=float) - coriolis(self.robot, last[1], last[2]))
-        rv = (v1 - v0) / dt - float(nominal[0])
-        rw = (w1 - w0) / dt - float(nominal[1])
-        ev, ew = self.estimate
-        self.estimate = (ev + self.gain * (rv - ev), ew + self.gain * (rw - ew))
+        core.observe(self.params, self.state, float(stamp), float(omega_r), float(omega_l),
+                     float(applied[0]), float(applied[1]))
 
 
 class BodyTorques:
     """The last stage every controller kind shares: the torques (tau_r, tau_l) [N m] that give the
     requested body accelerations (v', omega') at the state (v, omega), under the limits
-    (``limits.py``), less the disturbance estimate (None: no compensation), through eq. (6) of the
-    nominal model: tau = M J^-1 (v', omega') + C(Theta'). So all kinds run under the same limits."""
+    (``limits.py``), less the disturbance estimate of ``observer`` when compensating, through
+    eq. (6) of the nominal model: tau = M J^-1 (v', omega') + C(Theta') (:func:`core.body_torques`).
+    So all kinds run under the same limits."""
 
-    def __init__(self, robot: RobotParams, limits: Limits, period: float):
-        self.robot, self.limits, self.period = robot, limits, period
-        self.mass = mass_matrix(robot)
-        self.jacobian = body_jacobian(robot)
-        self.jacobian_inv = np.linalg.inv(self.jacobian)
+    def __init__(self, observer: DisturbanceObserver):
+        self.observer = observer
 
-    def __call__(self, disturbance: tuple[float, float] | None, v: float, omega: float,
-                 v_dot: float, omega_dot: float) -> tuple[float, float]:
-        v_dot, omega_dot = limit_accelerations(self.limits, v, omega, v_dot, omega_dot, self.period)
-        if disturbance is not None:
-            v_dot, omega_dot = v_dot - disturbance[0], omega_dot - disturbance[1]
-        u = self.jacobian_inv @ np.array([v_dot, omega_dot])
-        omega_r, omega_l = body_to_wheel(self.robot, v, omega)
-        tau = self.mass @ u + coriolis(self.robot, omega_r, omega_l)
-        return float(tau[0]), float(tau[1])
+    def __call__(self, v: float, omega: float, v_dot: float, omega_dot: float) -> tuple[float, float]:
+        return core.body_torques(self.observer.params, self.observer.state, float(v), float(omega),
+                                 float(v_dot), float(omega_dot))
 
 
 class VelocityLoop:
@@ -113,8 +95,10 @@ class VelocityLoop:
                  observer_gain: float = 1.0):
         self.time_constant = (float(time_constant[0]), float(time_constant[1]))
         self.compensation = compensation
-        self.observer = DisturbanceObserver(robot, observer_gain)
-        self._body_torques = BodyTorques(robot, limits, period)
+        self.params = core.controller_params(robot, limits, period, gain=observer_gain,
+                                             compensation=compensation)
+        self.observer = DisturbanceObserver(self.params)
+        self._body_torques = BodyTorques(self.observer)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'VelocityLoop':
@@ -129,8 +113,7 @@ class VelocityLoop:
     def torques(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega."""
         t_v, t_w = self.time_constant
-        return self._body_torques(self.observer.estimate if self.compensation else None, m.v,
-                                  m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
+        return self._body_torques(m.v, m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
 
     def lyapunov(self, m: Measurement, v_c: float, omega_c: float) -> float:
         """(T_v e_v)^2 / 2 + (T_omega e_omega)^2 / 2 of the loop's error (v_c - v, omega_c - omega)."""
@@ -165,9 +148,13 @@ TRACKING_SCHEMA: tuple[Param, ...] = (
 
 
 class TrackingController(Controller):
-    """Common pipeline of the input-output linearising controllers; subclasses give the output."""
+    """Common pipeline of the input-output linearising controllers; subclasses name their compiled
+    rules in ``core``: ``_errors(params, m, ref)`` and ``_control(params, observer, m, ref,
+    active)`` (V, and the torques when active)."""
 
     SCHEMA = TRACKING_SCHEMA
+    _errors: Any
+    _control: Any
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
                  period: float, compensation: bool = True, observer_gain: float = 1.0):
@@ -176,13 +163,12 @@ class TrackingController(Controller):
         self.kp = (float(kp[0]), float(kp[1]))
         self.kd = (float(kd[0]), float(kd[1]))
         self.period = period
-        self.mass = mass_matrix(robot)
-        self.jacobian = body_jacobian(robot)
-        self.jacobian_inv = np.linalg.inv(self.jacobian)
         self.p = lyapunov_matrix(self.kp, self.kd)
         self.compensation = compensation
-        self.observer = DisturbanceObserver(robot, observer_gain)
-        self._body_torques = BodyTorques(robot, limits, period)
+        # the row of the compiled rules (core.CP_*), which the batch kernel reads as it is
+        self.params = core.controller_params(robot, limits, period, self.kp, self.kd, self.p,
+                                             observer_gain, compensation)
+        self.observer = DisturbanceObserver(self.params)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'TrackingController':
@@ -207,92 +193,33 @@ class TrackingController(Controller):
         """Feed one step's wheel state (rates and the torques applied over the last period)."""
         self.observer.update(stamp, omega_r, omega_l, applied)
 
-    # --- to be given by each controller -------------------------------------------------------
     def errors(self, m: Measurement, ref: Reference) -> tuple[float, float, float, float]:
         """e_i = (y_1 - y_1r, y_1' - y_1r', y_2 - y_2r, y_2' - y_2r') of Section 4.1."""
-        raise NotImplementedError
-
-    def internal_lyapunov(self, m: Measurement, ref: Reference) -> float:
-        """V~_i, the Lyapunov function of the internal dynamics."""
-        raise NotImplementedError
-
-    def wheel_accelerations(self, m: Measurement, ref: Reference) -> np.ndarray:
-        """U of eq. (8): the wheel accelerations that make y'' = nu."""
-        raise NotImplementedError
-
-    # --- shared ---------------------------------------------------------------------------------
-    def outer_loop(self, m: Measurement, ref: Reference, feedforward: tuple[float, float]) -> np.ndarray:
-        """nu = y_r'' - K_d e' - K_p e."""
-        e = self.errors(m, ref)
-        return np.array([feedforward[0] - self.kd[0] * e[1] - self.kp[0] * e[0],
-                         feedforward[1] - self.kd[1] * e[3] - self.kp[1] * e[2]])
+        return self._errors(self.params, core.measurement(m), core.reference(ref))
 
     def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] for this step: eqs. (8) and (6) under the limits."""
-        v_dot, omega_dot = self.jacobian @ self.wheel_accelerations(m, ref)
-        return self._body_torques(self.observer.estimate if self.compensation else None,
-                                  m.v, m.omega, float(v_dot), float(omega_dot))
+        _, tau_r, tau_l = self._control(self.params, self.observer.state, core.measurement(m),
+                                        core.reference(ref), True)
+        return tau_r, tau_l
 
     def lyapunov(self, m: Measurement, ref: Reference) -> float:
         """V_i = e_i^T P_i e_i + V~_i."""
-        return quadratic(self.p, self.errors(m, ref)) + self.internal_lyapunov(m, ref)
+        return self._control(self.params, self.observer.state, core.measurement(m),
+                             core.reference(ref), False)[0]
 
 
 class PositionController(TrackingController):
     """Controller 1: output P_c = (x_c, y_c), decoupling matrix Phi_1 (eq. 9)."""
 
     kind = 'position'
-
-    def _centre(self, m: Measurement):
-        d = self.robot.d
-        cos, sin = math.cos(m.yaw), math.sin(m.yaw)
-        px, py = m.x + d * cos, m.y + d * sin
-        vx = m.v * cos - d * m.omega * sin
-        vy = m.v * sin + d * m.omega * cos
-        return px, py, vx, vy, cos, sin
-
-    def errors(self, m, ref):
-        px, py, vx, vy, _, _ = self._centre(m)
-        return px - ref.x, vx - ref.vx, py - ref.y, vy - ref.vy
-
-    def internal_lyapunov(self, m, ref):
-        return 1.0 - math.cos(m.yaw - ref.yaw)
-
-    def wheel_accelerations(self, m, ref):
-        nu = self.outer_loop(m, ref, (ref.ax, ref.ay))
-        _, _, _, _, cos, sin = self._centre(m)
-        d = self.robot.d
-        # Phi_1' Theta' = v omega h_perp - d omega^2 h
-        drift = np.array([-m.v * m.omega * sin - d * m.omega ** 2 * cos,
-                          m.v * m.omega * cos - d * m.omega ** 2 * sin])
-        phi_1 = kinematic_matrix(self.robot, m.yaw)[:2]
-        return np.linalg.solve(phi_1, nu - drift)
+    _errors = staticmethod(core.position_errors)
+    _control = staticmethod(core.position_control)
 
 
 class HeadingController(TrackingController):
     """Controller 2: output (eta, phi), decoupling matrix Phi_2 (eq. 11)."""
 
     kind = 'heading'
-
-    def _frame(self, m: Measurement, ref: Reference):
-        d = self.robot.d
-        cos, sin = math.cos(m.yaw), math.sin(m.yaw)
-        along = (ref.x - (m.x + d * cos)) * cos + (ref.y - (m.y + d * sin)) * sin
-        eta_r_dot = ref.vx * cos + ref.vy * sin
-        eta_r_ddot = ref.ax * cos + ref.ay * sin
-        return along, eta_r_dot, eta_r_ddot
-
-    def errors(self, m, ref):
-        along, eta_r_dot, _ = self._frame(m, ref)
-        return -along, m.v - eta_r_dot, -wrap_angle(ref.yaw - m.yaw), m.omega - ref.yaw_rate
-
-    def internal_lyapunov(self, m, ref):
-        d = self.robot.d
-        dx = m.x + d * math.cos(m.yaw) - ref.x
-        dy = m.y + d * math.sin(m.yaw) - ref.y
-        return 0.5 * (dx * dx + dy * dy)  # x_e^2 + y_e^2 is invariant under the rotation
-
-    def wheel_accelerations(self, m, ref):
-        _, _, eta_r_ddot = self._frame(m, ref)
-        nu = self.outer_loop(m, ref, (eta_r_ddot, ref.yaw_accel))
-        return self.jacobian_inv @ nu  # Phi_2 = J and Phi_2' = 0
+    _errors = staticmethod(core.heading_errors)
+    _control = staticmethod(core.heading_control)

@@ -18,33 +18,16 @@ from __future__ import annotations
 
 from wmr_common.shared import Limits
 
-
-def _clip(value: float, low: float, high: float) -> float:
-    return low if value < low else high if value > high else value
+from . import core
 
 
 def limit_accelerations(limits: Limits, v: float, omega: float, v_dot: float, omega_dot: float,
                         period: float) -> tuple[float, float]:
     """Limit the requested body accelerations (v', omega') [m/s^2, rad/s^2] for state (v, omega).
 
-    Returns the admissible (v', omega') closest to the request in the order described above.
+    Returns the admissible (v', omega') closest to the request in the order described above (the
+    compiled rule every controller runs: :func:`core.limit_accelerations`).
     """
-    a_max = limits.max_angular_accel
-    omega_dot = _clip(omega_dot, -a_max, a_max)
-
-    if v != 0.0:
-        omega_cap = limits.max_lateral_accel / abs(v)
-        # omega' that keeps omega_next in [-omega_cap, omega_cap], within the angular limit
-        low = max(-a_max, (-omega_cap - omega) / period)
-        high = min(a_max, (omega_cap - omega) / period)
-        if low <= high:
-            omega_dot = _clip(omega_dot, low, high)
-        else:  # |omega| is beyond the band by more than one period can correct: brake at the limit
-            omega_dot = -a_max if omega > 0.0 else a_max
-
-    omega_next = omega + omega_dot * period
-    v_cap = limits.max_speed
-    if omega_next != 0.0:
-        v_cap = min(v_cap, limits.max_lateral_accel / abs(omega_next))
-    v_dot = _clip(v_dot, (-v_cap - v) / period, (v_cap - v) / period)
-    return v_dot, omega_dot
+    return core.limit_accelerations(limits.max_angular_accel, limits.max_lateral_accel,
+                                    limits.max_speed, float(period), float(v), float(omega),
+                                    float(v_dot), float(omega_dot))

@@ -17,14 +17,15 @@ C = J^T (-M_c d omega^2, M_c d v omega).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from wmr_common.model import (body_inertia, body_jacobian, body_to_wheel, constraint_matrix,
                               coriolis, coriolis_terms, kinematic_matrix, mass_matrix,
                               wheel_to_body)
+from wmr_common import numeric
 from wmr_common.shared import RobotParams
 
 # The friction-free terms are the nominal model's (wmr_common.model), named here too for the
@@ -56,9 +57,13 @@ class Friction:
     coulomb_smoothing: float = 0.5
 
     def torque(self, omega: float) -> float:
-        if not self.enabled:
-            return 0.0
-        return -(self.coulomb * math.tanh(omega / self.coulomb_smoothing) + self.viscous * omega)
+        """The friction torque [N m] at a wheel turning at ``omega`` [rad/s] (the compiled rule the
+        model runs: ``wmr_common.numeric.friction_torque``)."""
+        return numeric.friction_torque(self._row, omega)
+
+    @cached_property
+    def _row(self) -> np.ndarray:
+        return numeric.plant_params(1.0, 1.0, 0.0, np.eye(2), self)
 
 
 NO_FRICTION = Friction(enabled=False)
@@ -72,38 +77,22 @@ class Model:
         self.friction = friction
         m, inertia = body_inertia(robot)
         self._m, self._inertia = m, inertia
-        self._md = robot.mass * robot.d
-        minv = np.linalg.inv(mass_matrix(robot))
-        self._minv = tuple(float(v) for v in minv.ravel())
+        # the plant's row of the compiled step rules (wmr_common.numeric)
+        self.params = numeric.plant_params(robot.r, robot.c, robot.mass * robot.d,
+                                           np.linalg.inv(mass_matrix(robot)), friction)
 
     def wheel_accelerations(self, omega_r: float, omega_l: float, tau_r: float,
                             tau_l: float) -> tuple[float, float]:
         """Theta'' = M^-1 (tau + tau_friction - C(Theta'))."""
-        c_r, c_l = coriolis_terms(self.robot.r, self.robot.c, self._md, omega_r, omega_l)
-        rhs_r = tau_r + self.friction.torque(omega_r) - c_r
-        rhs_l = tau_l + self.friction.torque(omega_l) - c_l
-        a, b, cc, dd = self._minv
-        return a * rhs_r + b * rhs_l, cc * rhs_r + dd * rhs_l
+        return numeric.wheel_accelerations(self.params, omega_r, omega_l, tau_r, tau_l)
 
     def derivative(self, s, tau_r: float, tau_l: float) -> list[float]:
         """s' for state ``s`` under wheel torques (tau_r, tau_l)."""
-        phi, omega_r, omega_l = s[PHI], s[OMEGA_R], s[OMEGA_L]
-        v = 0.5 * self.robot.r * (omega_r + omega_l)
-        acc_r, acc_l = self.wheel_accelerations(omega_r, omega_l, tau_r, tau_l)
-        return [v * math.cos(phi), v * math.sin(phi), self.robot.c * (omega_r - omega_l),
-                omega_r, omega_l, acc_r, acc_l]
+        return list(numeric.derivative(self.params, _state(s), tau_r, tau_l))
 
     def rk4(self, s, tau_r: float, tau_l: float, h: float) -> list[float]:
         """One classical Runge-Kutta step of length ``h`` with constant torques."""
-        k1 = self.derivative(s, tau_r, tau_l)
-        s2 = [a + 0.5 * h * k for a, k in zip(s, k1)]
-        k2 = self.derivative(s2, tau_r, tau_l)
-        s3 = [a + 0.5 * h * k for a, k in zip(s, k2)]
-        k3 = self.derivative(s3, tau_r, tau_l)
-        s4 = [a + h * k for a, k in zip(s, k3)]
-        k4 = self.derivative(s4, tau_r, tau_l)
-        return [a + h / 6.0 * (p + 2.0 * q + 2.0 * u + w)
-                for a, p, q, u, w in zip(s, k1, k2, k3, k4)]
+        return list(numeric.rk4(self.params, _state(s), tau_r, tau_l, h))
 
     def kinetic_energy(self, s) -> float:
         """T = 1/2 Theta'^T M Theta' (wheel spin included)."""
@@ -124,10 +113,14 @@ class Integrator:
         self.h = period / substeps
 
     def step(self, s, tau_r: float, tau_l: float) -> np.ndarray:
-        state = [float(v) for v in s]
-        for _ in range(self.substeps):
-            state = self.model.rk4(state, tau_r, tau_l, self.h)
-        return np.array(state)
+        """The state one control period after ``s`` under the torques (tau_r, tau_l)."""
+        return np.array(numeric.integrate(self.model.params, _state(s), float(tau_r),
+                                          float(tau_l), self.h, self.substeps))
+
+
+def _state(s) -> tuple:
+    """The 7-tuple of Python floats the compiled rules take (one type, one compiled version)."""
+    return tuple([float(v) for v in s])
 
 
 def initial_state(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:

@@ -26,11 +26,10 @@ its class; the automaton itself (modes, edges, guards over the signals of
 compiled implementation, for example).
 
 The arithmetic of each run does not depend on the other runs of its batch, so a run gives the same
-numbers in any batch, and a rerun the same numbers bit for bit. It is the scalar runner's arithmetic
-rounding by rounding (the cores' own precomputed matrices, the 2x2 solve as LAPACK's dgesv, numpy's
-order of the sums and its fused multiply-adds where its 2x2 products have them,
-:func:`numpy_fuses_matvec`), so a run is the scalar run of its sample bit for bit:
-``test_batch.py`` checks every step.
+numbers in any batch, and a rerun the same numbers bit for bit. The model's and the controllers'
+rules are the compiled functions the scalar runner calls (``wmr_common.numeric``,
+``wmr_controllers.core``; a controller's row is its core's ``params``), so a run is the scalar run
+of its sample bit for bit: ``test_batch.py`` checks every step.
 """
 from __future__ import annotations
 
@@ -38,14 +37,15 @@ import math
 import time
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 
 from wmr_analysis.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
 from wmr_analysis.scenario import ScenarioConfig
 from wmr_common.protocol import resets_hold
-from wmr_controllers.controllers import HeadingController, PositionController
+from wmr_controllers.controllers import HeadingController, PositionController, TrackingController
+from wmr_controllers.core import CP_SIZE, O_SIZE
 from wmr_dynamics_sim.model import Model
 from wmr_trajectory.geometry import _drop_straight_vertices, project_to_polyline
 from wmr_trajectory.trajectories import Circle, Polyline
@@ -62,29 +62,6 @@ VECTOR_KINDS = {
     'position': (PositionController, K.POSITION),
     'heading': (HeadingController, K.HEADING),
 }
-
-
-def numpy_fuses_matvec() -> bool:
-    """Whether numpy's 2x2 matrix-vector product (``a @ x``, as the scalar cores compute it) rounds
-    a[i, 0] x[0] + a[i, 1] x[1] once, by a fused multiply-add onto the second product (OpenBLAS's
-    kernels for CPUs with FMA), or twice: with these numbers the fused sum is -2^-60, the other 0."""
-    a = np.array([[1.0 + 2.0 ** -30, 1.0], [0.0, 0.0]])
-    return bool((a @ np.array([1.0 - 2.0 ** -30, -1.0]))[0] != 0.0)
-
-
-def controller_row(core) -> np.ndarray:
-    """A controller's parameters as the kernel reads them (``kernel.CP_*``), from its scalar
-    (nominal) core."""
-    rb, limits = core.robot, core.limits
-    row = np.zeros(K.CP_SIZE)
-    row[:K.CP_J] = (rb.r, rb.b, rb.c, rb.d, rb.mass * rb.d, *core.kp, *core.kd, core.period)
-    for at, matrix in ((K.CP_J, core.jacobian), (K.CP_JI, core.jacobian_inv), (K.CP_M, core.mass),
-                       (K.CP_JM, core.observer._jm), (K.CP_P, core.p)):
-        row[at:at + matrix.size] = np.asarray(matrix, dtype=float).ravel()
-    row[K.CP_GAIN:] = (core.observer.gain, 1.0 if core.compensation else 0.0,
-                       limits.max_angular_accel, limits.max_lateral_accel, limits.max_speed,
-                       1.0 if numpy_fuses_matvec() else 0.0)
-    return row
 
 
 # --- trajectories: one packer per class ----------------------------------------------------------
@@ -168,7 +145,9 @@ class BatchRunner:
         ctrl_names = list(automaton.controllers)
         cores = [cfg.controllers[name] for name in ctrl_names]
         self.ctrl_kind = np.array([VECTOR_KINDS[core.kind][1] for core in cores], dtype=np.int64)
-        self.ctrl_p = np.array([controller_row(core) for core in cores]).reshape(-1, K.CP_SIZE)
+        # unsupported() checked that each is a kind of VECTOR_KINDS: a TrackingController
+        self.ctrl_p = np.array([cast(TrackingController, core).params
+                                for core in cores]).reshape(-1, CP_SIZE)
         self.mode_ctrl = np.array([ctrl_names.index(automaton.modes[m].controller)
                                    for m in self.mode_names], dtype=np.int64)
         self._pack_automaton(automaton)
@@ -231,13 +210,11 @@ class BatchRunner:
         for i, p in enumerate(perts):
             robot = p.plant_robot(cfg.plant.robot)
             friction = p.plant_friction(cfg.plant.friction)
-            model = Model(robot, friction)
-            on = 1.0 if friction.enabled else 0.0
-            r.plant[i] = (robot.r, robot.c, model._md, *model._minv, on * friction.coulomb,
-                          on * friction.viscous, friction.coulomb_smoothing, p.torque_bound)
+            r.plant[i, :K.PP_BOUND] = Model(robot, friction).params
+            r.plant[i, K.PP_BOUND] = p.torque_bound
         history = int(r.ist[:, K.I_DELAY].max()) + 1 if n else 1
         r.hist = np.zeros((n, history, 2))
-        r.obs = np.zeros((n, len(self.ctrl_kind), 4))
+        r.obs = np.zeros((n, len(self.ctrl_kind), O_SIZE))
         r.has_prev = np.zeros((n, len(self.mode_names)), dtype=bool)
         r.prev_end = np.zeros((n, len(self.mode_names)))
         r.overshoot = np.zeros((n, len(self.corner_arc)))

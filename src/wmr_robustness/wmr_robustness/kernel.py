@@ -1,29 +1,25 @@
 """The compiled step of the batch runner (numba, no rclpy): :func:`advance` moves runs of a batch on
 by up to one block of steps, each run on its own, doing at every step what one iteration of the
 scalar offline runner (``wmr_analysis.offline_runner.simulate``) does, in the same order and with
-the same arithmetic (``wmr_robustness.batch`` describes the step and packs the arrays).
+the same arithmetic (``wmr_robustness.batch`` describes the step and packs the arrays). The model
+and the controllers are not written here: their compiled rules (``wmr_common.numeric``,
+``wmr_controllers.core``) are the ones the scalar runner and the nodes call.
 
 Everything is plain float64 / int64 arrays, one row per run, whose columns are named by the
-constants below; a controller kind, a trajectory class and a guard operator are small integer
-codes.
+constants below (a controller's row and its observer's state are ``wmr_controllers.core``'s); a
+controller kind, a trajectory class and a guard operator are small integer codes.
 """
 from __future__ import annotations
 
 import math
 
-import llvmlite.ir as ir
 import numpy as np
-from numba import njit, types
-from numba.extending import intrinsic
 
+from wmr_common.numeric import PP_C, PP_R, clip, integrate, jit, wrap
+from wmr_common.numeric import PP_SIZE as PLANT_SIZE
 from wmr_common.protocol import END_TOLERANCE
-
-TWO_PI = 2.0 * math.pi
-
-# Compiled on first use, cached next to this file (numba falls back to a per-user cache directory
-# when that is not writable); a division by zero gives inf or NaN, as in numpy, instead of raising
-# (no division of a valid scenario's step is by zero).
-jit = njit(cache=True, error_model='numpy')
+from wmr_controllers.core import (M_COS, M_OMEGA, M_SIN, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW,
+                                  R_YAW_RATE, heading_control, observe, position_control)
 
 # controller kinds
 POSITION, HEADING = 0, 1
@@ -32,18 +28,9 @@ POLYLINE, CIRCLE = 0, 1
 # guard operators: a bare signal (non-zero), then <, <=, >, >=, ==, !=
 OP_BARE, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE = range(7)
 
-# a controller's parameters (one row per controller of the scenario): robot, gains, period,
-# J, J^-1, M, J M^-1 (row-major 2x2), P (row-major 4x4), observer gain, compensation, limits,
-# whether numpy fuses its 2x2 matrix-vector products (see ``matvec``)
-(CP_R, CP_B, CP_C, CP_D, CP_MD, CP_KP0, CP_KP1, CP_KD0, CP_KD1, CP_PERIOD) = range(10)
-CP_J, CP_JI, CP_M, CP_JM, CP_P = 10, 14, 18, 22, 26
-CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX, CP_FUSED = 42, 43, 44, 45, 46, 47
-CP_SIZE = 48
-
-# a run's plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major), friction, torque bound
-(PP_R, PP_C, PP_MD, PP_M00, PP_M01, PP_M10, PP_M11, PP_COUL, PP_VISC, PP_SMOOTH,
- PP_BOUND) = range(11)
-PP_SIZE = 11
+# a run's plant: the model's row (wmr_common.numeric.PP_*), then the torque bound
+PP_BOUND = PLANT_SIZE
+PP_SIZE = PLANT_SIZE + 1
 
 # a run's float state: plant, applied torques, mode entry, previous reference yaw and omega, the
 # figures accumulated, the stamp of its last step
@@ -57,9 +44,6 @@ S_SIZE = 15
 I_SIZE = 11
 RUNNING, COMPLETE, FAILED, STOPPED = 0, 1, 2, 3
 
-# a controller's observer state (per run and controller): last wheel rates, estimate
-O_WR, O_WL, O_EV, O_EW = range(4)
-
 # the scenario's constants
 (SC_PERIOD, SC_H, SC_D, SC_GOAL_X, SC_GOAL_Y, SC_TOL, SC_DURATION, SC_SETTLE, SC_WINDOW,
  SC_ABS_TOL, SC_REL_TOL, SC_REST_SPEED, SC_REST_RATE) = range(13)
@@ -72,50 +56,6 @@ SIGNAL_NAMES = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 
  SIG_SPEED, SIG_POSITION_ERROR, SIG_REFERENCE_HELD, SIG_V, SIG_TIME_IN_MODE,
  SIG_MLF) = range(len(SIGNAL_NAMES))
 SIG_V_MODE = len(SIGNAL_NAMES)
-
-# a measurement (m) and a reference (ref) are tuples of floats
-M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
-R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
-
-
-@intrinsic
-def fma(typingctx, a, b, c):
-    """a * b + c rounded once (LLVM's ``llvm.fma.f64``: one instruction where the CPU has it)."""
-    def codegen(context, builder, signature, args):
-        f64 = ir.DoubleType()
-        fn = builder.module.declare_intrinsic('llvm.fma', [f64], ir.FunctionType(f64, [f64] * 3))
-        return builder.call(fn, args)
-    return types.float64(types.float64, types.float64, types.float64), codegen
-
-
-@jit
-def matvec(cp, at, x0, x1):
-    """``a @ (x0, x1)`` for the 2x2 ``a = cp[at:at + 4]`` (row-major) as numpy computes it: where
-    its matrix-vector product fuses (``cp[CP_FUSED]``: OpenBLAS's kernels for CPUs with FMA) each
-    row's second product, then the first added to it in one rounding; elsewhere the two products
-    rounded, then added."""
-    a = cp[at:at + 4]
-    if cp[CP_FUSED] != 0.0:
-        return fma(a[0], x0, a[1] * x1), fma(a[2], x0, a[3] * x1)
-    return a[0] * x0 + a[1] * x1, a[2] * x0 + a[3] * x1
-
-
-@jit
-def solve2(a00, a01, a10, a11, b0, b1):
-    """``np.linalg.solve`` of the 2x2 system a x = b as LAPACK's dgesv does it: LU with partial
-    pivoting (the row of the larger |a_i0| first, the first on a tie), the multiplier by the
-    pivot's reciprocal, then the two triangular solves."""
-    if abs(a10) > abs(a00):
-        a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
-    lower = a10 * (1.0 / a00)
-    x1 = (b1 - lower * b0) / (a11 - lower * a01)
-    return (b0 - x1 * a01) / a00, x1
-
-
-@jit
-def wrap(a):
-    """``wmr_common.conventions.wrap_angle``: (a + pi) mod 2 pi - pi."""
-    return (a + math.pi) % TWO_PI - math.pi
 
 
 @jit
@@ -178,11 +118,6 @@ def python_hypot(x, y):
     return h / scale
 
 
-@jit
-def clip(value, low, high):
-    return low if value < low else high if value > high else value
-
-
 # --- trajectories -------------------------------------------------------------------------------
 @jit
 def sample(kind, tp, table, progress):
@@ -224,122 +159,6 @@ def closest(seg, px, py):
         if d2 < best_d2:
             best, best_d2, best_t = j, d2, t
     return math.sqrt(best_d2), seg[6, best] + best_t * seg[5, best]
-
-
-# --- controllers: the shared pipeline of TrackingController, then one function set per kind ------
-@jit
-def coriolis(r, c, md, wr, wl):
-    """``wmr_common.model.coriolis_terms``."""
-    v = 0.5 * r * (wr + wl)
-    omega = c * (wr - wl)
-    f_v, f_w = -md * omega * omega, md * v * omega
-    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
-
-
-@jit
-def observe(cp, o, dt, wr, wl, applied_r, applied_l):
-    """``DisturbanceObserver.update``: the estimate (o[O_EV], o[O_EW]) from the last period."""
-    r, c = cp[CP_R], cp[CP_C]
-    v0, w0 = 0.5 * r * (o[O_WR] + o[O_WL]), c * (o[O_WR] - o[O_WL])
-    v1, w1 = 0.5 * r * (wr + wl), c * (wr - wl)
-    cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
-    q0, q1 = applied_r - cr, applied_l - cl
-    n0, n1 = matvec(cp, CP_JM, q0, q1)
-    rv = (v1 - v0) / dt - n0
-    rw = (w1 - w0) / dt - n1
-    gain = cp[CP_GAIN]
-    o[O_EV] = o[O_EV] + gain * (rv - o[O_EV])
-    o[O_EW] = o[O_EW] + gain * (rw - o[O_EW])
-
-
-@jit
-def lyapunov(cp, e, internal):
-    """V = e^T P e + V~, e^T P e in numpy's order (``e @ p @ e``): each (e P)_j summed from its
-    first term on, then their products with e_j likewise."""
-    p = cp[CP_P:CP_P + 16]
-    quad = 0.0
-    for j in range(4):
-        quad += (((e[0] * p[j] + e[1] * p[4 + j]) + e[2] * p[8 + j]) + e[3] * p[12 + j]) * e[j]
-    return quad + internal
-
-
-@jit
-def limit_accelerations(cp, v, omega, v_dot, omega_dot):
-    """``wmr_controllers.limits.limit_accelerations``."""
-    a_max, lateral, period = cp[CP_AMAX], cp[CP_LAT], cp[CP_PERIOD]
-    omega_dot = clip(omega_dot, -a_max, a_max)
-    if v != 0.0:
-        omega_cap = lateral / abs(v)
-        low = max(-a_max, (-omega_cap - omega) / period)
-        high = min(a_max, (omega_cap - omega) / period)
-        if low <= high:
-            omega_dot = clip(omega_dot, low, high)
-        else:
-            omega_dot = -a_max if omega > 0.0 else a_max
-    omega_next = omega + omega_dot * period
-    v_cap = cp[CP_VMAX]
-    if omega_next != 0.0:
-        v_cap = min(v_cap, lateral / abs(omega_next))
-    return clip(v_dot, (-v_cap - v) / period, (v_cap - v) / period), omega_dot
-
-
-@jit
-def body_torques(cp, o, m, u0, u1):
-    """``TrackingController.torques`` after the kind's wheel accelerations U = (u0, u1): the limits,
-    the disturbance compensation and eq. (6) of the nominal model."""
-    vd, wd = limit_accelerations(cp, m[M_V], m[M_OMEGA], *matvec(cp, CP_J, u0, u1))
-    if cp[CP_COMP] != 0.0:
-        vd, wd = vd - o[O_EV], wd - o[O_EW]
-    u0, u1 = matvec(cp, CP_JI, vd, wd)
-    r, b = cp[CP_R], cp[CP_B]
-    cr, cl = coriolis(r, cp[CP_C], cp[CP_MD], (m[M_V] + b * m[M_OMEGA]) / r,
-                      (m[M_V] - b * m[M_OMEGA]) / r)
-    t0, t1 = matvec(cp, CP_M, u0, u1)
-    return t0 + cr, t1 + cl
-
-
-@jit
-def outer_loop(cp, e, ff0, ff1):
-    """nu = y_r'' - K_d e' - K_p e."""
-    return (ff0 - cp[CP_KD0] * e[1] - cp[CP_KP0] * e[0],
-            ff1 - cp[CP_KD1] * e[3] - cp[CP_KP1] * e[2])
-
-
-@jit
-def position_control(cp, o, m, ref, active):
-    """Controller 1 (``PositionController``): V, and the torques when ``active``."""
-    d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
-    vx = m[M_V] * cos - d * m[M_OMEGA] * sin
-    vy = m[M_V] * sin + d * m[M_OMEGA] * cos
-    e = (m[M_X] + d * cos - ref[R_X], vx - ref[R_VX], m[M_Y] + d * sin - ref[R_Y], vy - ref[R_VY])
-    v = lyapunov(cp, e, 1.0 - math.cos(m[M_YAW] - ref[R_YAW]))
-    if not active:
-        return v, 0.0, 0.0
-    nu0, nu1 = outer_loop(cp, e, ref[R_AX], ref[R_AY])
-    b, c, w = cp[CP_B], cp[CP_C], m[M_OMEGA]
-    w2 = w ** 2
-    r0 = nu0 - (-m[M_V] * w * sin - d * w2 * cos)
-    r1 = nu1 - (m[M_V] * w * cos - d * w2 * sin)
-    a00, a01 = c * (b * cos - d * sin), c * (b * cos + d * sin)
-    a10, a11 = c * (b * sin + d * cos), c * (b * sin - d * cos)
-    tau_r, tau_l = body_torques(cp, o, m, *solve2(a00, a01, a10, a11, r0, r1))
-    return v, tau_r, tau_l
-
-
-@jit
-def heading_control(cp, o, m, ref, active):
-    """Controller 2 (``HeadingController``): V, and the torques when ``active``."""
-    d, cos, sin = cp[CP_D], m[M_COS], m[M_SIN]
-    along = (ref[R_X] - (m[M_X] + d * cos)) * cos + (ref[R_Y] - (m[M_Y] + d * sin)) * sin
-    eta_r_dot = ref[R_VX] * cos + ref[R_VY] * sin
-    e = (-along, m[M_V] - eta_r_dot, -wrap(ref[R_YAW] - m[M_YAW]), m[M_OMEGA] - ref[R_YAW_RATE])
-    dx = m[M_X] + d * cos - ref[R_X]
-    dy = m[M_Y] + d * sin - ref[R_Y]
-    v = lyapunov(cp, e, 0.5 * (dx * dx + dy * dy))
-    if not active:
-        return v, 0.0, 0.0
-    nu0, nu1 = outer_loop(cp, e, ref[R_AX] * cos + ref[R_AY] * sin, ref[R_YAW_ACCEL])
-    return (v,) + body_torques(cp, o, m, *matvec(cp, CP_JI, nu0, nu1))
 
 
 @jit
@@ -384,41 +203,6 @@ def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_val
         if holds:
             return edge
     return -1
-
-
-# --- the plant ------------------------------------------------------------------------------------
-@jit
-def derivative(pp, phi, wr, wl, tau_r, tau_l):
-    """(x', y', phi', omega_r', omega_l') of the run's plant (``Model.derivative``)."""
-    r, c = pp[PP_R], pp[PP_C]
-    v = 0.5 * r * (wr + wl)
-    c_r, c_l = coriolis(r, c, pp[PP_MD], wr, wl)
-    coul, visc, smooth = pp[PP_COUL], pp[PP_VISC], pp[PP_SMOOTH]
-    rhs_r = tau_r + -(coul * math.tanh(wr / smooth) + visc * wr) - c_r
-    rhs_l = tau_l + -(coul * math.tanh(wl / smooth) + visc * wl) - c_l
-    return (v * math.cos(phi), v * math.sin(phi), c * (wr - wl),
-            pp[PP_M00] * rhs_r + pp[PP_M01] * rhs_l, pp[PP_M10] * rhs_r + pp[PP_M11] * rhs_l)
-
-
-@jit
-def rk4(pp, s, tau_r, tau_l, h):
-    """One classical Runge-Kutta step of the state s = (x, y, phi, omega_r, omega_l)
-    (``Model.rk4``)."""
-    k1 = derivative(pp, s[2], s[3], s[4], tau_r, tau_l)
-    s2 = (s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1], s[2] + 0.5 * h * k1[2],
-          s[3] + 0.5 * h * k1[3], s[4] + 0.5 * h * k1[4])
-    k2 = derivative(pp, s2[2], s2[3], s2[4], tau_r, tau_l)
-    s3 = (s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1], s[2] + 0.5 * h * k2[2],
-          s[3] + 0.5 * h * k2[3], s[4] + 0.5 * h * k2[4])
-    k3 = derivative(pp, s3[2], s3[3], s3[4], tau_r, tau_l)
-    s4 = (s[0] + h * k3[0], s[1] + h * k3[1], s[2] + h * k3[2], s[3] + h * k3[3],
-          s[4] + h * k3[4])
-    k4 = derivative(pp, s4[2], s4[3], s4[4], tau_r, tau_l)
-    return (s[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            s[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            s[2] + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-            s[3] + h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            s[4] + h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
 
 
 # --- the step -------------------------------------------------------------------------------------
@@ -474,10 +258,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             tau_r = tau_l = 0.0
             for c in range(n_ctrl):
                 o = obs[run, c]
-                if k > 0:
-                    observe(ctrl_p[c], o, stamp - (k - 1) * period_ns * 1e-9, wr_m, wl_m,
-                            f[S_AR], f[S_AL])
-                o[O_WR], o[O_WL] = wr_m, wl_m
+                observe(ctrl_p[c], o, stamp, wr_m, wl_m, f[S_AR], f[S_AL])
                 v_ctrl[c], tr, tl = control(ctrl_kind[c], ctrl_p[c], o, m, ref, c == active)
                 if c == active:
                     tau_r, tau_l = tr, tl
@@ -553,10 +334,10 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             ar = min(max(hist[run, src, 0], -bound), bound)
             al = min(max(hist[run, src, 1], -bound), bound)
             f[S_AR], f[S_AL] = ar, al
-            s = (f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL])
-            for _ in range(substeps):
-                s = rk4(pp, s, ar, al, h)
-            f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL] = s
+            # the wheel angles (not kept here) do not enter the other components
+            s = integrate(pp, (f[S_X], f[S_Y], f[S_PHI], 0.0, 0.0, f[S_WR], f[S_WL]), ar, al, h,
+                          substeps)
+            f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL] = s[0], s[1], s[2], s[5], s[6]
             if it[I_HELD]:
                 it[I_HELD_NS] += period_ns
                 it[I_HOLD_NS] += period_ns

@@ -1,0 +1,128 @@
+"""The model's step rules, compiled (numba): the one home of the arithmetic that the plant node, the
+offline runner and the batch runner's kernel (``wmr_robustness.kernel``) all run, so that they
+agree bit for bit because they run the same machine code, not because one copies the other.
+
+Everything takes plain floats, tuples of floats and float64 arrays. A robot's plant is one row
+(:func:`plant_params`, columns ``PP_*``); the state is the 7-tuple of ``wmr_dynamics_sim.model``,
+(x, y, phi, theta_r, theta_l, omega_r, omega_l). The controllers' rules are compiled the same way
+in ``wmr_controllers.core``.
+
+A function here is called from Python as any function (numba compiles it on first use for the
+argument types it sees and caches the machine code next to this file, or in a per-user cache
+directory where that is not writable). A division by zero gives inf or NaN, as in numpy, instead
+of raising.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ['jit', 'clip', 'wrap', 'coriolis', 'plant_params', 'friction_torque',
+           'wheel_accelerations', 'derivative', 'rk4', 'integrate']
+
+jit = njit(cache=True, error_model='numpy')
+
+TWO_PI = 2.0 * math.pi
+
+# a plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major 2x2), whether friction acts, its
+# Coulomb level, viscous coefficient and smoothing rate (wmr_dynamics_sim.model.Friction)
+(PP_R, PP_C, PP_MD, PP_M00, PP_M01, PP_M10, PP_M11, PP_FRICTION, PP_COUL, PP_VISC,
+ PP_SMOOTH) = range(11)
+PP_SIZE = 11
+
+
+@jit
+def clip(value, low, high):
+    """``value`` within [low, high] (``low`` if it is below, ``high`` if above)."""
+    return low if value < low else high if value > high else value
+
+
+@jit
+def wrap(a):
+    """The angle ``a`` in [-pi, pi): (a + pi) mod 2 pi - pi (``wmr_common.conventions.wrap_angle``)."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+@jit
+def coriolis(r, c, md, omega_r, omega_l):
+    """(C_r, C_l) = C(Theta') of eq. (2) = J^T (-md omega^2, md v omega) for wheel radius ``r``,
+    c = r/(2b) and md = M_c d, with v = r/2 (omega_r + omega_l), omega = c (omega_r - omega_l)."""
+    v = 0.5 * r * (omega_r + omega_l)
+    omega = c * (omega_r - omega_l)
+    f_v, f_w = -md * omega * omega, md * v * omega
+    return 0.5 * r * f_v + c * f_w, 0.5 * r * f_v - c * f_w
+
+
+def plant_params(r: float, c: float, md: float, mass_inverse, friction=None) -> np.ndarray:
+    """A plant's row (``PP_*``): the robot's r, c and M_c d, M^-1 (2x2), and the friction (an object
+    with ``enabled``, ``coulomb``, ``viscous`` and ``coulomb_smoothing``; None: none)."""
+    row = np.zeros(PP_SIZE)
+    row[PP_R], row[PP_C], row[PP_MD] = r, c, md
+    row[PP_M00:PP_M11 + 1] = np.asarray(mass_inverse, dtype=float).ravel()
+    if friction is not None and friction.enabled:
+        row[PP_FRICTION] = 1.0
+        row[PP_COUL], row[PP_VISC] = friction.coulomb, friction.viscous
+        row[PP_SMOOTH] = friction.coulomb_smoothing
+    return row
+
+
+@jit
+def friction_torque(pp, omega):
+    """The friction torque at a wheel turning at ``omega``: -(coulomb tanh(omega / smoothing) +
+    viscous omega), zero without friction."""
+    if pp[PP_FRICTION] == 0.0:
+        return 0.0
+    return -(pp[PP_COUL] * math.tanh(omega / pp[PP_SMOOTH]) + pp[PP_VISC] * omega)
+
+
+@jit
+def wheel_accelerations(pp, omega_r, omega_l, tau_r, tau_l):
+    """Theta'' = M^-1 (tau + tau_friction - C(Theta'))."""
+    c_r, c_l = coriolis(pp[PP_R], pp[PP_C], pp[PP_MD], omega_r, omega_l)
+    rhs_r = tau_r + friction_torque(pp, omega_r) - c_r
+    rhs_l = tau_l + friction_torque(pp, omega_l) - c_l
+    return pp[PP_M00] * rhs_r + pp[PP_M01] * rhs_l, pp[PP_M10] * rhs_r + pp[PP_M11] * rhs_l
+
+
+@jit
+def derivative(pp, s, tau_r, tau_l):
+    """s' of the 7-tuple state ``s`` under the wheel torques (tau_r, tau_l)."""
+    phi, omega_r, omega_l = s[2], s[5], s[6]
+    v = 0.5 * pp[PP_R] * (omega_r + omega_l)
+    acc_r, acc_l = wheel_accelerations(pp, omega_r, omega_l, tau_r, tau_l)
+    return (v * math.cos(phi), v * math.sin(phi), pp[PP_C] * (omega_r - omega_l), omega_r, omega_l,
+            acc_r, acc_l)
+
+
+@jit
+def _axpy(s, a, k):
+    return (s[0] + a * k[0], s[1] + a * k[1], s[2] + a * k[2], s[3] + a * k[3], s[4] + a * k[4],
+            s[5] + a * k[5], s[6] + a * k[6])
+
+
+@jit
+def rk4(pp, s, tau_r, tau_l, h):
+    """One classical Runge-Kutta step of length ``h`` of the state ``s``, the torques constant."""
+    k1 = derivative(pp, s, tau_r, tau_l)
+    k2 = derivative(pp, _axpy(s, 0.5 * h, k1), tau_r, tau_l)
+    k3 = derivative(pp, _axpy(s, 0.5 * h, k2), tau_r, tau_l)
+    k4 = derivative(pp, _axpy(s, h, k3), tau_r, tau_l)
+    g = h / 6.0
+    return (s[0] + g * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            s[1] + g * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            s[2] + g * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            s[3] + g * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            s[4] + g * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            s[5] + g * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            s[6] + g * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]))
+
+
+@jit
+def integrate(pp, s, tau_r, tau_l, h, substeps):
+    """``substeps`` RK4 steps of length ``h`` from ``s`` under torques held constant (one control
+    period under a zero-order hold)."""
+    for _ in range(substeps):
+        s = rk4(pp, s, tau_r, tau_l, h)
+    return s
