@@ -17,6 +17,9 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- numba (the step rules compiled: wmr_common.numeric) has no rosdep key used here:
+       requirements.txt pins it with the numpy it supports, and llvmlite, its code generator, with
+       it; scripts/setup.sh installs both from PyPI. -->
 
   <test_depend>python3-pytest</test_depend>
 
