@@ -14,6 +14,9 @@
     realtime_factor: 0.0       # 0: lockstep; > 0: paced against the wall clock at this factor
     command_timeout: 0.1       # s of simulated time without a valid command before zero torque (real time)
     lockstep_timeout: 5.0      # s of wall time a lockstep step waits for its inputs before zero torque
+    recorder_max_lag: 500      # steps the recorder may fall behind in lockstep before a step waits
+                               # for it (at most lockstep_timeout); below its history_depth (1000)
+                               # nothing is lost; 0: never wait
     failsafe:                  # real time: what stops the robot (zero torque; once at rest the plant
                                # ends the run as failed, one line saying why; docs/faults.md)
       max_consecutive_misses: 200  # steps: more deadlines missed in a row (no newer command, or

@@ -197,12 +197,15 @@ def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
     assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
 
 
-@pytest.mark.parametrize('node', ['position_controller', 'supervisor'])
+@pytest.mark.parametrize('node', ['position_controller', 'supervisor', 'recorder'])
 def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node):
-    """Lockstep; at t >= 0.3 s the active controller, or the supervisor, is SIGSTOPped (alive, its
-    DDS participant too, but stuck) for 2 s of wall time, less than lockstep_timeout (5 s), then
-    SIGCONT: the plant waits for it, so the run completes with the /odom of the unloaded run, bit
-    for bit, and no step timed out (docs/faults.md: in lockstep a stuck node is safe, only slow)."""
+    """Lockstep; at t >= 0.3 s the active controller, the supervisor or the recorder is SIGSTOPped
+    (alive, its DDS participant too, but stuck) for 2 s of wall time, less than lockstep_timeout
+    (5 s), then SIGCONT: the plant waits for it, so the run completes with the /odom of the
+    unloaded run, bit for bit, no step timed out, and the bag holds every step (docs/faults.md: in
+    lockstep a stuck node is safe, only slow). The recorder is waited for once it is
+    ``recorder_max_lag`` steps behind: unwaited, the plant would step on for 2 s, some thousands
+    of steps, beyond the recorder's history of 1000."""
     with ScenarioRun(tmp_path / 'run', domain_id()) as run:
         run.wait_for_sim_time(0.3)
         pid = run.pid_of(node)
@@ -217,6 +220,7 @@ def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node
     assert run.returncode == 0, run.report()
     summary = run.plant_summary()
     assert summary['command_timeouts'] == 0 and summary['supervisor_missing'] == 0, summary
+    assert_recorded_every_step(run)
     end = completion_stamp(run)
     assert end == completion_stamp(baseline)
     assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)

@@ -54,7 +54,7 @@ from rclpy.subscription import Subscription
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from wmr_common.codec import leading_stamp_ns
+from wmr_common.codec import clock_bytes, leading_stamp_ns
 from wmr_common.node_support import (EXIT_CONFIG, declare_schema, given_parameters, node_usage,
                                      resolve_topic_names, run_node)
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
@@ -87,6 +87,10 @@ DRAIN_LIMIT = 6.0           # s, longest drain (the bring-up gives the recorder 
 RECEIVE_WAIT = 0.05         # s, longest wait of the reception thread (it sees new topics then)
 RECEIVE_BATCH = 0.005       # s the reception thread lets messages gather after a wake-up
 # The recorder's own view of the clock topic: the newest stamp is all it needs.
+PROGRESS_TOPIC = 'recorder/progress'
+_PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
 _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
@@ -160,6 +164,13 @@ class RecorderNode(Node):
             self._wanted is None or self._clock_topic in self._wanted)
         if self._use_sim_time and not self._clock_recorded:
             self.create_subscription(ClockMsg, 'clock', self._on_clock, _CLOCK_QOS, raw=True)
+        # Its progress, for a lockstep plant to wait on (recorder_max_lag): the newest recorded
+        # clock stamp taken, after each take. Not recorded itself.
+        self._progress_topic = expand_topic_name(PROGRESS_TOPIC, self.get_name(),
+                                                 self.get_namespace())
+        self._progress_pub = (self.create_publisher(ClockMsg, PROGRESS_TOPIC, _PROGRESS_QOS)
+                              if self._clock_recorded else None)
+        self._progress_ns = 0
         self._writer = threading.Thread(target=self._write_loop, name='recorder_writer',
                                         daemon=True)
         self._writer.start()
@@ -213,7 +224,7 @@ class RecorderNode(Node):
             if not self._clock_recorded:
                 return
         for name, types in self.get_topic_names_and_types():
-            if name in self._recorded or name in self._not_recorded:
+            if name in self._recorded or name in self._not_recorded or name == self._progress_topic:
                 continue
             if not started and name != self._clock_topic:
                 continue  # before the clock starts, only the clock topic (which starts it)
@@ -344,6 +355,12 @@ class RecorderNode(Node):
                     for topic, subscription in subscriptions)
         if batch:
             self._to_write.put(batch)
+        if self._progress_pub is not None and self._sim_ns > self._progress_ns:
+            self._progress_ns = self._sim_ns
+            try:
+                self._progress_pub.publish(clock_bytes(self._sim_ns))
+            except Exception:  # noqa: BLE001 - the context is shutting down: nobody waits now
+                pass
         return taken
 
     def _receive_loop(self) -> None:

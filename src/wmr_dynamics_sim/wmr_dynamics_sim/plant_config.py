@@ -31,6 +31,10 @@ PLANT_SCHEMA = (
           'which zero torque is applied', 's', low=0.0, low_open=True),
     Param('lockstep_timeout', DOUBLE, 5.0, 'lockstep: wall time a step waits for its command and '
           'supervisor state before it proceeds with zero torque', 's', low=0.0, low_open=True),
+    Param('recorder_max_lag', INTEGER, 500, 'lockstep: steps the recorder may fall behind (the '
+          'newest clock it has taken, on recorder/progress) before a step waits for it, at most '
+          'lockstep_timeout; below its history_depth nothing is lost; 0: never wait', 'steps',
+          low=0),
     Param('failsafe.max_consecutive_misses', INTEGER, 200, 'real time: more deadlines missed in a '
           'row than this (steps without a punctual command, and periods by which a tick of the '
           'loop came late) stop the robot: zero torque, the run failed once at rest; 0: no limit',

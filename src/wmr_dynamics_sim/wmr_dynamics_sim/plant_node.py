@@ -88,6 +88,10 @@ GRAPH_CHECK_PERIOD = 0.5
 # Exit status of a plant that stopped its run (another graph on its domain and namespace).
 EXIT_FAILED = 1
 # /robot_description as robot_state_publisher offers it: a subscriber that comes later gets it.
+# recorder/progress: the newest only, delivered (a step held for it waits for this message).
+RECORDER_PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                   reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.VOLATILE)
 ROBOT_DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                    reliability=ReliabilityPolicy.RELIABLE,
                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -144,6 +148,13 @@ class PlantNode(Node):
         self._gone: dict[str, str] = {}  # graph_events: node -> what happened to its process
         self._failsafe_lockstep = False  # the fail-safe began in lockstep (paced at 1x since)
         self._zero_wall: float | None = None  # wall time the fail-safe's zero torque began
+        # Lockstep: the recorder's progress (the newest clock stamp it has taken) paces the steps
+        # so that it never falls further behind than its history holds.
+        lag = values['recorder_max_lag']
+        self._recorder_lag_ns = lag * self._period_ns if lag > 0 and not self._realtime else None
+        self._recorder_ns: int | None = None   # newest recorder/progress, once one arrived
+        self._held_for_recorder = False         # the pending step waits for the recorder
+        self.recorder_waits = 0                 # steps that waited for the recorder
 
         self._clock_pub = step_publisher(self, ClockMsg, 'clock')
         self._odom_pub = step_publisher(self, Odometry, 'odom')
@@ -159,6 +170,9 @@ class PlantNode(Node):
         # Published by the bring-up only when a process exits (a clock read a step, a take at
         # most every 20 ms: node_support.GraphEvents).
         self._graph_events = GraphEvents(self, self._on_graph_events)
+        if self._recorder_lag_ns is not None:
+            self.create_subscription(ClockMsg, 'recorder/progress', self._on_recorder_progress,
+                                     RECORDER_PROGRESS_QOS, raw=True)
 
         mode = (f'real time x{self.config.realtime_factor:g} ({scheduling()})' if self._realtime
                 else 'lockstep')
@@ -206,7 +220,28 @@ class PlantNode(Node):
                 self._start_realtime()
             return
         if self._supervisor_seen:
+            if self._recorder_behind():
+                if not self._held_for_recorder:
+                    self._held_for_recorder = True
+                    self.recorder_waits += 1
+                return
             self._step_and_publish(*self._command)
+
+    def _recorder_behind(self) -> bool:
+        """Lockstep: the recorder has taken no clock within ``recorder_max_lag`` steps of the
+        pending one (never before its first progress message, nor once it has been waited for
+        ``lockstep_timeout`` in vain)."""
+        recorded = self._recorder_ns
+        return (recorded is not None and self._recorder_lag_ns is not None
+                and self._pending_ns - recorded > self._recorder_lag_ns)
+
+    def _on_recorder_progress(self, data: bytes):
+        ns = leading_stamp_ns(data)
+        if self._recorder_ns is None or ns > self._recorder_ns:
+            self._recorder_ns = ns
+        if self._held_for_recorder and not self._recorder_behind():
+            self._held_for_recorder = False
+            self._try_advance()
 
     def _start_realtime(self):
         """Integrate the first step and pace the following ones on a wall timer."""
@@ -370,6 +405,13 @@ class PlantNode(Node):
                 f'no valid /wheel_torque_cmd for t = {t:.3f} s within '
                 f'{self.config.lockstep_timeout:g} s: zero torque for this step '
                 f'({self.command_timeouts} so far)')
+        if self._held_for_recorder:  # the recorder took nothing for lockstep_timeout: stuck
+            self._held_for_recorder = False
+            self.get_logger().warn(
+                f'the recorder has taken no step since t = {self._recorder_ns * 1e-9:.3f} s '
+                f'(recorder/progress) for {self.config.lockstep_timeout:g} s: stepping on without '
+                'waiting for it until it takes steps again (what it misses is counted in the bag)')
+            self._recorder_ns = None  # until its next progress message
         if not self._supervisor_seen:
             self.supervisor_missing += 1
             self.get_logger().error(
@@ -490,7 +532,8 @@ class PlantNode(Node):
                 'invalid_commands': dict(self.invalid_commands),
                 'duplicate_commands': self.duplicate_commands,
                 'deadline_misses': self.deadline_misses, 'late_commands': self.late_commands,
-                'supervisor_missing': self.supervisor_missing, 'failsafe': self.failsafe,
+                'supervisor_missing': self.supervisor_missing, 'recorder_waits': self.recorder_waits,
+                'failsafe': self.failsafe,
                 'failsafe_since_s': None if self.failsafe_since_ns is None
                 else self.failsafe_since_ns * 1e-9,
                 'stepping_wall_s': self.stepping_wall(), 'realtime_factor':
