@@ -140,17 +140,24 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
 
 
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
-def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, baseline, layout):
+def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, layout):
     """A run started on a domain where a graph with the same node names already runs in the same
     namespace refuses before anything of it starts: one line naming the domain and the namespace
     with both remedies, exit 2, nothing left in its run directory. The running graph is unharmed:
-    it completes with the /odom of a solo run, bit for bit."""
+    it completes with the offline runner's /odom, bit for bit. (A 12 m square, about 15 s
+    simulated: the first graph still runs, in either layout, when the second has decided.)"""
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.scenario import load_scenario
+    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0, 0.0,
+                                                              3.0, 0.0, 0.0]}}
     domain = domain_id()
-    with ScenarioRun(tmp_path / 'first', domain, layout=layout) as first:
+    with ScenarioRun(tmp_path / 'first', domain, layout=layout, params=params) as first:
         first.wait_for_sim_time(0.2)
-        second = ScenarioRun(tmp_path / 'second', domain, layout=layout)
+        second = ScenarioRun(tmp_path / 'second', domain, layout=layout, params=params)
         status = second.wait(120)
+        first_ran_on = first.process.poll() is None
         first.wait(300)
+    assert first_ran_on, 'the first graph ended before the second decided: nothing was tested'
     assert status == 2, second.report()
     line = second.stderr.strip()
     assert len(line.splitlines()) == 1, second.stderr
@@ -158,9 +165,11 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, ba
             and '--namespace' in line and 'ROS_DOMAIN_ID' in line), line
     assert not second.out.exists()
     assert first.returncode == 0, first.report()
-    end = completion_stamp(baseline)
+    offline = simulate(load_scenario('polyline', '1', extra_files=[str(first.params_file)])).data
+    end = round(offline.t[-1] * 1e9)  # the offline run stops at completion
     assert completion_stamp(first) == end
-    assert odom_until(odom_sequence(first.bag), end) == odom_until(baseline.odom, end)
+    expected = [(round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
+    assert [row[:3] for row in odom_until(odom_sequence(first.bag), end)] == expected
 
 
 def test_a_plant_that_sees_another_graphs_clock_stops_its_run(tmp_path):
