@@ -14,7 +14,12 @@ of raising.
 """
 from __future__ import annotations
 
+import ast
+import hashlib
+import importlib.util
+import inspect
 import math
+import os
 
 import numpy as np
 from numba import njit
@@ -22,7 +27,62 @@ from numba import njit
 __all__ = ['jit', 'clip', 'wrap', 'coriolis', 'plant_params', 'friction_torque',
            'wheel_accelerations', 'derivative', 'rk4', 'integrate']
 
-jit = njit(cache=True, error_model='numpy')
+_njit = njit(cache=True, error_model='numpy')
+
+
+def jit(fn):
+    """``fn`` compiled by numba (no Python objects, a division by zero inf or NaN as in numpy),
+    its machine code cached on disk and valid only while its sources are unchanged.
+
+    numba's own cache checks only the file that defines ``fn``: a compiled function that calls
+    one from another file (``wmr_controllers.core`` calls this module's, the batch kernel both)
+    would load the machine code of the old callee after an edit there. So each function's cache
+    stamp here also holds :attr:`dependency_stamp`: a digest of its own file, of the project
+    modules that file imports, and of the stamps of the compiled functions it can call."""
+    dispatcher = _njit(fn)
+    stamp = _dependency_stamp(fn)
+    dispatcher.dependency_stamp = stamp
+    cache_file = dispatcher._cache._cache_file  # numba 0.68 (pinned): the index's stamp
+    cache_file._source_stamp = (cache_file._source_stamp, stamp)
+    return dispatcher
+
+
+_FILE_DIGESTS: dict[str, str] = {}
+
+
+def _file_digest(path: str) -> str:
+    if path not in _FILE_DIGESTS:
+        with open(path, 'rb') as f:
+            _FILE_DIGESTS[path] = hashlib.sha256(f.read()).hexdigest()
+    return _FILE_DIGESTS[path]
+
+
+def _imported_project_files(path: str) -> list[str]:
+    """The files of the ``wmr_*`` modules that the module at ``path`` imports from (their
+    constants are compiled into its functions)."""
+    with open(path, 'rb') as f:
+        tree = ast.parse(f.read(), path)
+    names = {node.module for node in ast.walk(tree)
+             if isinstance(node, ast.ImportFrom) and node.module and node.level == 0}
+    names |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+              for alias in node.names}
+    files = []
+    for name in sorted(n for n in names if n.split('.')[0].startswith('wmr_')):
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.origin and os.path.isfile(spec.origin):
+            files.append(spec.origin)
+    return files
+
+
+def _dependency_stamp(fn) -> str:
+    own = inspect.getsourcefile(fn) or ''
+    digest = hashlib.sha256(_file_digest(own).encode())
+    for path in _imported_project_files(own):
+        digest.update(_file_digest(path).encode())
+    for stamp in sorted({value.dependency_stamp for value in fn.__globals__.values()
+                         if isinstance(getattr(value, 'dependency_stamp', None), str)}):
+        digest.update(stamp.encode())
+    return digest.hexdigest()
 
 TWO_PI = 2.0 * math.pi
 

@@ -86,8 +86,6 @@ VECTOR_TRAJECTORIES: dict[type, Callable[[Any], tuple]] = {Polyline: pack_polyli
 
 # The signals the kernel computes (wmr_supervisor.signals.BASE_SIGNALS, V.<mode>, the core's).
 COMPUTED_SIGNALS = frozenset(K.SIGNAL_NAMES)
-OP_CODES = {None: K.OP_BARE, '<': K.OP_LT, '<=': K.OP_LE, '>': K.OP_GT, '>=': K.OP_GE,
-            '==': K.OP_EQ, '!=': K.OP_NE}
 
 
 def unsupported(cfg: ScenarioConfig) -> str | None:
@@ -189,7 +187,7 @@ class BatchRunner:
         preds = [p for e in self.edges for p in e.guard]
         self.pred_first = np.cumsum([0] + [len(e.guard) for e in self.edges])
         self.pred_signal = np.array([signal_index[p.signal] for p in preds], dtype=np.int64)
-        self.pred_op = np.array([OP_CODES[p.op] for p in preds], dtype=np.int64)
+        self.pred_op = np.array([p.code for p in preds], dtype=np.int64)
         self.pred_value = np.array([0.0 if p.value is None else p.value for p in preds],
                                    dtype=float)
 

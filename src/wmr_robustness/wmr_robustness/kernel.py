@@ -20,13 +20,12 @@ from wmr_common.numeric import PP_SIZE as PLANT_SIZE
 from wmr_common.protocol import END_TOLERANCE
 from wmr_controllers.core import (M_COS, M_OMEGA, M_SIN, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW,
                                   R_YAW_RATE, heading_control, observe, position_control)
+from wmr_supervisor.guards import mlf_holds, predicate
 
 # controller kinds
 POSITION, HEADING = 0, 1
 # trajectory classes
 POLYLINE, CIRCLE = 0, 1
-# guard operators: a bare signal (non-zero), then <, <=, >, >=, ==, !=
-OP_BARE, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE = range(7)
 
 # a run's plant: the model's row (wmr_common.numeric.PP_*), then the torque bound
 PP_BOUND = PLANT_SIZE
@@ -171,26 +170,6 @@ def control(kind, cp, o, m, ref, active):
 
 # --- the automaton --------------------------------------------------------------------------------
 @jit
-def predicate(op, x, value):
-    """``Predicate.holds``: false on NaN."""
-    if math.isnan(x):
-        return False
-    if op == OP_BARE:
-        return x != 0.0
-    if op == OP_LT:
-        return x < value
-    if op == OP_LE:
-        return x <= value
-    if op == OP_GT:
-        return x > value
-    if op == OP_GE:
-        return x >= value
-    if op == OP_EQ:
-        return x == value
-    return x != value
-
-
-@jit
 def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_value):
     """The first edge leaving ``mode`` (edges sorted by mode, then priority) whose guard holds, or
     -1."""
@@ -280,8 +259,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             sig[SIG_REFERENCE_HELD] = 1.0 if held else 0.0
             v_end = sig[SIG_V_MODE + mode]
             prev = prev_end[run, mode]
-            mlf = (not has_prev[run, mode] or
-                   v_end <= prev + sc[SC_ABS_TOL] + sc[SC_REL_TOL] * abs(prev))
+            mlf = mlf_holds(has_prev[run, mode], v_end, prev, sc[SC_ABS_TOL], sc[SC_REL_TOL])
             sig[SIG_V] = v_end
             sig[SIG_TIME_IN_MODE] = stamp - f[S_ENTRY]
             sig[SIG_MLF] = 1.0 if mlf else 0.0

@@ -33,12 +33,13 @@ refuses missing required values itself, before anything is declared.
 from __future__ import annotations
 
 import math
-import operator
 import re
 from dataclasses import dataclass, field
-from typing import Any, Callable, Collection, Mapping
+from typing import Any, Collection, Mapping
 
 from wmr_common.params import DOUBLE, INTEGER, STRING, STRING_ARRAY, ConfigError, Param
+
+from . import guards
 
 __all__ = [
     'SUPERVISOR_STATIC_SCHEMA', 'CORE_SIGNALS', 'supervisor_schema', 'load_automaton',
@@ -74,10 +75,6 @@ _NUMBER = r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?'
 _OP = r'<=|>=|==|!=|<|>'
 _BARE = re.compile(rf'\s*({_SIGNAL})\s*\Z')
 _COMPARISON = re.compile(rf'\s*({_SIGNAL})\s*({_OP})\s*({_NUMBER})\s*\Z')
-_OPERATORS: dict[str, Callable[[float, float], bool]] = {
-    '<': operator.lt, '<=': operator.le, '>': operator.gt, '>=': operator.ge,
-    '==': operator.eq, '!=': operator.ne,
-}
 
 
 def _mode_key(mode: str) -> str:
@@ -164,15 +161,16 @@ class Predicate:
     signal: str
     op: str | None = None
     value: float | None = None
+    code: int = field(init=False, repr=False, compare=False)  # guards.OP_CODES[op]
+
+    def __post_init__(self):
+        object.__setattr__(self, 'code', guards.OP_CODES[self.op])
 
     def holds(self, signals: Mapping[str, float]) -> bool:
-        """Whether the predicate holds for ``signals`` (which must contain :attr:`signal`)."""
-        x = float(signals[self.signal])
-        if math.isnan(x):
-            return False
-        if self.op is None:
-            return x != 0.0
-        return _OPERATORS[self.op](x, self.value)  # type: ignore[arg-type]  # set with op
+        """Whether the predicate holds for ``signals`` (which must contain :attr:`signal`): the
+        compiled rule :func:`guards.predicate`."""
+        return guards.predicate(self.code, float(signals[self.signal]),
+                                0.0 if self.value is None else self.value)
 
     def __str__(self) -> str:
         return self.text
@@ -483,9 +481,9 @@ class Supervisor:
     def mlf_holds(self, mode: str, v_end: float) -> bool:
         """The MLF condition for leaving ``mode`` with its V now equal to ``v_end``."""
         previous = self._end_values.get(mode)
-        if previous is None:
-            return True
-        return v_end <= previous + self._abs_tolerance + self._rel_tolerance * abs(previous)
+        return guards.mlf_holds(previous is not None, float(v_end),
+                                0.0 if previous is None else previous, self._abs_tolerance,
+                                self._rel_tolerance)
 
     def step(self, stamp: float, signals: Mapping[str, float]) -> Decision:
         """Evaluate step k at time ``stamp`` (s) with this step's ``signals``.
