@@ -15,12 +15,12 @@ import math
 
 import numpy as np
 
-from wmr_common.numeric import PP_C, PP_R, clip, integrate, jit, wrap
+from wmr_common.numeric import PP_C, PP_R, clip, integrate, jit
 from wmr_common.numeric import PP_SIZE as PLANT_SIZE
 from wmr_common.protocol import END_TOLERANCE
-from wmr_controllers.core import (M_COS, M_OMEGA, M_SIN, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW,
+from wmr_controllers.core import (M_OMEGA, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW,
                                   R_YAW_RATE, heading_control, observe, position_control)
-from wmr_supervisor.guards import mlf_holds, predicate
+from wmr_supervisor.guards import BASE_SIGNAL_NAMES, base_signals, mlf_holds, predicate
 
 # controller kinds
 POSITION, HEADING = 0, 1
@@ -49,11 +49,8 @@ RUNNING, COMPLETE, FAILED, STOPPED = 0, 1, 2, 3
 SC_SIZE = 13
 
 # the signals the kernel computes, by index; V.<mode> of mode q follows at SIG_V_MODE + q
-SIGNAL_NAMES = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
-                'speed', 'position_error', 'reference_held', 'V', 'time_in_mode', 'mlf')
-(SIG_HEADING_ERROR, SIG_ABS_HEADING_ERROR, SIG_REFERENCE_HEADING_RATE, SIG_ABS_HEADING_RATE,
- SIG_SPEED, SIG_POSITION_ERROR, SIG_REFERENCE_HELD, SIG_V, SIG_TIME_IN_MODE,
- SIG_MLF) = range(len(SIGNAL_NAMES))
+SIGNAL_NAMES = BASE_SIGNAL_NAMES + ('V', 'time_in_mode', 'mlf')
+SIG_V, SIG_TIME_IN_MODE, SIG_MLF = range(len(BASE_SIGNAL_NAMES), len(SIGNAL_NAMES))
 SIG_V_MODE = len(SIGNAL_NAMES)
 
 
@@ -62,59 +59,6 @@ def quaternion_yaw(yaw):
     """The yaw after the round trip through a quaternion (x = y = 0), as the messages carry it."""
     qz, qw = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     return math.atan2(2.0 * (qw * qz + 0.0 * 0.0), 1.0 - 2.0 * (0.0 * 0.0 + qz * qz))
-
-
-@jit
-def _fast_two_sum(a, b):
-    """a + b and its rounding error, for |a| >= |b|."""
-    total = a + b
-    return total, b - (total - a)
-
-
-@jit
-def _two_product(x, y):
-    """x y and its rounding error, by Veltkamp-Dekker splitting (no fused multiply-add)."""
-    t = x * 134217729.0
-    x_hi = t - (t - x)
-    x_lo = x - x_hi
-    t = y * 134217729.0
-    y_hi = t - (t - y)
-    y_lo = y - y_hi
-    product, error = _fast_two_sum(x_hi * y_hi, x_hi * y_lo + x_lo * y_hi)
-    return product, error + x_lo * y_lo
-
-
-@jit
-def python_hypot(x, y):
-    """Python's ``math.hypot(x, y)`` (CPython's ``vector_norm``: scaled by a power of two, the
-    squares summed in doubled precision, the square root corrected once), which the supervisor's
-    signals call; numba's ``math.hypot`` is the C library's, as numpy's ``np.hypot``, and differs
-    from it in the last bit now and then. Subnormal inputs are left to the C library's."""
-    x, y = abs(x), abs(y)
-    if math.isinf(x) or math.isinf(y):
-        return math.inf
-    if math.isnan(x) or math.isnan(y):
-        return math.nan
-    largest = max(x, y)
-    if largest == 0.0:
-        return largest
-    exponent = math.frexp(largest)[1]
-    if exponent < -1023:
-        return math.hypot(x, y)
-    scale = math.ldexp(1.0, -exponent)
-    csum, frac1, frac2 = 1.0, 0.0, 0.0
-    for value in (x * scale, y * scale):
-        square, square_lo = _two_product(value, value)
-        csum, sum_lo = _fast_two_sum(csum, square)
-        frac1 += square_lo
-        frac2 += sum_lo
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    square, square_lo = _two_product(-h, h)
-    csum, sum_lo = _fast_two_sum(csum, square)
-    frac1 += square_lo
-    frac2 += sum_lo
-    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
-    return h / scale
 
 
 # --- trajectories -------------------------------------------------------------------------------
@@ -244,19 +188,12 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             # 4. signals, guards, MLF, transitions, resets
             for q in range(n_modes):
                 sig[SIG_V_MODE + q] = v_ctrl[mode_ctrl[q]]
-            heading_error = wrap(ref[R_YAW] - m[M_YAW])
-            sig[SIG_HEADING_ERROR] = heading_error
-            sig[SIG_ABS_HEADING_ERROR] = abs(heading_error)
-            rate = abs(ref[R_YAW_RATE])
-            if k > 0:
-                rate = max(rate, abs(wrap(ref[R_YAW] - f[S_PREV_REF_YAW])) / period)
-            sig[SIG_REFERENCE_HEADING_RATE] = rate
+            base = base_signals(d, period, k > 0, f[S_PREV_REF_YAW], m[M_X], m[M_Y], m[M_YAW],
+                                m[M_V], m[M_OMEGA], ref[R_X], ref[R_Y], ref[R_YAW],
+                                ref[R_YAW_RATE], held)
+            for q in range(len(base)):
+                sig[q] = base[q]
             f[S_PREV_REF_YAW] = ref[R_YAW]
-            sig[SIG_ABS_HEADING_RATE] = abs(m[M_OMEGA])
-            sig[SIG_SPEED] = abs(m[M_V])
-            sig[SIG_POSITION_ERROR] = python_hypot(m[M_X] + d * m[M_COS] - ref[R_X],
-                                                   m[M_Y] + d * m[M_SIN] - ref[R_Y])
-            sig[SIG_REFERENCE_HELD] = 1.0 if held else 0.0
             v_end = sig[SIG_V_MODE + mode]
             prev = prev_end[run, mode]
             mlf = mlf_holds(has_prev[run, mode], v_end, prev, sc[SC_ABS_TOL], sc[SC_REL_TOL])

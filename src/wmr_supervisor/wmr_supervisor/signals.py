@@ -36,9 +36,11 @@ import math
 from bisect import bisect_right
 from typing import Any, Mapping
 
-from wmr_common.conventions import Measurement, Reference, wrap_angle
+from wmr_common.conventions import Measurement, Reference
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate
 from wmr_trajectory.trajectories import turn_half_time
+
+from . import guards
 
 BASE_SIGNALS = ('heading_error', 'abs_heading_error', 'reference_heading_rate', 'abs_heading_rate',
                 'speed', 'position_error', 'reference_held')
@@ -123,21 +125,14 @@ class SignalComputer:
 
     def compute(self, m: Measurement, ref: Reference, held: bool,
                 corner_rate: float | None = None) -> dict[str, float]:
-        heading_error = wrap_angle(ref.yaw - m.yaw)
-        rate = abs(ref.yaw_rate)
-        if self._previous_yaw is not None:
-            rate = max(rate, abs(wrap_angle(ref.yaw - self._previous_yaw)) / self.period)
+        previous = self._previous_yaw
+        values = guards.base_signals(self.d, self.period, previous is not None,
+                                     0.0 if previous is None else previous, float(m.x),
+                                     float(m.y), float(m.yaw), float(m.v), float(m.omega),
+                                     float(ref.x), float(ref.y), float(ref.yaw),
+                                     float(ref.yaw_rate), bool(held))
         self._previous_yaw = ref.yaw
-        px, py = m.centre_of_mass(self.d)
-        signals = {
-            'heading_error': heading_error,
-            'abs_heading_error': abs(heading_error),
-            'reference_heading_rate': rate,
-            'abs_heading_rate': abs(m.omega),
-            'speed': abs(m.v),
-            'position_error': math.hypot(px - ref.x, py - ref.y),
-            'reference_held': 1.0 if held else 0.0,
-        }
+        signals = dict(zip(guards.BASE_SIGNAL_NAMES, values))
         if self.corners is not None:
             signals.update(self.corners.compute(ref.progress, corner_rate))
         for mode, controller in self.lyapunov_by_mode.items():
