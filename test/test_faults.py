@@ -144,12 +144,13 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, la
     """A run started on a domain where a graph with the same node names already runs in the same
     namespace refuses before anything of it starts: one line naming the domain and the namespace
     with both remedies, exit 2, nothing left in its run directory. The running graph is unharmed:
-    it completes with the offline runner's /odom, bit for bit. (A 12 m square, about 15 s
-    simulated: the first graph still runs, in either layout, when the second has decided.)"""
+    it completes with the offline runner's /odom, bit for bit. (The first graph still runs when
+    the second has decided: composed, at 0.25 ms a step or less, a 12 m square, about 15 s
+    simulated; every node its own process, at 0.65 ms or more, 6 m, about 8 s.)"""
     from wmr_analysis.offline_runner import simulate
     from wmr_analysis.scenario import load_scenario
-    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0, 0.0,
-                                                              3.0, 0.0, 0.0]}}
+    path = [0.0, 0.0, 3.0, 0.0, 3.0, 3.0] + ([0.0, 3.0, 0.0, 0.0] if layout == 'composed' else [])
+    params = {'trajectory_generator': {'polyline.waypoints': path}}
     domain = domain_id()
     with ScenarioRun(tmp_path / 'first', domain, layout=layout, params=params) as first:
         first.wait_for_sim_time(0.2)
