@@ -87,11 +87,11 @@ TOPICS = ('/clock', '/odom', '/wheel_states')
 GRAPH_CHECK_PERIOD = 0.5
 # Exit status of a plant that stopped its run (another graph on its domain and namespace).
 EXIT_FAILED = 1
-# /robot_description as robot_state_publisher offers it: a subscriber that comes later gets it.
 # recorder/progress: the newest only, delivered (a step held for it waits for this message).
 RECORDER_PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                    reliability=ReliabilityPolicy.RELIABLE,
                                    durability=DurabilityPolicy.VOLATILE)
+# /robot_description as robot_state_publisher offers it: a subscriber that comes later gets it.
 ROBOT_DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                    reliability=ReliabilityPolicy.RELIABLE,
                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
