@@ -158,6 +158,7 @@ class RecorderNode(Node):
         namespace = self.get_namespace()
         self._scope = '/' if namespace == '/' else namespace + '/'
         self._sim_ns = 0
+        self._clock_seen = False
         # A recorded clock topic is also the recorder's time (one subscription, one delivery per
         # step); only a clock that is not recorded gets a subscription of its own.
         self._clock_recorded = self._use_sim_time and (
@@ -200,10 +201,13 @@ class RecorderNode(Node):
 
     # discovery
     def _clock_started(self) -> bool:
-        return not self._use_sim_time or self._sim_ns > 0
+        """Without sim time always; with it once a clock message has been taken (t = 0 too: the
+        plant's first step, before which a lockstep graph waits for the recorder)."""
+        return not self._use_sim_time or self._clock_seen
 
     def _on_clock(self, data: bytes) -> None:
         self._sim_ns = max(self._sim_ns, leading_stamp_ns(data))
+        self._clock_seen = True
 
     def _now(self) -> int:
         """Log time [ns]: simulation time with use_sim_time, else the wall clock."""

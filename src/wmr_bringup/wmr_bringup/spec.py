@@ -156,14 +156,16 @@ class GraphSpec:
         """What must be on the graph before the supervisor joins (its first state lets the plant
         step): the services it calls from its first step -- the generator's ``hold`` and each
         controller's ``enable`` -- and, per topic, the listener nodes that must have subscribed to
-        it (the recorder to the clock, so that it records from step 0; the monitor to the
-        supervisor's state)."""
+        it (the recorder to the plant's clock, odom and wheel states, so that it records them from
+        step 0 without relying on their history, which a lockstep loop can outrun before a late
+        subscription; the monitor to the supervisor's state)."""
         services = [self.qualified('trajectory_generator/hold')]
         services += [self.qualified(f'{c}/enable') for c in self.controllers]
         subscriptions: dict[str, list[str]] = {}
         names = {n.name for n in self.nodes}
         if 'recorder' in names:
-            subscriptions.setdefault(self.qualified('clock'), []).append('recorder')
+            for topic in ('clock', 'odom', 'wheel_states'):
+                subscriptions.setdefault(self.qualified(topic), []).append('recorder')
         if 'scenario_monitor' in names:
             subscriptions.setdefault(self.qualified('supervisor/state'), []).append(
                 'scenario_monitor')
