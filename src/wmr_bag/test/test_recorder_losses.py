@@ -90,13 +90,16 @@ def positions(bag, topic='/wheel_states'):
 
 def test_a_frozen_recorder_counts_every_message_it_missed(tmp_path, processes):
     """Frozen for 1.5 s while 750 messages go out with a publisher history of 10: the bag holds
-    fewer than 500, and recorded + skipped (the sequence gaps, DDS-reported losses among them)
-    is exactly the number missing, with a reason, in metadata.yaml and in the recorder's log."""
+    fewer than 1400, and recorded + skipped (the sequence gaps, DDS-reported losses among them)
+    is exactly the number missing, with a reason, in metadata.yaml and in the recorder's log.
+    Each message carries 8 kB, so that the transport's buffers (the shared-memory segment, a
+    socket's) cannot hold the freeze's messages either: with small ones, once, a frozen recorder
+    lost only 3."""
     n, depth = 1500, 10
     bag = tmp_path / 'bag'
     recorder = processes.recorder(f'output:={bag}', 'history_depth:=5', 'chunk_size:=16384',
                                   'topics:=[/clock, /wheel_states]')
-    source = start_source(processes, n, 200, depth, 0.002, 4)
+    source = start_source(processes, n, 200, depth, 0.002, 1000)
     processes.wait_line(source, 'SUBSCRIBED')
     processes.wait_line(source, 'FIRST')
     os.killpg(recorder.pid, signal.SIGSTOP)
@@ -111,6 +114,7 @@ def test_a_frozen_recorder_counts_every_message_it_missed(tmp_path, processes):
     got = positions(bag)
     assert got == sorted(got) and len(set(got)) == len(got) and got[0] == 1
     assert got[-1] == n                      # the end came through
+    print(f'recorder frozen 1.5 s: {len(got)} of {n} recorded')
     assert len(got) < n - 100                # the freeze lost messages (750 at 2 ms, depths 10 and 5)
     with open(bag / 'metadata.yaml', encoding='utf-8') as f:
         info = yaml.safe_load(f)['rosbag2_bagfile_information']
