@@ -20,11 +20,14 @@ import importlib.util
 import inspect
 import math
 import os
+import types
 
 import numpy as np
 from numba import njit
 
-__all__ = ['jit', 'clip', 'wrap', 'coriolis', 'plant_params', 'friction_torque',
+from wmr_common.conventions import wrap_angle
+
+__all__ = ['jit', 'compiled', 'clip', 'wrap', 'coriolis', 'plant_params', 'friction_torque',
            'wheel_accelerations', 'derivative', 'rk4', 'integrate']
 
 _njit = njit(cache=True, error_model='numpy')
@@ -45,6 +48,31 @@ def jit(fn):
     cache_file = dispatcher._cache._cache_file  # numba 0.68 (pinned): the index's stamp
     cache_file._source_stamp = (cache_file._source_stamp, stamp)
     return dispatcher
+
+
+_COMPILED: dict = {}
+
+
+def compiled(fn):
+    """The compiled twin of the plain Python function ``fn``: :func:`jit` of the same code, with
+    the plain ``wmr_*`` functions it calls replaced by their compiled twins (recursively).
+
+    For a rule whose Python callers live in processes that do not otherwise load numba (the
+    trajectory generator's progress and reference, the monitor's failure rule): they call ``fn``
+    itself, the batch kernel calls ``compiled(fn)``, and both run one source. ``fn`` must be
+    compilable: plain floats, ints, tuples and arrays, no Python objects."""
+    twin = _COMPILED.get(fn)
+    if twin is None:
+        names = dict(fn.__globals__)
+        for name in fn.__code__.co_names:
+            callee = names.get(name)
+            if (inspect.isfunction(callee) and callee.__module__.startswith('wmr_')
+                    and not hasattr(callee, 'py_func')):
+                names[name] = compiled(callee)
+        plain = types.FunctionType(fn.__code__, names, fn.__name__, fn.__defaults__, fn.__closure__)
+        plain.__module__, plain.__qualname__, plain.__doc__ = fn.__module__, fn.__qualname__, fn.__doc__
+        twin = _COMPILED[fn] = jit(plain)
+    return twin
 
 
 _FILE_DIGESTS: dict[str, str] = {}
@@ -84,7 +112,6 @@ def _dependency_stamp(fn) -> str:
         digest.update(stamp.encode())
     return digest.hexdigest()
 
-TWO_PI = 2.0 * math.pi
 
 # a plant: wheel radius, c = r / 2b, M_c d, M^-1 (row-major 2x2), whether friction acts, its
 # Coulomb level, viscous coefficient and smoothing rate (wmr_dynamics_sim.model.Friction)
@@ -99,10 +126,8 @@ def clip(value, low, high):
     return low if value < low else high if value > high else value
 
 
-@jit
-def wrap(a):
-    """The angle ``a`` in [-pi, pi): (a + pi) mod 2 pi - pi (``wmr_common.conventions.wrap_angle``)."""
-    return (a + math.pi) % TWO_PI - math.pi
+# the angle in [-pi, pi): wmr_common.conventions.wrap_angle, compiled
+wrap = compiled(wrap_angle)
 
 
 @jit

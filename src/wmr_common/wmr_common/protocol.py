@@ -163,6 +163,39 @@ def run_failed(stamp: float, duration: float, held_total: float, current_hold: f
     return stamp > duration + held_total + settle_time or current_hold > settle_time
 
 
+def rate_slope(rate: float, target: float, rate_change: float) -> float:
+    """The slope [1/s] of a progress rate ``rate`` moving towards ``target`` by ``rate_change``
+    per second: +-``rate_change`` while they differ, else 0."""
+    gap = target - rate
+    return 0.0 if gap == 0.0 else math.copysign(rate_change, gap)
+
+
+def advance_progress(held: bool, progress_ns: int, held_ns: int, hold_ns: int, lost_ns: int,
+                     rate: float, target: float, rate_change: float, elapsed_ns: int):
+    """:meth:`ReferenceProgress.advance` on plain numbers (the batch kernel compiles it): the
+    progress, held, current-hold and lost times [ns] and the rate after ``elapsed_ns``.
+
+    The rate ramps linearly towards ``target`` until it reaches it, then stays; the progress
+    covered is the exact integral of the rate, rounded to the nanosecond (exactly ``elapsed_ns``
+    at rate 1)."""
+    if rate == target:
+        covered = elapsed_ns if rate == 1.0 else round(rate * elapsed_ns)
+    else:  # the ramp until it reaches the target, then the target rate
+        dt = elapsed_ns * 1e-9
+        to_target = abs(target - rate) / rate_change
+        if to_target <= dt:
+            covered_s = 0.5 * (rate + target) * to_target + target * (dt - to_target)
+            end = target
+        else:
+            end = rate + rate_slope(rate, target, rate_change) * dt
+            covered_s = 0.5 * (rate + end) * dt
+        covered = round(covered_s * 1e9)
+        rate = end
+    if held:
+        return progress_ns, held_ns + elapsed_ns, hold_ns + elapsed_ns, lost_ns + elapsed_ns, rate
+    return progress_ns + covered, held_ns, 0, lost_ns + elapsed_ns - covered, rate
+
+
 @dataclass
 class ReferenceProgress:
     """The reference progress of a run and the time it has been held, in integer nanoseconds.
@@ -199,8 +232,7 @@ class ReferenceProgress:
     @property
     def rate_dot(self) -> float:
         """The rate's slope [1/s] over the coming step: +-``rate_change`` while it ramps, else 0."""
-        gap = self.target_rate - self.rate
-        return 0.0 if gap == 0.0 else math.copysign(self.rate_change, gap)
+        return rate_slope(self.rate, self.target_rate, self.rate_change)
 
     @property
     def progress(self) -> float:
@@ -209,29 +241,11 @@ class ReferenceProgress:
 
     def advance(self, elapsed_ns: int) -> None:
         """Simulated time moved on by ``elapsed_ns`` (>= 0): the progress follows at the rate
-        unless held; the rate ramps towards its target meanwhile."""
-        rate, target = self.rate, self.target_rate
-        if rate == target:
-            covered = elapsed_ns if rate == 1.0 else round(rate * elapsed_ns)
-        else:  # the ramp until it reaches the target, then the target rate: the exact integral
-            dt = elapsed_ns * 1e-9
-            to_target = abs(target - rate) / self.rate_change
-            if to_target <= dt:
-                covered_s = 0.5 * (rate + target) * to_target + target * (dt - to_target)
-                end = target
-            else:
-                end = rate + self.rate_dot * dt
-                covered_s = 0.5 * (rate + end) * dt
-            covered = round(covered_s * 1e9)
-            self.rate = end
-        if self.held:
-            self.held_ns += elapsed_ns
-            self.hold_ns += elapsed_ns
-            self.lost_ns += elapsed_ns
-        else:
-            self.progress_ns += covered
-            self.hold_ns = 0
-            self.lost_ns += elapsed_ns - covered
+        unless held; the rate ramps towards its target meanwhile (:func:`advance_progress`)."""
+        (self.progress_ns, self.held_ns, self.hold_ns, self.lost_ns,
+         self.rate) = advance_progress(self.held, self.progress_ns, self.held_ns, self.hold_ns,
+                                       self.lost_ns, self.rate, self.target_rate,
+                                       self.rate_change, elapsed_ns)
 
     def set_held(self, held: bool) -> bool:
         """Hold (True) or release (False) the progress from the next advance; whether that changed

@@ -87,9 +87,11 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
                  '--scheduler', cluster], ROOT)
     assert first.returncode == 0, first.stderr
-    # the study's four schemes on 4 samples; Scheme 3 and the Nav2 peer by the scalar runner
+    # the study's four schemes on 4 samples; the Nav2 peer by the scalar runner
     assert 'on 2 worker(s)' in first.stderr and '16/16 runs' in first.stderr
-    assert first.stderr.count('its runs go through the scalar offline runner') == 2, first.stderr
+    assert first.stderr.count('its runs go through the scalar offline runner') == 1, first.stderr
+    assert 'nav2_peer' in [line for line in first.stderr.splitlines()
+                           if 'its runs go through the scalar offline runner' in line][0]
     assert 'left' in first.stderr  # the progress line: runs done and the time left
     again = run(['--study', str(study_file), '--out', str(tmp_path / 'b'), '--config', str(config),
                  '--workers', '1'], ROOT)
@@ -167,8 +169,7 @@ def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
 
 
 def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(tmp_path):
-    """Scheme 3 (its guards read the corner signals) and the Nav2 peer (a kind without a compiled
-    implementation): a task's rows are the scalar offline runner's figures of each sample -- the
+    """The Nav2 peer (a kind without a compiled implementation): a task's rows are the scalar offline runner's figures of each sample -- the
     runner the compiled one is checked against -- on the perturbed plant of that sample."""
     from wmr_analysis.metrics import compute_metrics
     from wmr_analysis.offline_runner import simulate
@@ -177,7 +178,8 @@ def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(
     from wmr_robustness.monte_carlo import FIGURES, run_batch
     config = small_config(tmp_path)
     study = load_study(str(config / 'studies' / 'small.yaml'))
-    for scheme in ('3', 'nav2_peer'):
+    assert unsupported(load_scenario('polyline', '3', str(config))) is None
+    for scheme in ('nav2_peer',):
         cfg = load_scenario('polyline', scheme, str(config))
         assert unsupported(cfg) is not None
         rows = run_batch(cfg, study, 1, 3)

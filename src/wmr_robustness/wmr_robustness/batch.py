@@ -43,10 +43,11 @@ import numpy as np
 
 from wmr_analysis.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
 from wmr_analysis.scenario import ScenarioConfig
-from wmr_common.protocol import resets_hold
+from wmr_common.protocol import parse_rate_reset, resets_corner_rate, resets_hold
 from wmr_controllers.controllers import HeadingController, PositionController, TrackingController
 from wmr_controllers.core import CP_SIZE, O_SIZE
 from wmr_dynamics_sim.model import Model
+from wmr_supervisor.signals import CornerSignals
 from wmr_trajectory.geometry import _drop_straight_vertices, project_to_polyline
 from wmr_trajectory.trajectories import Circle, Polyline
 
@@ -70,10 +71,8 @@ def _end(traj, x, y, yaw) -> list:
 
 
 def pack_polyline(traj: Polyline):
-    table = np.array([traj._t_start, traj._xs[:-1], traj._ys[:-1], traj._ux, traj._uy,
-                      traj._headings], dtype=float)
     return K.POLYLINE, np.array(_end(traj, traj._xs[-1], traj._ys[-1], traj._headings[-1])
-                                + [traj.speed]), table
+                                + [traj.speed]), traj.segment_table
 
 
 def pack_circle(traj: Circle):
@@ -151,6 +150,11 @@ class BatchRunner:
         self._pack_automaton(automaton)
         self.traj_kind, self.traj_p, self.traj_table = \
             VECTOR_TRAJECTORIES[type(cfg.trajectory)](cfg.trajectory)
+        self.traj_corners = cfg.trajectory.corner_table
+        alpha = cfg.limits.max_angular_accel
+        turns = CornerSignals.for_automaton(automaton, cfg.trajectory, alpha)
+        self.turn_starts = turns.starts if turns else np.zeros(0)
+        self.turn_ends = turns.ends if turns else np.zeros(0)
         path = _drop_straight_vertices(np.asarray(cfg.trajectory.path(), dtype=float))
         d = path[1:] - path[:-1]
         length2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
@@ -166,11 +170,11 @@ class BatchRunner:
         sc = np.zeros(K.SC_SIZE)
         sc[[K.SC_PERIOD, K.SC_H, K.SC_D, K.SC_GOAL_X, K.SC_GOAL_Y, K.SC_TOL, K.SC_DURATION,
             K.SC_SETTLE, K.SC_WINDOW, K.SC_ABS_TOL, K.SC_REL_TOL, K.SC_REST_SPEED,
-            K.SC_REST_RATE]] = (
+            K.SC_REST_RATE, K.SC_ALPHA, K.SC_RATE_CHANGE]] = (
             cfg.period, cfg.plant.period / cfg.plant.substeps, cfg.robot.d, goal[0], goal[1],
             cfg.scenario.goal_tolerance, cfg.trajectory.duration, cfg.scenario.settle_time,
             cfg.scenario.corner_window, *cfg.mlf_tolerances, cfg.scenario.rest_speed,
-            cfg.scenario.rest_rate)
+            cfg.scenario.rest_rate, alpha, cfg.rate_change)
         self.sc = sc
 
     def _pack_automaton(self, automaton):
@@ -184,6 +188,11 @@ class BatchRunner:
                                     dtype=np.int64)
         self.edge_hold = np.array([[resets_hold(e.reset, False), resets_hold(e.reset, True)]
                                    for e in self.edges], dtype=np.int64).reshape(-1, 2)
+        # the corner rate an edge sets (NaN: the full rate), if it has a rate reset
+        self.edge_sets_rate = np.array([any(parse_rate_reset(r)[0] for r in e.reset)
+                                        for e in self.edges], dtype=np.int64)
+        self.edge_rate = np.array([resets_corner_rate(e.reset, None) or math.nan
+                                   for e in self.edges], dtype=float)
         preds = [p for e in self.edges for p in e.guard]
         self.pred_first = np.cumsum([0] + [len(e.guard) for e in self.edges])
         self.pred_signal = np.array([signal_index[p.signal] for p in preds], dtype=np.int64)
@@ -204,6 +213,8 @@ class BatchRunner:
         r.ist[:, K.I_DELAY] = [p.torque_delay for p in perts]
         r.ist[:, K.I_NOISY] = [p.noisy for p in perts]
         r.ist[:, K.I_STATUS] = K.RUNNING
+        r.fs[:, K.S_RATE] = 1.0
+        r.fs[:, K.S_CORNER_RATE] = math.nan
         r.plant = np.zeros((n, K.PP_SIZE))
         for i, p in enumerate(perts):
             robot = p.plant_robot(cfg.plant.robot)
@@ -256,8 +267,9 @@ class BatchRunner:
                         r.prev_end, r.overshoot, r.hist, r.plant, noise, self.ctrl_kind,
                         self.ctrl_p, self.mode_ctrl, self.edge_first, self.edge_target,
                         self.edge_hold, self.pred_first, self.pred_signal, self.pred_op,
-                        self.pred_value, self.traj_kind, self.traj_p, self.traj_table, self.seg,
-                        self.corner_arc, self.sc, round(cfg.period * 1e9), cfg.plant.substeps,
+                        self.pred_value, self.edge_sets_rate, self.edge_rate, self.traj_kind,
+                        self.traj_p, self.traj_table, self.traj_corners, self.turn_starts,
+                        self.turn_ends, self.seg, self.corner_arc, self.sc, round(cfg.period * 1e9), cfg.plant.substeps,
                         tx, trace, trace_mode)
                     transitions.extend((int(run), int(k), self.edges[e].name, bool(ok))
                                        for run, k, e, ok in tx[:n_tx])

@@ -15,12 +15,26 @@ import math
 
 import numpy as np
 
-from wmr_common.numeric import PP_C, PP_R, clip, integrate, jit
+from wmr_common.numeric import PP_C, PP_R, clip, compiled, integrate, jit
 from wmr_common.numeric import PP_SIZE as PLANT_SIZE
-from wmr_common.protocol import END_TOLERANCE
+from wmr_common.protocol import advance_progress, rate_slope, reference_finished, run_failed
 from wmr_controllers.core import (M_OMEGA, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW,
                                   R_YAW_RATE, heading_control, observe, position_control)
-from wmr_supervisor.guards import BASE_SIGNAL_NAMES, base_signals, mlf_holds, predicate
+from wmr_supervisor.guards import (BASE_SIGNAL_NAMES, base_signals, corner_times, mlf_holds,
+                                   predicate)
+from wmr_supervisor.signals import CORNER_SIGNALS
+from wmr_trajectory.trajectories import (circle_sample, polyline_sample, rated_sample,
+                                         turn_heading_at)
+
+# the rules whose Python callers do not load numba, compiled from their one source
+ADVANCE_PROGRESS = compiled(advance_progress)
+REFERENCE_FINISHED = compiled(reference_finished)
+RUN_FAILED = compiled(run_failed)
+POLYLINE_SAMPLE = compiled(polyline_sample)
+CIRCLE_SAMPLE = compiled(circle_sample)
+RATED_SAMPLE = compiled(rated_sample)
+TURN_HEADING_AT = compiled(turn_heading_at)
+RATE_SLOPE = compiled(rate_slope)
 
 # controller kinds
 POSITION, HEADING = 0, 1
@@ -32,25 +46,28 @@ PP_BOUND = PLANT_SIZE
 PP_SIZE = PLANT_SIZE + 1
 
 # a run's float state: plant, applied torques, mode entry, previous reference yaw and omega, the
-# figures accumulated, the stamp of its last step
+# figures accumulated, the stamp of its last step, the progress rate and the corner rate (NaN:
+# none, the full rate)
 (S_X, S_Y, S_PHI, S_WR, S_WL, S_AR, S_AL, S_ENTRY, S_PREV_REF_YAW, S_PREV_OMEGA, S_SQ_ERR,
- S_MAX_SPEED, S_MAX_LAT, S_MAX_ANG, S_STAMP) = range(15)
-S_SIZE = 15
-# a run's integer state: steps done, mode, held, progress / held / current-hold time [ns],
-# switches, MLF violations, torque delay, whether it is noisy, status
-(I_K, I_MODE, I_HELD, I_PROGRESS, I_HELD_NS, I_HOLD_NS, I_SWITCHES, I_MLF_VIOL, I_DELAY,
- I_NOISY, I_STATUS) = range(11)
-I_SIZE = 11
+ S_MAX_SPEED, S_MAX_LAT, S_MAX_ANG, S_STAMP, S_RATE, S_CORNER_RATE) = range(17)
+S_SIZE = 17
+# a run's integer state: steps done, mode, held, progress / held / current-hold / lost time [ns]
+# (wmr_common.protocol.ReferenceProgress), switches, MLF violations, torque delay, whether it is
+# noisy, status
+(I_K, I_MODE, I_HELD, I_PROGRESS, I_HELD_NS, I_HOLD_NS, I_LOST_NS, I_SWITCHES, I_MLF_VIOL,
+ I_DELAY, I_NOISY, I_STATUS) = range(12)
+I_SIZE = 12
 RUNNING, COMPLETE, FAILED, STOPPED = 0, 1, 2, 3
 
 # the scenario's constants
 (SC_PERIOD, SC_H, SC_D, SC_GOAL_X, SC_GOAL_Y, SC_TOL, SC_DURATION, SC_SETTLE, SC_WINDOW,
- SC_ABS_TOL, SC_REL_TOL, SC_REST_SPEED, SC_REST_RATE) = range(13)
-SC_SIZE = 13
+ SC_ABS_TOL, SC_REL_TOL, SC_REST_SPEED, SC_REST_RATE, SC_ALPHA, SC_RATE_CHANGE) = range(15)
+SC_SIZE = 15
 
 # the signals the kernel computes, by index; V.<mode> of mode q follows at SIG_V_MODE + q
-SIGNAL_NAMES = BASE_SIGNAL_NAMES + ('V', 'time_in_mode', 'mlf')
-SIG_V, SIG_TIME_IN_MODE, SIG_MLF = range(len(BASE_SIGNAL_NAMES), len(SIGNAL_NAMES))
+SIGNAL_NAMES = BASE_SIGNAL_NAMES + CORNER_SIGNALS + ('V', 'time_in_mode', 'mlf')
+SIG_TIME_TO_TURN, SIG_TIME_PAST_TURN, SIG_V, SIG_TIME_IN_MODE, SIG_MLF = range(
+    len(BASE_SIGNAL_NAMES), len(SIGNAL_NAMES))
 SIG_V_MODE = len(SIGNAL_NAMES)
 
 
@@ -64,26 +81,32 @@ def quaternion_yaw(yaw):
 # --- trajectories -------------------------------------------------------------------------------
 @jit
 def sample(kind, tp, table, progress):
-    """``Trajectory.sample(progress)``: finished, x, y, yaw, vx, vy, yaw rate, ax, ay, yaw accel.
-    ``tp`` holds the duration and the end pose (x, y, yaw), then for a Polyline its speed (and
-    ``table`` the rows t_start, x, y, ux, uy, heading of its segments), for a Circle its radius,
-    speed and rate."""
-    if progress >= tp[0] - END_TOLERANCE:
-        return True, tp[1], tp[2], tp[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    p = max(progress, 0.0)
+    """``Trajectory.sample(progress)``: its 9 fields. ``tp`` holds the duration and the end pose
+    (x, y, yaw), then for a Polyline its speed (``table``: its ``segment_table``), for a Circle its
+    radius, speed and rate."""
     if kind == POLYLINE:
-        speed = tp[4]
-        i = np.searchsorted(table[0], p, side='right') - 1
-        along = speed * (p - table[0, i])
-        ux, uy = table[3, i], table[4, i]
-        return (False, table[1, i] + along * ux, table[2, i] + along * uy, table[5, i],
-                speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0)
-    radius, speed, rate = tp[4], tp[5], tp[6]
-    theta = rate * p
-    c, s = math.cos(theta), math.sin(theta)
-    a = speed * rate
-    return (False, radius * s, radius * (1.0 - c), math.atan2(s, c), speed * c, speed * s, rate,
-            -a * s, a * c, 0.0)
+        return POLYLINE_SAMPLE(table, tp[1], tp[2], tp[3], tp[4], tp[0], progress)
+    return CIRCLE_SAMPLE(tp[4], tp[5], tp[6], tp[1], tp[2], tp[3], tp[0], progress)
+
+
+@jit
+def reference(kind, tp, table, corners, progress, held, rate, rate_dot, corner_rate, alpha):
+    """``wmr_trajectory.trajectories.reference_at``: finished, then the 9 fields (before the
+    yaw's round trip through a quaternion). ``corner_rate`` NaN: none."""
+    finished = REFERENCE_FINISHED(progress, tp[0])
+    s = sample(kind, tp, table, progress)
+    if held:
+        return finished, (s[0], s[1], s[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    has_rate = not math.isnan(corner_rate)
+    if has_rate or rate != 1.0 or rate_dot != 0.0:
+        yaw, yaw_rate, yaw_accel = s[2], s[5], s[8]
+        if has_rate and not finished:
+            inside, t_yaw, t_rate, t_accel = TURN_HEADING_AT(corners, progress, corner_rate, alpha)
+            if inside:
+                yaw, yaw_rate, yaw_accel = t_yaw, t_rate, t_accel
+        s = RATED_SAMPLE(s[0], s[1], yaw, s[3], s[4], yaw_rate, s[6], s[7], yaw_accel, rate,
+                         rate_dot)
+    return finished, s
 
 
 @jit
@@ -132,8 +155,9 @@ def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_val
 @jit
 def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, overshoot, hist, plant,
             noise, ctrl_kind, ctrl_p, mode_ctrl, edge_first, edge_target, edge_hold, pred_first,
-            pred_signal, pred_op, pred_value, traj_kind, traj_p, traj_table, seg, corner_arc, sc,
-            period_ns, substeps, tx, trace, trace_mode):
+            pred_signal, pred_op, pred_value, edge_sets_rate, edge_rate, traj_kind, traj_p,
+            traj_table, traj_corners, turn_starts, turn_ends, seg, corner_arc, sc, period_ns,
+            substeps, tx, trace, trace_mode):
     """Step each run ``runs[j]`` (a row of the state arrays) from its step ``ist[run, I_K]`` until
     step ``k_end`` (exclusive), or until it completes, fails or reaches ``max_steps`` (-1: none),
     or until the transition buffer ``tx`` (rows: run, step, edge, mlf held) is full.
@@ -169,13 +193,14 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             else:
                 m = (f[S_X], f[S_Y], yaw_true, v_true, w_true, cos_t, sin_t)
                 wr_m, wl_m = f[S_WR], f[S_WL]
-            # 2. the reference at the run's progress, as /reference carries it
-            (finished, rx, ry, ryaw, rvx, rvy, ryr, rax, ray,
-             rya) = sample(traj_kind, traj_p, traj_table, it[I_PROGRESS] * 1e-9)
-            if held:
-                ref = (rx, ry, quaternion_yaw(ryaw), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            else:
-                ref = (rx, ry, quaternion_yaw(ryaw), rvx, rvy, ryr, rax, ray, rya)
+            # 2. the reference at the run's progress and rate, as /reference carries it
+            progress = it[I_PROGRESS] * 1e-9
+            corner_rate = f[S_CORNER_RATE]
+            target = 1.0 if math.isnan(corner_rate) else corner_rate
+            rate_dot = RATE_SLOPE(f[S_RATE], target, sc[SC_RATE_CHANGE])
+            finished, r = reference(traj_kind, traj_p, traj_table, traj_corners, progress, held,
+                                    f[S_RATE], rate_dot, corner_rate, sc[SC_ALPHA])
+            ref = (r[0], r[1], quaternion_yaw(r[2]), r[3], r[4], r[5], r[6], r[7], r[8])
             # 3. observers, Lyapunov functions, the active controller's torques
             active = mode_ctrl[mode]
             tau_r = tau_l = 0.0
@@ -193,6 +218,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
                                 ref[R_YAW_RATE], held)
             for q in range(len(base)):
                 sig[q] = base[q]
+            sig[SIG_TIME_TO_TURN], sig[SIG_TIME_PAST_TURN] = corner_times(turn_starts, turn_ends,
+                                                                          progress, target)
             f[S_PREV_REF_YAW] = ref[R_YAW]
             v_end = sig[SIG_V_MODE + mode]
             prev = prev_end[run, mode]
@@ -210,6 +237,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
                 if not mlf:
                     it[I_MLF_VIOL] += 1
                 it[I_HELD] = edge_hold[edge, it[I_HELD]]
+                if edge_sets_rate[edge]:
+                    f[S_CORNER_RATE] = edge_rate[edge]
                 tx[n_tx, 0], tx[n_tx, 1], tx[n_tx, 2], tx[n_tx, 3] = run, k, edge, mlf
                 n_tx += 1
             if record:
@@ -233,9 +262,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             complete = (finished
                         and math.hypot(px - sc[SC_GOAL_X], py - sc[SC_GOAL_Y]) <= sc[SC_TOL]
                         and abs(v_true) < sc[SC_REST_SPEED] and abs(w_true) < sc[SC_REST_RATE])
-            failed = not complete and (
-                stamp > sc[SC_DURATION] + it[I_HELD_NS] * 1e-9 + sc[SC_SETTLE]
-                or it[I_HOLD_NS] * 1e-9 > sc[SC_SETTLE])
+            failed = not complete and RUN_FAILED(stamp, sc[SC_DURATION], it[I_LOST_NS] * 1e-9,
+                                                 it[I_HOLD_NS] * 1e-9, sc[SC_SETTLE])
             if complete or failed or k + 1 == max_steps:
                 it[I_STATUS] = COMPLETE if complete else FAILED if failed else STOPPED
                 f[S_STAMP] = stamp
@@ -253,12 +281,12 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             s = integrate(pp, (f[S_X], f[S_Y], f[S_PHI], 0.0, 0.0, f[S_WR], f[S_WL]), ar, al, h,
                           substeps)
             f[S_X], f[S_Y], f[S_PHI], f[S_WR], f[S_WL] = s[0], s[1], s[2], s[5], s[6]
-            if it[I_HELD]:
-                it[I_HELD_NS] += period_ns
-                it[I_HOLD_NS] += period_ns
-            else:
-                it[I_PROGRESS] += period_ns
-                it[I_HOLD_NS] = 0
+            corner_rate = f[S_CORNER_RATE]  # the resets of this step act from the next one
+            (it[I_PROGRESS], it[I_HELD_NS], it[I_HOLD_NS], it[I_LOST_NS],
+             f[S_RATE]) = ADVANCE_PROGRESS(it[I_HELD] != 0, it[I_PROGRESS], it[I_HELD_NS],
+                                           it[I_HOLD_NS], it[I_LOST_NS], f[S_RATE],
+                                           1.0 if math.isnan(corner_rate) else corner_rate,
+                                           sc[SC_RATE_CHANGE], period_ns)
             k += 1
         it[I_K] = k
     return n_tx

@@ -1,12 +1,14 @@
-"""The hybrid automaton's rules of a step, compiled (numba): the base signals of a step, a guard's
-predicate on one signal's value, and the MLF condition for leaving a mode. Their one home: the
-supervisor's core (``signals.SignalComputer``, ``automaton.Predicate.holds``,
+"""The hybrid automaton's rules of a step, compiled (numba): the base signals of a step, the corner
+signals, a guard's predicate on one signal's value, and the MLF condition for leaving a mode. Their one home: the
+supervisor's core (``signals.SignalComputer`` and ``signals.CornerSignals``, ``automaton.Predicate.holds``,
 ``automaton.Supervisor.mlf_holds``, so the supervisor node and the offline runner) calls them from
 Python, and the batch kernel (``wmr_robustness.kernel``) inside its compiled step.
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from wmr_common.numeric import jit, wrap
 
@@ -62,3 +64,15 @@ def base_signals(d, period, has_previous, previous_yaw, x, y, yaw, v, omega, ref
     position_error = math.hypot(x + d * math.cos(yaw) - ref_x, y + d * math.sin(yaw) - ref_y)
     return (heading_error, abs(heading_error), rate, abs(omega), abs(v), position_error,
             1.0 if held else 0.0)
+
+
+@jit
+def corner_times(starts, ends, progress, rate):
+    """(time_to_turn, time_past_turn) at reference ``progress`` [s] with the progress running at
+    ``rate``: ``starts`` and ``ends`` are the turn windows' first and last progress, in order
+    (``signals.CornerSignals``); NaN where there is no such window."""
+    i = np.searchsorted(starts, progress, side='right')  # windows begun: 0 .. i-1
+    j = np.searchsorted(ends, progress, side='right')    # windows ended: 0 .. j-1
+    to_turn = (starts[j] - progress) / rate if j < starts.size else math.nan
+    past = (progress - ends[i - 1]) / rate if i > 0 else math.nan
+    return to_turn, past

@@ -32,9 +32,9 @@ that reads them needs the trajectory (:class:`CornerSignals`) and names one corn
 """
 from __future__ import annotations
 
-import math
-from bisect import bisect_right
 from typing import Any, Mapping
+
+import numpy as np
 
 from wmr_common.conventions import Measurement, Reference
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate
@@ -86,8 +86,8 @@ class CornerSignals:
         self.corner_rate = float(corner_rate)
         corners = trajectory.corners()
         half = [self.corner_rate * turn_half_time(c.turn, self.alpha) for c in corners]
-        self._starts = [c.progress - h for c, h in zip(corners, half)]
-        self._ends = [c.progress + h for c, h in zip(corners, half)]
+        self.starts = np.array([c.progress - h for c, h in zip(corners, half)], dtype=float)
+        self.ends = np.array([c.progress + h for c, h in zip(corners, half)], dtype=float)
 
     @classmethod
     def for_automaton(cls, automaton, trajectory, alpha: float) -> 'CornerSignals | None':
@@ -100,13 +100,8 @@ class CornerSignals:
         """The two signals at reference ``progress`` [s], the rate resets having set
         ``corner_rate`` (None: the full rate)."""
         rate = 1.0 if corner_rate is None else corner_rate
-        i = bisect_right(self._starts, progress)  # windows begun: 0 .. i-1
-        j = bisect_right(self._ends, progress)    # windows ended: 0 .. j-1
-        return {
-            'time_to_turn': (self._starts[j] - progress) / rate if j < len(self._starts)
-            else math.nan,
-            'time_past_turn': (progress - self._ends[i - 1]) / rate if i > 0 else math.nan,
-        }
+        to_turn, past = guards.corner_times(self.starts, self.ends, float(progress), float(rate))
+        return {'time_to_turn': to_turn, 'time_past_turn': past}
 
 
 class SignalComputer:

@@ -118,6 +118,9 @@ class Trajectory(ABC):
         self.length = float(length)
         self._corners = tuple(corners)
         self._corner_progress = [c.progress for c in self._corners]
+        # rows progress, turn, heading before, heading after (turn_heading_at)
+        self.corner_table = np.array([[c.progress, c.turn, c.heading_before, c.heading_after]
+                                      for c in self._corners], dtype=float).reshape(-1, 4).T.copy()
 
     @abstractmethod
     def sample(self, progress: float) -> Sample:
@@ -168,28 +171,38 @@ class Trajectory(ABC):
         (2h - tau)^2 / 2 (tau > h). Returned: (phi wrapped, dphi/dp, d2phi/dp2), derivatives along
         the progress (at rate r they are the time derivatives divided by r and r^2).
         """
-        for corner in (self.last_corner(progress), self.next_corner(progress)):
-            if corner is None:
-                continue
-            h = turn_half_time(corner.turn, alpha)
-            start = corner.progress - corner_rate * h
-            if not start <= progress <= corner.progress + corner_rate * h:
-                continue
-            tau = (progress - start) / corner_rate
-            sign = 1.0 if corner.turn >= 0.0 else -1.0
-            if tau <= h:
-                yaw = corner.heading_before + sign * 0.5 * alpha * tau * tau
-                rate, accel = sign * alpha * tau, sign * alpha
-            else:
-                rest = 2.0 * h - tau
-                yaw = corner.heading_after - sign * 0.5 * alpha * rest * rest
-                rate, accel = sign * alpha * rest, -sign * alpha
-            return wrap_angle(yaw), rate / corner_rate, accel / (corner_rate * corner_rate)
-        return None
+        inside, yaw, rate, accel = turn_heading_at(self.corner_table, progress, corner_rate, alpha)
+        return (yaw, rate, accel) if inside else None
 
     def __repr__(self) -> str:
         return (f'{type(self).__name__}(name={self.name!r}, length={self.length:g} m, '
                 f'duration={self.duration:g} s, corners={len(self._corners)})')
+
+
+def turn_heading_at(corners, progress: float, corner_rate: float, alpha: float):
+    """:meth:`Trajectory.turn_heading` on plain numbers (the batch kernel compiles it): ``corners``
+    is ``Trajectory.corner_table`` (rows progress, turn, heading before, heading after). Returns
+    (whether ``progress`` is in a turn window, phi, dphi/dp, d2phi/dp2), zeros outside."""
+    i = np.searchsorted(corners[0], progress, side='right')  # corners reached: 0 .. i-1
+    for c in (i - 1, i):  # the last corner reached, the next one
+        if c < 0 or c >= corners.shape[1]:
+            continue
+        turn = corners[1, c]
+        h = turn_half_time(turn, alpha)
+        start = corners[0, c] - corner_rate * h
+        if not start <= progress <= corners[0, c] + corner_rate * h:
+            continue
+        tau = (progress - start) / corner_rate
+        sign = 1.0 if turn >= 0.0 else -1.0
+        if tau <= h:
+            yaw = corners[2, c] + sign * 0.5 * alpha * tau * tau
+            rate, accel = sign * alpha * tau, sign * alpha
+        else:
+            rest = 2.0 * h - tau
+            yaw = corners[3, c] - sign * 0.5 * alpha * rest * rest
+            rate, accel = sign * alpha * rest, -sign * alpha
+        return True, wrap_angle(yaw), rate / corner_rate, accel / (corner_rate * corner_rate)
+    return False, 0.0, 0.0, 0.0
 
 
 def turn_half_time(turn: float, alpha: float) -> float:
@@ -256,6 +269,9 @@ class Polyline(Trajectory):
         self._seg_lengths = lengths
         self._cumulative = cumulative
         self._t_start = [s / speed for s in cumulative[:-1]]  # progress at the start of each segment
+        # rows t_start, x, y, ux, uy, heading of each segment (polyline_sample)
+        self.segment_table = np.array([self._t_start, xs[:-1], ys[:-1], ux, uy, headings],
+                                      dtype=float)
         corners: list[Corner] = []
         for i in range(1, len(xs) - 1):
             before, after = headings[i - 1], headings[i]
@@ -264,15 +280,8 @@ class Polyline(Trajectory):
         super().__init__(name, cumulative[-1] / speed, cumulative[-1], corners)
 
     def sample(self, progress: float) -> Sample:
-        if reference_finished(progress, self.duration):
-            return Sample.at_rest(self._xs[-1], self._ys[-1], self._headings[-1])
-        if progress < 0.0:
-            progress = 0.0
-        i = bisect_right(self._t_start, progress) - 1
-        along = self.speed * (progress - self._t_start[i])
-        ux, uy = self._ux[i], self._uy[i]
-        return Sample(self._xs[i] + along * ux, self._ys[i] + along * uy, self._headings[i],
-                      self.speed * ux, self.speed * uy, 0.0, 0.0, 0.0, 0.0)
+        return Sample(*polyline_sample(self.segment_table, self._xs[-1], self._ys[-1],
+                                       self._headings[-1], self.speed, self.duration, progress))
 
     @property
     def start(self) -> tuple[float, float, float]:
@@ -292,6 +301,21 @@ class Polyline(Trajectory):
                                            self._ys[i] + f * (self._ys[i + 1] - self._ys[i]))))
         pieces.append(np.array([[self._xs[-1], self._ys[-1]]]))
         return np.vstack(pieces)
+
+
+def polyline_sample(segments, end_x: float, end_y: float, end_yaw: float, speed: float,
+                    duration: float, progress: float):
+    """:meth:`Polyline.sample` on plain numbers (the batch kernel compiles it): ``segments`` is
+    ``Polyline.segment_table``; the 9 fields of the :class:`Sample`."""
+    if reference_finished(progress, duration):
+        return end_x, end_y, end_yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if progress < 0.0:
+        progress = 0.0
+    i = np.searchsorted(segments[0], progress, side='right') - 1
+    along = speed * (progress - segments[0, i])
+    ux, uy = segments[3, i], segments[4, i]
+    return (segments[1, i] + along * ux, segments[2, i] + along * uy, segments[5, i],
+            speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0)
 
 
 def staircase(leg_length: float, legs: int, speed: float, name: str = 'staircase') -> Polyline:
@@ -336,16 +360,8 @@ class Circle(Trajectory):
                      math.atan2(math.sin(theta), math.cos(theta)))
 
     def sample(self, progress: float) -> Sample:
-        if reference_finished(progress, self.duration):
-            return Sample.at_rest(*self._end)
-        if progress < 0.0:
-            progress = 0.0
-        theta = self._rate * progress
-        c, s = math.cos(theta), math.sin(theta)
-        v, r = self.speed, self.radius
-        a = v * self._rate
-        return Sample(r * s, r * (1.0 - c), math.atan2(s, c), v * c, v * s, self._rate,
-                      -a * s, a * c, 0.0)
+        return Sample(*circle_sample(self.radius, self.speed, self._rate, *self._end,
+                                     self.duration, progress))
 
     @property
     def goal(self) -> tuple[float, float]:
@@ -358,6 +374,21 @@ class Circle(Trajectory):
         out = np.column_stack((self.radius * np.sin(theta), self.radius * (1.0 - np.cos(theta))))
         out[-1] = self._end[:2]
         return out
+
+
+def circle_sample(radius: float, speed: float, rate: float, end_x: float, end_y: float,
+                  end_yaw: float, duration: float, progress: float):
+    """:meth:`Circle.sample` on plain numbers (the batch kernel compiles it): the 9 fields of the
+    :class:`Sample`."""
+    if reference_finished(progress, duration):
+        return end_x, end_y, end_yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if progress < 0.0:
+        progress = 0.0
+    theta = rate * progress
+    c, s = math.cos(theta), math.sin(theta)
+    a = speed * rate
+    return (radius * s, radius * (1.0 - c), math.atan2(s, c), speed * c, speed * s, rate,
+            -a * s, a * c, 0.0)
 
 
 # Gauss-Legendre rule on [-1, 1] for the arc-length integrals of FigureEight.
@@ -536,6 +567,15 @@ def reference_path_points(traj: Trajectory) -> np.ndarray:
     return points
 
 
+def rated_sample(x, y, yaw, vx, vy, yaw_rate, ax, ay, yaw_accel, rate: float, rate_dot: float):
+    """A sample's fields (derivatives along the progress) as time derivatives when the progress
+    runs at ``rate`` with slope ``rate_dot``: velocity v' r, acceleration a' r^2 + v' r_dot, the
+    heading's likewise (the chain rule; the batch kernel compiles it)."""
+    r2 = rate * rate
+    return (x, y, yaw, vx * rate, vy * rate, yaw_rate * rate, ax * r2 + vx * rate_dot,
+            ay * r2 + vy * rate_dot, yaw_accel * r2 + yaw_rate * rate_dot)
+
+
 def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = False,
                  rate: float = 1.0, rate_dot: float = 0.0, corner_rate: float | None = None,
                  alpha: float | None = None) -> Reference:
@@ -563,8 +603,6 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
             traj.turn_heading(progress, corner_rate, alpha)  # type: ignore[arg-type]  # given with a corner_rate
         if turning is not None:
             yaw, yaw_rate, yaw_accel = turning
-        r2 = rate * rate
-        s = Sample(s.x, s.y, yaw, s.vx * rate, s.vy * rate, yaw_rate * rate,
-                   s.ax * r2 + s.vx * rate_dot, s.ay * r2 + s.vy * rate_dot,
-                   yaw_accel * r2 + yaw_rate * rate_dot)
+        s = Sample(*rated_sample(s.x, s.y, yaw, s.vx, s.vy, yaw_rate, s.ax, s.ay, yaw_accel, rate,
+                                 rate_dot))
     return Reference.from_sample(s, stamp=stamp, progress=progress, finished=finished)
