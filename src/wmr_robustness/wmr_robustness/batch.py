@@ -72,7 +72,7 @@ def _end(traj, x, y, yaw) -> list:
 
 def pack_polyline(traj: Polyline):
     return K.POLYLINE, np.array(_end(traj, traj._xs[-1], traj._ys[-1], traj._headings[-1])
-                                + [traj.speed]), traj.segment_table
+                                + [traj.speed]), np.array(traj.segment_table, dtype=float)
 
 
 def pack_circle(traj: Circle):
@@ -150,7 +150,7 @@ class BatchRunner:
         self._pack_automaton(automaton)
         self.traj_kind, self.traj_p, self.traj_table = \
             VECTOR_TRAJECTORIES[type(cfg.trajectory)](cfg.trajectory)
-        self.traj_corners = cfg.trajectory.corner_table
+        self.traj_corners = np.array(cfg.trajectory.corner_table, dtype=float).reshape(4, -1)
         alpha = cfg.limits.max_angular_accel
         turns = CornerSignals.for_automaton(automaton, cfg.trajectory, alpha)
         self.turn_starts = turns.starts if turns else np.zeros(0)

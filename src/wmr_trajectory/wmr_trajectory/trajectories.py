@@ -118,9 +118,11 @@ class Trajectory(ABC):
         self.length = float(length)
         self._corners = tuple(corners)
         self._corner_progress = [c.progress for c in self._corners]
-        # rows progress, turn, heading before, heading after (turn_heading_at)
-        self.corner_table = np.array([[c.progress, c.turn, c.heading_before, c.heading_after]
-                                      for c in self._corners], dtype=float).reshape(-1, 4).T.copy()
+        # rows progress, turn, heading before, heading after (turn_heading_at; lists, which
+        # the plain Python function reads fastest; the batch kernel takes them as an array)
+        self.corner_table = ([c.progress for c in self._corners], [c.turn for c in self._corners],
+                             [c.heading_before for c in self._corners],
+                             [c.heading_after for c in self._corners])
 
     @abstractmethod
     def sample(self, progress: float) -> Sample:
@@ -179,27 +181,41 @@ class Trajectory(ABC):
                 f'duration={self.duration:g} s, corners={len(self._corners)})')
 
 
+def bisect_right(values, x: float) -> int:
+    """``bisect.bisect_right(values, x)`` for a sorted sequence: a list here, an array row in the
+    batch kernel's compiled twins (which cannot call the ``bisect`` module)."""
+    lo, hi = 0, len(values)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < values[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
 def turn_heading_at(corners, progress: float, corner_rate: float, alpha: float):
     """:meth:`Trajectory.turn_heading` on plain numbers (the batch kernel compiles it): ``corners``
     is ``Trajectory.corner_table`` (rows progress, turn, heading before, heading after). Returns
     (whether ``progress`` is in a turn window, phi, dphi/dp, d2phi/dp2), zeros outside."""
-    i = np.searchsorted(corners[0], progress, side='right')  # corners reached: 0 .. i-1
+    reached = corners[0]
+    i = bisect_right(reached, progress)  # corners reached: 0 .. i-1
     for c in (i - 1, i):  # the last corner reached, the next one
-        if c < 0 or c >= corners.shape[1]:
+        if c < 0 or c >= len(reached):
             continue
-        turn = corners[1, c]
+        turn = corners[1][c]
         h = turn_half_time(turn, alpha)
-        start = corners[0, c] - corner_rate * h
-        if not start <= progress <= corners[0, c] + corner_rate * h:
+        start = reached[c] - corner_rate * h
+        if not start <= progress <= reached[c] + corner_rate * h:
             continue
         tau = (progress - start) / corner_rate
         sign = 1.0 if turn >= 0.0 else -1.0
         if tau <= h:
-            yaw = corners[2, c] + sign * 0.5 * alpha * tau * tau
+            yaw = corners[2][c] + sign * 0.5 * alpha * tau * tau
             rate, accel = sign * alpha * tau, sign * alpha
         else:
             rest = 2.0 * h - tau
-            yaw = corners[3, c] - sign * 0.5 * alpha * rest * rest
+            yaw = corners[3][c] - sign * 0.5 * alpha * rest * rest
             rate, accel = sign * alpha * rest, -sign * alpha
         return True, wrap_angle(yaw), rate / corner_rate, accel / (corner_rate * corner_rate)
     return False, 0.0, 0.0, 0.0
@@ -269,9 +285,9 @@ class Polyline(Trajectory):
         self._seg_lengths = lengths
         self._cumulative = cumulative
         self._t_start = [s / speed for s in cumulative[:-1]]  # progress at the start of each segment
-        # rows t_start, x, y, ux, uy, heading of each segment (polyline_sample)
-        self.segment_table = np.array([self._t_start, xs[:-1], ys[:-1], ux, uy, headings],
-                                      dtype=float)
+        # rows t_start, x, y, ux, uy, heading of each segment (polyline_sample; lists, as the
+        # corner table)
+        self.segment_table = (self._t_start, xs[:-1], ys[:-1], ux, uy, headings)
         corners: list[Corner] = []
         for i in range(1, len(xs) - 1):
             before, after = headings[i - 1], headings[i]
@@ -311,10 +327,10 @@ def polyline_sample(segments, end_x: float, end_y: float, end_yaw: float, speed:
         return end_x, end_y, end_yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if progress < 0.0:
         progress = 0.0
-    i = np.searchsorted(segments[0], progress, side='right') - 1
-    along = speed * (progress - segments[0, i])
-    ux, uy = segments[3, i], segments[4, i]
-    return (segments[1, i] + along * ux, segments[2, i] + along * uy, segments[5, i],
+    i = bisect_right(segments[0], progress) - 1
+    along = speed * (progress - segments[0][i])
+    ux, uy = segments[3][i], segments[4][i]
+    return (segments[1][i] + along * ux, segments[2][i] + along * uy, segments[5][i],
             speed * ux, speed * uy, 0.0, 0.0, 0.0, 0.0)
 
 
