@@ -181,7 +181,7 @@ class Trajectory(ABC):
                 f'duration={self.duration:g} s, corners={len(self._corners)})')
 
 
-def bisect_right(values, x: float) -> int:
+def search_right(values, x: float) -> int:
     """``bisect.bisect_right(values, x)`` for a sorted sequence: a list here, an array row in the
     batch kernel's compiled twins (which cannot call the ``bisect`` module)."""
     lo, hi = 0, len(values)
@@ -199,7 +199,7 @@ def turn_heading_at(corners, progress: float, corner_rate: float, alpha: float):
     is ``Trajectory.corner_table`` (rows progress, turn, heading before, heading after). Returns
     (whether ``progress`` is in a turn window, phi, dphi/dp, d2phi/dp2), zeros outside."""
     reached = corners[0]
-    i = bisect_right(reached, progress)  # corners reached: 0 .. i-1
+    i = search_right(reached, progress)  # corners reached: 0 .. i-1
     for c in (i - 1, i):  # the last corner reached, the next one
         if c < 0 or c >= len(reached):
             continue
@@ -327,7 +327,7 @@ def polyline_sample(segments, end_x: float, end_y: float, end_yaw: float, speed:
         return end_x, end_y, end_yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if progress < 0.0:
         progress = 0.0
-    i = bisect_right(segments[0], progress) - 1
+    i = search_right(segments[0], progress) - 1
     along = speed * (progress - segments[0][i])
     ux, uy = segments[3][i], segments[4][i]
     return (segments[1][i] + along * ux, segments[2][i] + along * uy, segments[5][i],
