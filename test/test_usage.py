@@ -30,6 +30,7 @@ EXECUTABLES = [
     ('wmr_analysis', 'analyze', '--json'),
     ('wmr_analysis', 'compare', 'usage'),
     ('wmr_robustness', 'monte_carlo', '--study'),
+    ('wmr_robustness', 'tune', '--space'),
     ('wmr_bringup', 'run', '--layout'),
     ('wmr_bringup', 'loop', '--wait-for'),
     ('wmr_bringup', 'stress', '--hogs'),

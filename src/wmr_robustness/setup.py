@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'monte_carlo = wmr_robustness.monte_carlo:main',
+            'tune = wmr_robustness.tune:main',
         ],
     },
 )
