@@ -105,15 +105,20 @@ def odom_until(odom: list, stamp: int) -> list:
 def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
     """Two run_scenario.sh at once with different ROS_DOMAIN_ID (as two test sessions): each domain
     holds one graph (one plant, one supervisor, ...), both complete, and each one's /odom is the
-    offline runner's, bit for bit: no message crossed over. (A 6 m polyline, about 8 s simulated:
-    long enough that both graphs still run while their domains are counted.)"""
+    offline runner's, bit for bit: no message crossed over. Composed (the isolation is the
+    domain's, whatever the layout; both layouts at once on two domains:
+    test_run_scenario.py::test_both_layouts_give_the_same_odom_step_by_step), on a 12 m square,
+    about 15 s simulated: long enough that both graphs still run while their domains are
+    counted."""
     from wmr_analysis.offline_runner import simulate
     from wmr_analysis.scenario import load_scenario
-    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0]}}
+    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0,
+                                                              0.0, 3.0, 0.0, 0.0]}}
     domains = domain_id(), domain_id()
     while domains[1] == domains[0]:
         domains = domains[0], domain_id()
-    runs = [ScenarioRun(tmp_path / f'run{i}', d, params=params) for i, d in enumerate(domains)]
+    runs = [ScenarioRun(tmp_path / f'run{i}', d, params=params, layout='composed')
+            for i, d in enumerate(domains)]
     try:
         for domain in domains:
             names = graph_node_names(domain, NODES)

@@ -156,7 +156,8 @@ def test_run_scenario_live_view_serves_the_odom_the_bag_records(tmp_path):
     from wmr_common.codec import decode_odom
 
     params = {'live_view': {'port': 0}}
-    with ScenarioRun(tmp_path / 'run', domain_id(), params=params, args=('--live-view',)) as run:
+    with ScenarioRun(tmp_path / 'run', domain_id(), params=params, args=('--live-view',),
+                     layout='composed') as run:  # the live view is a process of its own in both
         run.wait_until(lambda: SERVING.search(run.log('live_view')), 120, 'the live view serving')
         port = int(SERVING.search(run.log('live_view')).group(1))
         with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:
