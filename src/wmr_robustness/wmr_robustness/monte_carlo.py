@@ -398,6 +398,54 @@ def _stop_local_workers(cluster) -> None:
                 pass
 
 
+class SchedulerUnreachable(Exception):
+    """The scheduler given does not answer (one line)."""
+
+
+class Cluster:
+    """The Dask client of a command (``with Cluster(address, workers) as cluster``:
+    ``cluster.client``): a client of the scheduler at ``address`` (SchedulerUnreachable if it does
+    not answer within 10 s), else of a LocalCluster of ``workers`` single-threaded processes
+    (default: one per core), started with SIGINT ignored (:class:`_SigintIgnored`). ``interrupt()``: the command was interrupted --
+    distributed's teardown noise muted, a LocalCluster's workers ended at once
+    (:func:`_stop_local_workers`); the exit closes what is left."""
+
+    def __init__(self, address: str | None, workers: int | None):
+        self.address, self.workers = address, workers
+        self.cluster = self.client = None
+
+    def __enter__(self):
+        from distributed import Client, LocalCluster
+        if self.address:
+            try:
+                self.client = Client(self.address, timeout='10s')
+            except (OSError, TimeoutError) as exc:
+                raise SchedulerUnreachable(f'cannot reach the scheduler {self.address} ({exc})') \
+                    from None
+        else:
+            with _SigintIgnored():
+                self.cluster = LocalCluster(n_workers=self.workers or os.cpu_count() or 1,
+                                            threads_per_worker=1, processes=True,
+                                            dashboard_address=None)
+            self.client = Client(self.cluster)
+        return self
+
+    def interrupt(self) -> None:
+        # the teardown of an interrupted command closes comms in flight, which distributed logs
+        # at INFO with their tracebacks: only its errors are news now
+        logging.getLogger('distributed').setLevel(logging.ERROR)
+        if self.cluster is not None and self.client is not None:
+            self.client.close()  # the scheduler forgets this client's tasks, done or running
+            self.client = None
+            _stop_local_workers(self.cluster)
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
 def study_record(study: Study, config_dir: str) -> dict:
     """The study as summary.json records it (and ``--resume`` checks it against)."""
     return {'file': study.path, 'config': os.path.abspath(config_dir), 'samples': study.samples,
@@ -671,56 +719,36 @@ def main(argv=None) -> int:
         tasks = todo
 
     signals = Signals()
-    from distributed import Client, LocalCluster
-    cluster = client = None
     wall = 0.0
     try:
-        try:
-            if args.scheduler:
-                try:
-                    client = Client(args.scheduler, timeout='10s')
-                except (OSError, TimeoutError) as exc:
-                    return fail(f'cannot reach the scheduler {args.scheduler} ({exc})')
-            else:
-                with _SigintIgnored():
-                    cluster = LocalCluster(n_workers=args.workers or os.cpu_count() or 1,
-                                           threads_per_worker=1, processes=True,
-                                           dashboard_address=None)
-                client = Client(cluster)
-            workers = len(client.scheduler_info()['workers'])
-            again = f', {total - len(rows)} of them left' if args.resume else ''
-            print(f'[monte_carlo] {total} runs ({study.samples} samples x {len(study.schemes)} '
-                  f'schemes x {len(study.trajectories)} trajectories{again}) in batches of '
-                  f'{study.batch_size} on {workers} worker(s) at {client.scheduler.address}',
-                  file=sys.stderr)
-            started = time.perf_counter()
-            run_tasks(tasks, scenarios, study, client, rows, signals, workers, len(rows))
-            wall = time.perf_counter() - started
-        except BatchError as exc:
-            print(f'monte_carlo: error: {exc}', file=sys.stderr)
-            return 1
-        except Interrupted as stop:
-            signals.disarm()
-            # the teardown of an interrupted study closes comms in flight, which distributed logs
-            # at INFO with their tracebacks: only its errors are news now
-            logging.getLogger('distributed').setLevel(logging.ERROR)
-            summary = write_outputs(out, rows, study, scenarios, config_dir, total)
-            if cluster is not None:
-                # the scheduler forgets this client's tasks, done or running
-                client.close()  # type: ignore[union-attr]  # None only if stopped before Client()
-                client = None
-                _stop_local_workers(cluster)
-            print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} runs "
-                  f"kept in {out} (runs.csv; summary.json marked partial); "
-                  f"scripts/monte_carlo.sh --resume {out} runs the other "
-                  f"{total - summary['runs_done']}", file=sys.stderr, flush=True)
-            return 128 + stop.signum
-        finally:
-            signals.disarm()
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+        with Cluster(args.scheduler, args.workers) as cluster:
+            client = cluster.client
+            try:
+                workers = len(client.scheduler_info()['workers'])
+                again = f', {total - len(rows)} of them left' if args.resume else ''
+                print(f'[monte_carlo] {total} runs ({study.samples} samples x '
+                      f'{len(study.schemes)} schemes x {len(study.trajectories)} trajectories'
+                      f'{again}) in batches of {study.batch_size} on {workers} worker(s) at '
+                      f'{client.scheduler.address}', file=sys.stderr)
+                started = time.perf_counter()
+                run_tasks(tasks, scenarios, study, client, rows, signals, workers, len(rows))
+                wall = time.perf_counter() - started
+            except BatchError as exc:
+                print(f'monte_carlo: error: {exc}', file=sys.stderr)
+                return 1
+            except Interrupted as stop:
+                signals.disarm()
+                cluster.interrupt()
+                summary = write_outputs(out, rows, study, scenarios, config_dir, total)
+                print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} "
+                      f"runs kept in {out} (runs.csv; summary.json marked partial); "
+                      f"scripts/monte_carlo.sh --resume {out} runs the other "
+                      f"{total - summary['runs_done']}", file=sys.stderr, flush=True)
+                return 128 + stop.signum
+            finally:
+                signals.disarm()
+    except SchedulerUnreachable as exc:
+        return fail(str(exc))
     finally:
         signals.restore()
     summary = write_outputs(out, rows, study, scenarios, config_dir, total)

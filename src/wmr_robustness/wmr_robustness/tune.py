@@ -61,7 +61,6 @@ import argparse
 import csv
 import io
 import json
-import logging
 import math
 import os
 import re
@@ -80,7 +79,7 @@ from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import DOUBLE, DOUBLE_ARRAY, ConfigError, default_config_dir, load_parameter_files, nested
 
 from .batch import BatchRunner, unsupported
-from .monte_carlo import LIMIT_FIGURES, Interrupted, Signals, _SigintIgnored, _stop_local_workers, scalar_figures
+from .monte_carlo import LIMIT_FIGURES, Cluster, Interrupted, SchedulerUnreachable, Signals, scalar_figures
 from .study import Study, StudyError, load_study
 
 PROG = 'tune'
@@ -640,41 +639,26 @@ def main(argv=None) -> int:
     optuna_study = open_search(out, study.seed, search.trials, new)
 
     signals = Signals()
-    from distributed import Client, LocalCluster
-    cluster = client = None
     interrupted = None
     try:
-        try:
-            if args.scheduler:
-                try:
-                    client = Client(args.scheduler, timeout='10s')
-                except (OSError, TimeoutError) as exc:
-                    return fail(f'cannot reach the scheduler {args.scheduler} ({exc})')
-            else:
-                with _SigintIgnored():
-                    cluster = LocalCluster(n_workers=args.workers or os.cpu_count() or 1,
-                                           threads_per_worker=1, processes=True,
-                                           dashboard_address=None)
-                client = Client(cluster)
-            workers = len(client.scheduler_info()['workers'])
-            print(f'[{PROG}] scheme {search.scheme}: {search.trials} trials of '
-                  f'{search.samples} perturbed plants on {", ".join(search.trajectories)} '
-                  f'({len(dims)} parameters: {", ".join(d.key for d in dims)}) on {workers} '
-                  f'worker(s) at {client.scheduler.address}', file=sys.stderr)
-            run_trials(search, dims, defaults, optuna_study, client, workers, signals, base, study)
-        except Interrupted as stop:
-            interrupted = stop
-            logging.getLogger('distributed').setLevel(logging.ERROR)
-            if cluster is not None:
-                client.close()  # type: ignore[union-attr]  # None only if stopped before Client()
-                client = None
-                _stop_local_workers(cluster)
-        finally:
-            signals.disarm()
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+        with Cluster(args.scheduler, args.workers) as cluster:
+            client = cluster.client
+            try:
+                workers = len(client.scheduler_info()['workers'])
+                print(f'[{PROG}] scheme {search.scheme}: {search.trials} trials of '
+                      f'{search.samples} perturbed plants on {", ".join(search.trajectories)} '
+                      f'({len(dims)} parameters: {", ".join(d.key for d in dims)}) on {workers} '
+                      f'worker(s) at {client.scheduler.address}', file=sys.stderr)
+                run_trials(search, dims, defaults, optuna_study, client, workers, signals, base,
+                           study)
+            except Interrupted as stop:
+                interrupted = stop
+                signals.disarm()
+                cluster.interrupt()
+            finally:
+                signals.disarm()
+    except SchedulerUnreachable as exc:
+        return fail(str(exc))
     finally:
         signals.restore()
     best, rows = write_outputs(out, search, dims, optuna_study, base)
