@@ -88,3 +88,21 @@ def test_a_robot_that_drives_through_and_stops_beyond_the_tolerance_has_not_comp
     assert m['goal_reached_time_s'] is not None and m['average_speed_mps'] is None
     assert m['goal_overshoot_m'] == pytest.approx(0.05, abs=1e-12)  # the stop is a sample (0.5 s)
     assert 'not at rest within 0.02 m' in incompletion_reason(run, SCENARIO)
+
+
+def test_the_limits_as_measured_are_the_same_figures_of_the_measured_twist():
+    """The braking run (omega 0, braking at A from V0) with a measured twist: v read 5 mm/s high,
+    omega read alternately +-delta. True: max |v| = V0, max |v omega| = 0, max |omega'| = 0; as
+    measured: V0 + 0.005, (V0 + 0.005) delta, 2 delta / T; without a measured twist, none."""
+    run = braking_run(0.01, True)
+    assert not any(k.startswith('measured_') for k in compute_metrics(run, SCENARIO))
+    delta = 0.004
+    n = len(run.t)
+    run.v_measured = run.v + 0.005
+    run.omega_measured = delta * (1.0 - 2.0 * (np.arange(n) % 2))
+    m = compute_metrics(run, SCENARIO)
+    assert (m['max_speed_mps'], m['max_lateral_accel_mps2'], m['max_angular_accel_radps2']) == \
+        (V0, 0.0, 0.0)
+    assert m['measured_max_speed_mps'] == pytest.approx(V0 + 0.005, rel=1e-12)
+    assert m['measured_max_lateral_accel_mps2'] == pytest.approx((V0 + 0.005) * delta, rel=1e-12)
+    assert m['measured_max_angular_accel_radps2'] == pytest.approx(2 * delta / T, rel=1e-9)

@@ -24,7 +24,12 @@ Definitions (docs/results.md):
   along the path (a sample that cuts a corner counts for it however far it passes);
 - ``rms_path_error_m``: RMS distance of P_c from the reference path;
 - ``max_speed_mps``, ``max_lateral_accel_mps2`` (max |v omega|), ``max_angular_accel_radps2``
-  (max |omega_k+1 - omega_k| / T) over the samples of /odom;
+  (max |omega_k+1 - omega_k| / T) over the samples of /odom: the robot's true motion, as it feels
+  it;
+- with a measured twist in the record (the offline runner's, under a perturbation's measurement
+  noise), ``measured_max_speed_mps``, ``measured_max_lateral_accel_mps2`` and
+  ``measured_max_angular_accel_radps2``: the same over the twist the controllers received, as a
+  sensor sees it (equal to the true ones without noise);
 - ``switch_count`` and ``mlf_condition_held`` (the MLF condition held at every switch).
 
 All figures cover the samples from the start up to completion (the whole run if it never completed).
@@ -65,7 +70,8 @@ class RunData:
     goal (x, y), length [m] and duration [s] of the trajectory; ref_yaw: heading of the reference
     per step [rad] (None if unknown); limits: the motion limits the run used
     (``wmr_common.shared.Limits``, None if unknown); torque_bound: the bound on |tau| of each wheel
-    [N m] if one was configured, else None. The figures draw the limits they are given.
+    [N m] if one was configured, else None; v_measured, omega_measured: the twist the controllers
+    received, noise included (None if not recorded). The figures draw the limits they are given.
     """
 
     trajectory: str
@@ -93,6 +99,8 @@ class RunData:
     ref_yaw: np.ndarray | None = None
     limits: Limits | None = None
     torque_bound: float | None = None
+    v_measured: np.ndarray | None = None
+    omega_measured: np.ndarray | None = None
 
     @property
     def pc(self) -> np.ndarray:
@@ -173,8 +181,7 @@ def compute_metrics(run: RunData, scenario: ScenarioParams) -> dict:
     pc = run.pc[:end]
     errors = distance_to_polyline(pc, run.path)
     overshoots = corner_overshoot(pc, run.path, list(run.corners), scenario.corner_window)
-    v, omega = run.v[:end], run.omega[:end]
-    angular_accel = np.abs(np.diff(omega)) / run.period if end > 1 else np.zeros(1)
+    speed, lateral, angular = motion_maxima(run.v[:end], run.omega[:end], run.period)
     completion = float(run.t[done]) if done is not None else None
     reached_time = float(run.t[reached]) if reached is not None else None
     transitions = [tr for tr in run.transitions if tr['stamp'] <= run.t[end - 1] + 1e-12]
@@ -191,8 +198,25 @@ def compute_metrics(run: RunData, scenario: ScenarioParams) -> dict:
         'rms_path_error_m': float(math.sqrt(np.mean(errors ** 2))) if errors.size else 0.0,
         'switch_count': len(transitions),
         'mlf_condition_held': all(bool(tr['mlf_held']) for tr in transitions),
-        'max_speed_mps': float(np.max(np.abs(v))),
-        'max_lateral_accel_mps2': float(np.max(np.abs(v * omega))),
-        'max_angular_accel_radps2': float(np.max(angular_accel)),
+        'max_speed_mps': speed,
+        'max_lateral_accel_mps2': lateral,
+        'max_angular_accel_radps2': angular,
         'corner_overshoots_m': [float(o) for o in overshoots],
+        **measured_limits(run, end),
     }
+
+
+def motion_maxima(v: np.ndarray, omega: np.ndarray, period: float) -> tuple[float, float, float]:
+    """max |v|, max |v omega| and max |omega_k+1 - omega_k| / T of a twist series."""
+    accel = np.abs(np.diff(omega)) / period if len(omega) > 1 else np.zeros(1)
+    return float(np.max(np.abs(v))), float(np.max(np.abs(v * omega))), float(np.max(accel))
+
+
+def measured_limits(run: RunData, end: int) -> dict:
+    """The ``measured_*`` figures of the first ``end`` steps (none without a measured twist)."""
+    if run.v_measured is None or run.omega_measured is None:
+        return {}
+    speed, lateral, angular = motion_maxima(run.v_measured[:end], run.omega_measured[:end],
+                                            run.period)
+    return {'measured_max_speed_mps': speed, 'measured_max_lateral_accel_mps2': lateral,
+            'measured_max_angular_accel_radps2': angular}

@@ -108,7 +108,7 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
                                                           progress.corner_rate))
         progress.apply_resets(decision.resets)
         rows.append((stamp, truth.x, truth.y, truth.yaw, truth.v, truth.omega, ref.x, ref.y,
-                     ref.progress, tau[0], tau[1], ref.yaw))
+                     ref.progress, tau[0], tau[1], ref.yaw, m.v, m.omega))
         states.append(state)
         modes.append(decision.mode)
         decisions.append(decision)
@@ -140,7 +140,8 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
         lyapunov={name: np.array(values) for name, values in lyap.items()},
         tau=arr[:, 9:11], transitions=[tr.as_dict() for tr in supervisor.history],
         path=traj.path(), corners=[(c.x, c.y) for c in traj.corners()], goal=tuple(goal),
-        length=traj.length, duration=traj.duration, ref_yaw=arr[:, 11], limits=cfg.limits)
+        length=traj.length, duration=traj.duration, ref_yaw=arr[:, 11], limits=cfg.limits,
+        v_measured=arr[:, 12], omega_measured=arr[:, 13])
     return OfflineRun(data, np.array(states), decisions)
 
 

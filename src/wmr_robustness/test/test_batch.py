@@ -75,7 +75,9 @@ def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
         for key in ('completed', 'switch_count', 'mlf_condition_held', 'completion_time_s'):
             assert got[key] == want[key], key
         for key in ('max_corner_overshoot_m', 'rms_path_error_m', 'max_speed_mps',
-                    'max_lateral_accel_mps2', 'max_angular_accel_radps2'):
+                    'max_lateral_accel_mps2', 'max_angular_accel_radps2',
+                    'measured_max_speed_mps', 'measured_max_lateral_accel_mps2',
+                    'measured_max_angular_accel_radps2'):
             assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
     return first_switches
 

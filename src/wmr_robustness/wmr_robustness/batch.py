@@ -309,6 +309,9 @@ class BatchRunner:
             'max_speed_mps': float(r.fs[j, K.S_MAX_SPEED]),
             'max_lateral_accel_mps2': float(r.fs[j, K.S_MAX_LAT]),
             'max_angular_accel_radps2': float(r.fs[j, K.S_MAX_ANG]),
+            'measured_max_speed_mps': float(r.fs[j, K.S_MAX_SPEED_M]),
+            'measured_max_lateral_accel_mps2': float(r.fs[j, K.S_MAX_LAT_M]),
+            'measured_max_angular_accel_radps2': float(r.fs[j, K.S_MAX_ANG_M]),
             'corner_overshoots_m': overshoots,
             'simulated_time_s': stamp,
         }

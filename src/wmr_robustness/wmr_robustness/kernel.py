@@ -47,10 +47,11 @@ PP_SIZE = PLANT_SIZE + 1
 
 # a run's float state: plant, applied torques, mode entry, previous reference yaw and omega, the
 # figures accumulated, the stamp of its last step, the progress rate and the corner rate (NaN:
-# none, the full rate)
+# none, the full rate), the measured twist's maxima and previous omega
 (S_X, S_Y, S_PHI, S_WR, S_WL, S_AR, S_AL, S_ENTRY, S_PREV_REF_YAW, S_PREV_OMEGA, S_SQ_ERR,
- S_MAX_SPEED, S_MAX_LAT, S_MAX_ANG, S_STAMP, S_RATE, S_CORNER_RATE) = range(17)
-S_SIZE = 17
+ S_MAX_SPEED, S_MAX_LAT, S_MAX_ANG, S_STAMP, S_RATE, S_CORNER_RATE, S_MAX_SPEED_M, S_MAX_LAT_M,
+ S_MAX_ANG_M, S_PREV_OMEGA_M) = range(21)
+S_SIZE = 21
 # a run's integer state: steps done, mode, held, progress / held / current-hold / lost time [ns]
 # (wmr_common.protocol.ReferenceProgress), switches, MLF violations, torque delay, whether it is
 # noisy, status
@@ -245,7 +246,7 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
                 trace[j, k - k0, 0], trace[j, k - k0, 1] = f[S_X], f[S_Y]
                 trace[j, k - k0, 2] = yaw_true
                 trace_mode[j, k - k0] = mode
-            # 5. the figures of this step (true state)
+            # 5. the figures of this step: the true state's ...
             px, py = f[S_X] + d * cos_t, f[S_Y] + d * sin_t
             dist, arc = closest(seg, px, py)
             f[S_SQ_ERR] += dist * dist
@@ -257,6 +258,12 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             if k > 0:
                 f[S_MAX_ANG] = max(f[S_MAX_ANG], abs(w_true - f[S_PREV_OMEGA]) / period)
             f[S_PREV_OMEGA] = w_true
+            # ... and as the measurement (noise included) shows it
+            f[S_MAX_SPEED_M] = max(f[S_MAX_SPEED_M], abs(m[M_V]))
+            f[S_MAX_LAT_M] = max(f[S_MAX_LAT_M], abs(m[M_V] * m[M_OMEGA]))
+            if k > 0:
+                f[S_MAX_ANG_M] = max(f[S_MAX_ANG_M], abs(m[M_OMEGA] - f[S_PREV_OMEGA_M]) / period)
+            f[S_PREV_OMEGA_M] = m[M_OMEGA]
             # 6. completion (at rest at the goal: wmr_common.protocol.run_complete, on the true
             # state as the offline runner), failure (np.hypot: the C library's, as numba's math.hypot)
             complete = (finished

@@ -66,11 +66,15 @@ SCALAR_COST = 100  # a scalar run's wall time in compiled runs', for the time-le
 FIGURES = ('completed', 'completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
            'rms_path_error_m', 'switch_count', 'mlf_condition_held', 'mlf_violations',
            'max_speed_mps', 'max_lateral_accel_mps2', 'max_angular_accel_radps2',
-           'simulated_time_s', 'corner_overshoots_m')
+           'measured_max_speed_mps', 'measured_max_lateral_accel_mps2',
+           'measured_max_angular_accel_radps2', 'simulated_time_s', 'corner_overshoots_m')
 COLUMNS = ('trajectory', 'scheme', 'sample') + FIELDS + FIGURES
+# each limit: the figure of the true motion that it bounds (what the limits are judged on), and
+# config/robot.yaml's name of it
 LIMIT_FIGURES = {'max_speed': ('max_speed_mps', 'max_speed'),
                  'max_lateral_accel': ('max_lateral_accel_mps2', 'max_lateral_accel'),
                  'max_angular_accel': ('max_angular_accel_radps2', 'max_angular_accel')}
+MEASURED = 'measured_'  # the same figure of the measured twist: MEASURED + its key
 
 
 class BatchError(RuntimeError):
@@ -146,12 +150,17 @@ def _percentiles(values) -> dict:
 def summarise(rows: list[dict], limits, tolerance: float) -> dict:
     """The summary of one trajectory and scheme's rows (see the module docstring)."""
     completed = [r for r in rows if r['completed']]
-    violations = {}
-    for name, (key, attr) in LIMIT_FIGURES.items():
-        bound = getattr(limits, attr) * (1.0 + tolerance)
-        violations[name] = sum(1 for r in rows if r[key] > bound)
-    violations['any'] = sum(1 for r in rows if any(r[key] > getattr(limits, attr) * (1.0 + tolerance)
-                                                   for key, attr in LIMIT_FIGURES.values()))
+    def violations_of(prefix: str) -> dict:
+        out = {}
+        for name, (key, attr) in LIMIT_FIGURES.items():
+            bound = getattr(limits, attr) * (1.0 + tolerance)
+            out[name] = sum(1 for r in rows if r[prefix + key] > bound)
+        out['any'] = sum(1 for r in rows if any(r[prefix + key] > getattr(limits, attr)
+                                                * (1.0 + tolerance)
+                                                for key, attr in LIMIT_FIGURES.values()))
+        return out
+
+    violations = violations_of('')
     return {
         'runs': len(rows),
         'completed': len(completed),
@@ -160,6 +169,10 @@ def summarise(rows: list[dict], limits, tolerance: float) -> dict:
         'completion_time_s': _percentiles([r['completion_time_s'] for r in completed]),
         'rms_path_error_m': _percentiles([r['rms_path_error_m'] for r in rows]),
         'limit_violations': violations,
+        'measured_limit_violations': violations_of(MEASURED),
+        'angular_accel_radps2': _percentiles([r['max_angular_accel_radps2'] for r in rows]),
+        'measured_angular_accel_radps2': _percentiles([r[MEASURED + 'max_angular_accel_radps2']
+                                                       for r in rows]),
         'mlf_violations': {'runs': sum(1 for r in rows if r['mlf_violations']),
                            'switches': int(sum(r['mlf_violations'] for r in rows)),
                            'of_switches': int(sum(r['switch_count'] for r in rows))},
@@ -190,16 +203,17 @@ def drivers(rows: list[dict], fields) -> list[tuple[str, float]]:
     return sorted(out, key=lambda item: -abs(item[1]))
 
 
-def write_figures(out: str, groups: dict, study: Study, partial: str = '') -> list[str]:
+def write_figures(out: str, groups: dict, study: Study, partial: str = '',
+                  alphas: dict | None = None) -> list[str]:
     """distributions.png and overshoot_drivers.png; ``partial``: a note for an interrupted study's
-    title."""
+    title; ``alphas``: the angular-acceleration limit of each trajectory's runs (drawn)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
     written = []
     trajectories, schemes = study.trajectories, study.schemes
-    fig, axes = plt.subplots(len(trajectories), 2, figsize=(11, 3.4 * len(trajectories)),
+    fig, axes = plt.subplots(len(trajectories), 3, figsize=(16, 3.4 * len(trajectories)),
                              squeeze=False)
     for i, trajectory in enumerate(trajectories):
         for scheme in schemes:
@@ -210,8 +224,17 @@ def write_figures(out: str, groups: dict, study: Study, partial: str = '') -> li
             if done:
                 axes[i, 1].hist(done, bins=30, histtype='step', label=f'Scheme {scheme} '
                                 f'({len(done)}/{len(rows)} complete)')
+            line = axes[i, 2].hist([r['max_angular_accel_radps2'] for r in rows], bins=30,
+                                   histtype='step', label=f'Scheme {scheme}, true')[2][0]
+            axes[i, 2].hist([r[MEASURED + 'max_angular_accel_radps2'] for r in rows], bins=30,
+                            histtype='step', linestyle='--', color=line.get_edgecolor(),
+                            label=f'Scheme {scheme}, measured')
+        alpha = (alphas or {}).get(trajectory)
+        if alpha is not None:
+            axes[i, 2].axvline(alpha, color='black', linewidth=0.8, label='the limit')
         axes[i, 0].set_xlabel(f'{trajectory}: worst corner overshoot [cm]')
         axes[i, 1].set_xlabel(f'{trajectory}: completion time [s]')
+        axes[i, 2].set_xlabel(f"{trajectory}: largest |omega'| [rad/s^2], true and measured")
         for ax in axes[i]:
             ax.set_ylabel('runs')
             ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of runs
@@ -406,9 +429,10 @@ class Cluster:
     """The Dask client of a command (``with Cluster(address, workers) as cluster``:
     ``cluster.client``): a client of the scheduler at ``address`` (SchedulerUnreachable if it does
     not answer within 10 s), else of a LocalCluster of ``workers`` single-threaded processes
-    (default: one per core), started with SIGINT ignored (:class:`_SigintIgnored`). ``interrupt()``: the command was interrupted --
-    distributed's teardown noise muted, a LocalCluster's workers ended at once
-    (:func:`_stop_local_workers`); the exit closes what is left."""
+    (default: one per core), started with SIGINT ignored (:class:`_SigintIgnored`).
+    ``interrupt()``: the command was interrupted -- distributed's teardown noise muted, a
+    LocalCluster's workers ended at once (:func:`_stop_local_workers`); the exit closes what is
+    left."""
 
     def __init__(self, address: str | None, workers: int | None):
         self.address, self.workers = address, workers
@@ -532,7 +556,8 @@ def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, con
         json.dump(summary, f, indent=2)
         f.write('\n')
     write_figures(out, groups, study, f" (interrupted: {len(rows)} of {total} runs)"
-                  if summary['partial'] else '')
+                  if summary['partial'] else '',
+                  {t: cfg.limits.max_angular_accel for (t, _), cfg in scenarios.items()})
     return summary
 
 
@@ -562,13 +587,17 @@ def table(summary: dict) -> str:
     """The summary as a markdown table; the limit violations say which limit was broken."""
     lines = ['| trajectory | scheme | runs | completed | worst overshoot p50 / p95 / max [cm] | '
              'completion time p50 / p95 / max [s] | limit violations (runs) | '
+             "as measured (runs) | max \\|omega'\\| p50 / max, true / measured [rad/s^2] | "
              'MLF violations (runs) |',
-             '|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|']
 
     def triple(d, scale=1.0, fmt='.1f'):
         if d['max'] is None:
             return 'n/a'
         return ' / '.join(format(scale * d[k], fmt) for k in ('p50', 'p95', 'max'))
+
+    def pair(d):
+        return 'n/a' if d['max'] is None else f"{d['p50']:.1f} / {d['max']:.1f}"
 
     def limits(v):
         broken = [f'{LIMIT_NAMES[name]} {v[name]}' for name in LIMIT_FIGURES if v[name]]
@@ -578,7 +607,11 @@ def table(summary: dict) -> str:
         rate = 'n/a' if e['completion_rate'] is None else f"{100 * e['completion_rate']:.1f} %"
         lines.append(f"| {e['trajectory']} | {e['scheme']} | {e['runs']} | {rate} | "
                      f"{triple(e['worst_overshoot_m'], 100)} | {triple(e['completion_time_s'])} | "
-                     f"{limits(e['limit_violations'])} | {e['mlf_violations']['runs']} |")
+                     f"{limits(e['limit_violations'])} | "
+                     f"{limits(e['measured_limit_violations'])} | "
+                     f"{pair(e['angular_accel_radps2'])} / "
+                     f"{pair(e['measured_angular_accel_radps2'])} | "
+                     f"{e['mlf_violations']['runs']} |")
     return '\n'.join(lines)
 
 
