@@ -29,7 +29,8 @@ PACKAGE_XMLS = sorted(SRC.glob('*/package.xml')) + sorted((ROOT / 'examples').gl
 # Imported top-level module -> rosdep key, for the libraries that are not ROS packages; None for
 # a library without a key (rosdep's lists have mcap-ros2-support but not mcap itself:
 # requirements.txt installs it; likewise dask and distributed, pinned together there, and numba,
-# pinned with the numpy it supports, and llvmlite, numba's code generator, pinned with it).
+# pinned with the numpy it supports, and llvmlite, numba's code generator, pinned with it; optuna,
+# the parameter search of scripts/tune.sh, pinned there too).
 NON_ROS_KEYS = {
     'numpy': 'python3-numpy',
     'scipy': 'python3-scipy',
@@ -42,6 +43,7 @@ NON_ROS_KEYS = {
     'distributed': None,
     'numba': None,
     'llvmlite': None,
+    'optuna': None,
 }
 RUN_DEPEND_TAGS = ('depend', 'exec_depend')
 

@@ -19,7 +19,8 @@
   <!-- dask and distributed (dask.distributed, the Monte Carlo engine) have no rosdep key used
        here: requirements.txt pins them and scripts/setup.sh installs them from PyPI. Likewise
        numba (the batch runner's compiled kernel), pinned with the numpy it supports, and
-       llvmlite (numba's code generator), pinned with numba. -->
+       llvmlite (numba's code generator), pinned with numba; and optuna (the parameter search of
+       scripts/tune.sh). -->
 
   <test_depend>python3-pytest</test_depend>
 

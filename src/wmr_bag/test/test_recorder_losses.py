@@ -29,7 +29,8 @@ from test_recorder import domain, processes  # noqa: E402,F401  (the fixtures)
 SOURCE = textwrap.dedent('''
     """Publishes /clock once a step and /wheel_states (position [i, ...]) with KEEP_LAST depth
     DEPTH, reliable, transient local; prints SUBSCRIBED once the recorder is matched, then
-    publishes N steps at PERIOD s (printing FIRST after step N1), prints DONE N and stays."""
+    publishes N steps at PERIOD s (printing FIRST after step N1 and LATE after step N2, if
+    given), prints DONE N and stays."""
     import sys, time
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -42,6 +43,7 @@ SOURCE = textwrap.dedent('''
     def main():
         n, n1, depth, period, width = (int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]),
                                        float(sys.argv[4]), int(sys.argv[5]))
+        n2 = int(sys.argv[6]) if len(sys.argv) > 6 else None
         rclpy.init()
         node = Node('source')
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -63,6 +65,8 @@ SOURCE = textwrap.dedent('''
                 time.sleep(period)
                 if i == n1:
                     print('FIRST', flush=True)
+                if i == n2:
+                    print('LATE', flush=True)
             print('DONE', n, flush=True)
             rclpy.spin(node)
         except (KeyboardInterrupt, ExternalShutdownException):
@@ -89,23 +93,27 @@ def positions(bag, topic='/wheel_states'):
 
 
 def test_a_frozen_recorder_counts_every_message_it_missed(tmp_path, processes):
-    """Frozen for 1.5 s while 750 messages go out with a publisher history of 10: the bag holds
+    """Frozen from the 200th message to the 1200th (a publisher history of 10): the bag holds
     fewer than 1400, and recorded + skipped (the sequence gaps, DDS-reported losses among them)
     is exactly the number missing, with a reason, in metadata.yaml and in the recorder's log.
     Each message carries 8 kB, so that the transport's buffers (the shared-memory segment, a
-    socket's) cannot hold the freeze's messages either: with small ones, once, a frozen recorder
-    lost only 3."""
+    socket's) cannot hold the freeze's messages either; and the freeze is counted in messages,
+    not seconds, so a loaded machine that lets the source publish slowly does not shorten it (a
+    freeze of a fixed 1.5 s once, in a full suite, lost only 3 of 1500). The last 300 go out
+    live, the end among them."""
     n, depth = 1500, 10
     bag = tmp_path / 'bag'
     recorder = processes.recorder(f'output:={bag}', 'history_depth:=5', 'chunk_size:=16384',
                                   'topics:=[/clock, /wheel_states]')
-    source = start_source(processes, n, 200, depth, 0.002, 1000)
+    source = start_source(processes, n, 200, depth, 0.002, 1000, 1200)
     processes.wait_line(source, 'SUBSCRIBED')
     processes.wait_line(source, 'FIRST')
     os.killpg(recorder.pid, signal.SIGSTOP)
-    time.sleep(1.5)
-    os.killpg(recorder.pid, signal.SIGCONT)
-    processes.wait_line(source, 'DONE')
+    try:
+        processes.wait_line(source, 'LATE', timeout=120)
+    finally:
+        os.killpg(recorder.pid, signal.SIGCONT)
+    processes.wait_line(source, 'DONE', timeout=120)
     time.sleep(1.0)
     processes.signal(recorder, signal.SIGINT)
     assert recorder.wait(timeout=20) == 0, recorder.log_path.read_text()
@@ -114,8 +122,8 @@ def test_a_frozen_recorder_counts_every_message_it_missed(tmp_path, processes):
     got = positions(bag)
     assert got == sorted(got) and len(set(got)) == len(got) and got[0] == 1
     assert got[-1] == n                      # the end came through
-    print(f'recorder frozen 1.5 s: {len(got)} of {n} recorded')
-    assert len(got) < n - 100                # the freeze lost messages (750 at 2 ms, depths 10 and 5)
+    print(f'recorder frozen: {len(got)} of {n} recorded')
+    assert len(got) < n - 100                # the freeze lost messages (1000 out, depths 10 and 5)
     with open(bag / 'metadata.yaml', encoding='utf-8') as f:
         info = yaml.safe_load(f)['rosbag2_bagfile_information']
     table = json.loads(info['custom_data'][CUSTOM_DATA_KEY])

@@ -23,8 +23,7 @@ from wmr_controllers.core import (M_OMEGA, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW
 from wmr_supervisor.guards import (BASE_SIGNAL_NAMES, base_signals, corner_times, mlf_holds,
                                    predicate)
 from wmr_supervisor.signals import CORNER_SIGNALS
-from wmr_trajectory.trajectories import (circle_sample, polyline_sample, rated_sample,
-                                         turn_heading_at)
+from wmr_trajectory.trajectories import circle_sample, polyline_sample, reference_fields
 
 # the rules whose Python callers do not load numba, compiled from their one source
 ADVANCE_PROGRESS = compiled(advance_progress)
@@ -32,8 +31,7 @@ REFERENCE_FINISHED = compiled(reference_finished)
 RUN_FAILED = compiled(run_failed)
 POLYLINE_SAMPLE = compiled(polyline_sample)
 CIRCLE_SAMPLE = compiled(circle_sample)
-RATED_SAMPLE = compiled(rated_sample)
-TURN_HEADING_AT = compiled(turn_heading_at)
+REFERENCE_FIELDS = compiled(reference_fields)
 RATE_SLOPE = compiled(rate_slope)
 
 # controller kinds
@@ -95,19 +93,8 @@ def reference(kind, tp, table, corners, progress, held, rate, rate_dot, corner_r
     """``wmr_trajectory.trajectories.reference_at``: finished, then the 9 fields (before the
     yaw's round trip through a quaternion). ``corner_rate`` NaN: none."""
     finished = REFERENCE_FINISHED(progress, tp[0])
-    s = sample(kind, tp, table, progress)
-    if held:
-        return finished, (s[0], s[1], s[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    has_rate = not math.isnan(corner_rate)
-    if has_rate or rate != 1.0 or rate_dot != 0.0:
-        yaw, yaw_rate, yaw_accel = s[2], s[5], s[8]
-        if has_rate and not finished:
-            inside, t_yaw, t_rate, t_accel = TURN_HEADING_AT(corners, progress, corner_rate, alpha)
-            if inside:
-                yaw, yaw_rate, yaw_accel = t_yaw, t_rate, t_accel
-        s = RATED_SAMPLE(s[0], s[1], yaw, s[3], s[4], yaw_rate, s[6], s[7], yaw_accel, rate,
-                         rate_dot)
-    return finished, s
+    return finished, REFERENCE_FIELDS(sample(kind, tp, table, progress), corners, progress,
+                                      finished, held, rate, rate_dot, corner_rate, alpha)
 
 
 @jit

@@ -63,6 +63,7 @@ RETRIES = 3
 # Samples per task of a scenario the compiled runner cannot run (the scalar runner: seconds a run).
 SCALAR_BATCH = 4
 SCALAR_COST = 100  # a scalar run's wall time in compiled runs', for the time-left estimate
+POLL = 0.2  # s between two looks at a signal while the tasks run
 FIGURES = ('completed', 'completion_time_s', 'average_speed_mps', 'max_corner_overshoot_m',
            'rms_path_error_m', 'switch_count', 'mlf_condition_held', 'mlf_violations',
            'max_speed_mps', 'max_lateral_accel_mps2', 'max_angular_accel_radps2',
@@ -359,13 +360,16 @@ class Interrupted(BaseException):
 
 
 class Signals:
-    """SIGINT and SIGTERM for the study: recorded while the cluster starts, raised as
-    :class:`Interrupted` once armed (while the runs go), and only recorded again while the files
-    are written and the cluster is shut down (a second Ctrl-C does not cut that short)."""
+    """SIGINT and SIGTERM for a command: the first one is recorded (``signum``) and the command
+    polls it (:meth:`check`, every ``POLL`` s while its tasks run) and stops; later ones change
+    nothing (a second Ctrl-C does not cut the writing of the files or the shutdown short).
+
+    The handler does not raise: the signal may land while the main thread runs a callback of the
+    garbage collector (distributed installs one), where an exception raised by the handler is
+    printed as "Exception ignored" and lost -- and with it the interruption."""
 
     def __init__(self):
         self.signum: int | None = None
-        self.armed = False
         self.previous = {sig: signal.signal(sig, self._on_signal)
                          for sig in (signal.SIGINT, signal.SIGTERM)}
 
@@ -374,19 +378,25 @@ class Signals:
             signal.signal(sig, handler)
 
     def _on_signal(self, signum, _frame):
-        first = self.signum is None
         self.signum = self.signum or signum
-        if first and self.armed:
-            self.armed = False
-            raise Interrupted(signum)
 
-    def arm(self) -> None:
+    def check(self) -> None:
+        """Raise :class:`Interrupted` once a signal has come."""
         if self.signum is not None:
             raise Interrupted(self.signum)
-        self.armed = True
 
-    def disarm(self) -> None:
-        self.armed = False
+
+def wait_some(futures, signals: Signals) -> list:
+    """The futures of ``futures`` that have finished, once one has; :class:`Interrupted` as soon
+    as a signal has come (looked at every ``POLL`` s)."""
+    from distributed import TimeoutError as DaskTimeout
+    from distributed import wait
+    while True:
+        signals.check()
+        try:
+            return list(wait(list(futures), timeout=POLL, return_when='FIRST_COMPLETED').done)
+        except DaskTimeout:
+            continue
 
 
 class _SigintIgnored:
@@ -494,7 +504,6 @@ def run_tasks(tasks, scenarios: dict, study: Study, client, rows: list, signals:
               workers: int, done: int) -> None:
     """Run ``tasks`` on ``client``, appending each finished task's rows to ``rows`` (so that an
     :class:`Interrupted` leaves the finished ones there)."""
-    from distributed import as_completed
     futures = {}
     # The study and the scenario travel with each task (a few kB), not scattered: scattered data
     # has no recipe, so a worker lost with it could leave the tasks that need it forgotten
@@ -510,20 +519,18 @@ def run_tasks(tasks, scenarios: dict, study: Study, client, rows: list, signals:
         remaining[scalar] += n
     progress = Progress(done + sum(remaining.values()), workers, remaining, done=done)
     try:
-        signals.arm()
-        for future in as_completed(every):
-            try:
-                task_rows, seconds, warm = future.result()
-            except Exception as exc:  # the task failed RETRIES + 1 times
-                raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
-                                 f'{type(exc).__name__}: {exc}') from None
-            future.release()  # its rows are here now: the worker's copy can go
-            rows.extend(task_rows)
-            n, scalar = futures.pop(future)
-            progress.update(n, scalar, seconds, warm)
-        signals.disarm()
+        while futures:
+            for future in wait_some(futures, signals):
+                try:
+                    task_rows, seconds, warm = future.result()
+                except Exception as exc:  # the task failed RETRIES + 1 times
+                    raise BatchError(f'batch {future.key} failed {RETRIES + 1} times: '
+                                     f'{type(exc).__name__}: {exc}') from None
+                future.release()  # its rows are here now: the worker's copy can go
+                rows.extend(task_rows)
+                n, scalar = futures.pop(future)
+                progress.update(n, scalar, seconds, warm)
     except Interrupted:
-        signals.disarm()
         progress.end_line()
         # Forget every task at the scheduler (those running and those done alike), so that
         # ending the workers loses nothing it would recompute or warn about.
@@ -770,7 +777,6 @@ def main(argv=None) -> int:
                 print(f'monte_carlo: error: {exc}', file=sys.stderr)
                 return 1
             except Interrupted as stop:
-                signals.disarm()
                 cluster.interrupt()
                 summary = write_outputs(out, rows, study, scenarios, config_dir, total)
                 print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} "
@@ -778,8 +784,6 @@ def main(argv=None) -> int:
                       f"scripts/monte_carlo.sh --resume {out} runs the other "
                       f"{total - summary['runs_done']}", file=sys.stderr, flush=True)
                 return 128 + stop.signum
-            finally:
-                signals.disarm()
     except SchedulerUnreachable as exc:
         return fail(str(exc))
     finally:

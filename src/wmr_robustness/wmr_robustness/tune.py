@@ -79,7 +79,8 @@ from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import DOUBLE, DOUBLE_ARRAY, ConfigError, default_config_dir, load_parameter_files, nested
 
 from .batch import BatchRunner, unsupported
-from .monte_carlo import LIMIT_FIGURES, Cluster, Interrupted, SchedulerUnreachable, Signals, scalar_figures
+from .monte_carlo import (LIMIT_FIGURES, Cluster, Interrupted, SchedulerUnreachable, Signals, scalar_figures,
+                          wait_some)
 from .study import Study, StudyError, load_study
 
 PROG = 'tune'
@@ -364,7 +365,6 @@ class Progress:
 def run_trials(search: Search, dims, defaults, optuna_study, client, workers: int,
                signals: Signals, scenario_cfg, study: Study) -> None:
     """Ask, evaluate on the cluster and tell until ``search.trials`` trials have finished."""
-    from distributed import wait
     optuna = _optuna()
     trials = optuna_study.get_trials(deepcopy=False)
     for stale in (t for t in trials if t.state == optuna.trial.TrialState.RUNNING):
@@ -379,7 +379,6 @@ def run_trials(search: Search, dims, defaults, optuna_study, client, workers: in
     pending: dict = {}
     asked = len(finished)
     try:
-        signals.arm()
         while progress.done < search.trials:
             while len(pending) < workers and asked < search.trials:
                 trial = optuna_study.ask()
@@ -394,8 +393,7 @@ def run_trials(search: Search, dims, defaults, optuna_study, client, workers: in
                                        pure=False, retries=2)
                 pending[future] = trial
                 asked += 1
-            done, _ = wait(list(pending), return_when='FIRST_COMPLETED')
-            for future in done:
+            for future in wait_some(pending, signals):
                 trial = pending.pop(future)
                 score = future.result()
                 constraint = score['limit_ratio_p99'] - (1.0 + study.limit_tolerance)
@@ -408,9 +406,7 @@ def run_trials(search: Search, dims, defaults, optuna_study, client, workers: in
                                 f"{score['completion_p95_s']:.2f} s, overshoot p95 "
                                 f"{100 * score['overshoot_p95_m']:.1f} cm, limits p99 "
                                 f"{score['limit_ratio_p99']:.2f}x")
-        signals.disarm()
     except Interrupted:
-        signals.disarm()
         client.cancel(list(pending))
         for trial in pending.values():
             optuna_study.tell(trial, state=optuna.trial.TrialState.FAIL)
@@ -653,10 +649,7 @@ def main(argv=None) -> int:
                            study)
             except Interrupted as stop:
                 interrupted = stop
-                signals.disarm()
                 cluster.interrupt()
-            finally:
-                signals.disarm()
     except SchedulerUnreachable as exc:
         return fail(str(exc))
     finally:

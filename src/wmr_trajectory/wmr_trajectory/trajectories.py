@@ -611,14 +611,29 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
     as for every other scheme."""
     s = traj.sample(progress)
     finished = reference_finished(progress, traj.duration)
-    if held:
-        s = Sample.at_rest(s.x, s.y, s.yaw)
-    elif corner_rate is not None or rate != 1.0 or rate_dot != 0.0:
-        yaw, yaw_rate, yaw_accel = s.yaw, s.yaw_rate, s.yaw_accel
-        turning = None if corner_rate is None or finished else \
-            traj.turn_heading(progress, corner_rate, alpha)  # type: ignore[arg-type]  # given with a corner_rate
-        if turning is not None:
-            yaw, yaw_rate, yaw_accel = turning
-        s = Sample(*rated_sample(s.x, s.y, yaw, s.vx, s.vy, yaw_rate, s.ax, s.ay, yaw_accel, rate,
-                                 rate_dot))
+    if held or corner_rate is not None or rate != 1.0 or rate_dot != 0.0:
+        s = Sample(*reference_fields(
+            (s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate, s.ax, s.ay, s.yaw_accel), traj.corner_table,
+            progress, finished, held, rate, rate_dot,
+            math.nan if corner_rate is None else corner_rate,
+            math.nan if alpha is None else alpha))
     return Reference.from_sample(s, stamp=stamp, progress=progress, finished=finished)
+
+
+def reference_fields(s, corners, progress: float, finished: bool, held: bool, rate: float,
+                     rate_dot: float, corner_rate: float, alpha: float):
+    """:func:`reference_at`'s fields on plain numbers (the batch kernel compiles it): ``s`` the
+    sample's 9 fields at ``progress``, ``corners`` the trajectory's ``corner_table``,
+    ``corner_rate`` NaN for none."""
+    if held:
+        return s[0], s[1], s[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    has_rate = not math.isnan(corner_rate)
+    if not (has_rate or rate != 1.0 or rate_dot != 0.0):
+        return s
+    yaw, yaw_rate, yaw_accel = s[2], s[5], s[8]
+    if has_rate and not finished:
+        inside, t_yaw, t_rate, t_accel = turn_heading_at(corners, progress, corner_rate, alpha)
+        if inside:
+            yaw, yaw_rate, yaw_accel = t_yaw, t_rate, t_accel
+    return rated_sample(s[0], s[1], yaw, s[3], s[4], yaw_rate, s[6], s[7], yaw_accel, rate,
+                        rate_dot)
