@@ -23,7 +23,7 @@ from wmr_controllers.core import (M_OMEGA, M_V, M_X, M_Y, M_YAW, R_X, R_Y, R_YAW
 from wmr_supervisor.guards import (BASE_SIGNAL_NAMES, base_signals, corner_times, mlf_holds,
                                    predicate)
 from wmr_supervisor.signals import CORNER_SIGNALS
-from wmr_trajectory.trajectories import circle_sample, polyline_sample, reference_fields
+from wmr_trajectory.trajectories import circle_sample, polyline_sample, reference_at_fields
 
 # the rules whose Python callers do not load numba, compiled from their one source
 ADVANCE_PROGRESS = compiled(advance_progress)
@@ -31,7 +31,7 @@ REFERENCE_FINISHED = compiled(reference_finished)
 RUN_FAILED = compiled(run_failed)
 POLYLINE_SAMPLE = compiled(polyline_sample)
 CIRCLE_SAMPLE = compiled(circle_sample)
-REFERENCE_FIELDS = compiled(reference_fields)
+REFERENCE_AT_FIELDS = compiled(reference_at_fields)
 RATE_SLOPE = compiled(rate_slope)
 
 # controller kinds
@@ -93,7 +93,7 @@ def reference(kind, tp, table, corners, progress, held, rate, rate_dot, corner_r
     """``wmr_trajectory.trajectories.reference_at``: finished, then the 9 fields (before the
     yaw's round trip through a quaternion). ``corner_rate`` NaN: none."""
     finished = REFERENCE_FINISHED(progress, tp[0])
-    return finished, REFERENCE_FIELDS(sample(kind, tp, table, progress), corners, progress,
+    return finished, REFERENCE_AT_FIELDS(sample(kind, tp, table, progress), corners, progress,
                                       finished, held, rate, rate_dot, corner_rate, alpha)
 
 

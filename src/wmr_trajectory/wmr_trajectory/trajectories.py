@@ -612,7 +612,7 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
     s = traj.sample(progress)
     finished = reference_finished(progress, traj.duration)
     if held or corner_rate is not None or rate != 1.0 or rate_dot != 0.0:
-        s = Sample(*reference_fields(
+        s = Sample(*reference_at_fields(
             (s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate, s.ax, s.ay, s.yaw_accel), traj.corner_table,
             progress, finished, held, rate, rate_dot,
             math.nan if corner_rate is None else corner_rate,
@@ -620,7 +620,7 @@ def reference_at(traj: Trajectory, stamp: float, progress: float, held: bool = F
     return Reference.from_sample(s, stamp=stamp, progress=progress, finished=finished)
 
 
-def reference_fields(s, corners, progress: float, finished: bool, held: bool, rate: float,
+def reference_at_fields(s, corners, progress: float, finished: bool, held: bool, rate: float,
                      rate_dot: float, corner_rate: float, alpha: float):
     """:func:`reference_at`'s fields on plain numbers (the batch kernel compiles it): ``s`` the
     sample's 9 fields at ``progress``, ``corners`` the trajectory's ``corner_table``,
