@@ -93,8 +93,9 @@ def reference(kind, tp, table, corners, progress, held, rate, rate_dot, corner_r
     """``wmr_trajectory.trajectories.reference_at``: finished, then the 9 fields (before the
     yaw's round trip through a quaternion). ``corner_rate`` NaN: none."""
     finished = REFERENCE_FINISHED(progress, tp[0])
-    return finished, REFERENCE_AT_FIELDS(sample(kind, tp, table, progress), corners, progress,
-                                      finished, held, rate, rate_dot, corner_rate, alpha)
+    fields = REFERENCE_AT_FIELDS(sample(kind, tp, table, progress), corners, progress, finished,
+                                 held, rate, rate_dot, corner_rate, alpha)
+    return finished, fields
 
 
 @jit
