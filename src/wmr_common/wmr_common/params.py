@@ -234,17 +234,30 @@ def file_error(path: str, reason: str) -> ConfigError:
     return error
 
 
+class YamlFileError(ValueError):
+    """A YAML file that cannot be read, is not text or is not YAML; the message is the reason
+    alone (the caller names the file as its own kind: parameter file, study, space)."""
+
+
+def load_yaml_file(path: str) -> Any:
+    """The YAML document of the file ``path``; YamlFileError with the reason in one line."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            return yaml.safe_load(stream)
+    except OSError as exc:
+        raise YamlFileError(f'cannot read it ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise YamlFileError(f'not a text file (byte {exc.start} is not UTF-8)') from None
+    except yaml.YAMLError as exc:
+        raise YamlFileError(f'not valid YAML ({yaml_problem(exc)})') from None
+
+
 def read_parameter_file(path: str) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 parameter file: ``{section: {dotted name: value}}`` (sections as written)."""
     try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-    except OSError as exc:
-        raise file_error(path, f'cannot read it ({exc.strerror})') from None
-    except UnicodeDecodeError as exc:
-        raise file_error(path, f'not a text file (byte {exc.start} is not UTF-8)') from None
-    except yaml.YAMLError as exc:
-        raise file_error(path, f'not valid YAML ({yaml_problem(exc)})') from None
+        document = load_yaml_file(path)
+    except YamlFileError as exc:
+        raise file_error(path, str(exc)) from None
     if document is None:
         return {}
     if not isinstance(document, Mapping):

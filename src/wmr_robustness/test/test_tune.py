@@ -116,6 +116,24 @@ def test_a_bad_space_is_one_line_and_status_2(tmp_path, entry, words):
     assert not out.exists()
 
 
+@pytest.mark.parametrize('content,words', [
+    (bytes(range(128, 256)), 'not a text file (byte 0 is not UTF-8)'),
+    (b'parameters: [\n', 'not valid YAML'),
+    (b'', 'expected one key, parameters'),
+])
+def test_a_space_file_that_is_binary_not_yaml_or_empty_is_one_line_and_status_2(tmp_path, content,
+                                                                                 words):
+    config = small_config(tmp_path)
+    space = tmp_path / 'space.yaml'
+    space.write_bytes(content)
+    out = tmp_path / 'tune'
+    result = tune(search_args(config, space, out, 4))
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == result.stderr.strip().splitlines()[0], result.stderr
+    assert result.stderr.startswith(f'tune: error: space {space}: ') and words in result.stderr
+    assert not out.exists()
+
+
 def test_a_corner_rate_on_a_scheme_without_one_is_refused(tmp_path):
     config = small_config(tmp_path)
     args = search_args(config, write_space(tmp_path / 'space.yaml', SPACE), tmp_path / 'x', 4)

@@ -20,10 +20,9 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from wmr_analysis.perturbation import FIELDS, NOMINAL, Perturbation
-from wmr_common.params import yaml_problem
+from wmr_common.params import YamlFileError, load_yaml_file
 
 __all__ = ['StudyError', 'Distribution', 'Study', 'load_study', 'parse_study']
 
@@ -240,12 +239,7 @@ def parse_study(data: Any, path: str = '<study>', config_dir: str | None = None)
 def load_study(path: str, config_dir: str | None = None) -> Study:
     """Read and validate the study file ``path`` (see :func:`parse_study`)."""
     try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
-    except OSError as exc:
-        raise StudyError(f'study {path}: cannot read it ({exc.strerror})') from None
-    except UnicodeDecodeError as exc:
-        raise StudyError(f'study {path}: not a text file (byte {exc.start} is not UTF-8)') from None
-    except yaml.YAMLError as exc:
-        raise StudyError(f'study {path}: not valid YAML ({yaml_problem(exc)})') from None
+        data = load_yaml_file(path)
+    except YamlFileError as exc:
+        raise StudyError(f'study {path}: {exc}') from None
     return parse_study(data, os.fspath(path), config_dir)

@@ -76,7 +76,8 @@ import yaml
 from wmr_analysis.perturbation import Perturbation
 from wmr_analysis.scenario import load_scenario
 from wmr_common.outdir import OutputDirError, check_output_dir
-from wmr_common.params import DOUBLE, DOUBLE_ARRAY, ConfigError, default_config_dir, load_parameter_files, nested
+from wmr_common.params import (DOUBLE, DOUBLE_ARRAY, ConfigError, YamlFileError, default_config_dir,
+                               load_parameter_files, load_yaml_file, nested)
 
 from .batch import BatchRunner, unsupported
 from .monte_carlo import (LIMIT_FIGURES, Cluster, Interrupted, SchedulerUnreachable, Signals, scalar_figures,
@@ -140,12 +141,9 @@ def load_space(path: str) -> list[Dimension]:
     """The dimensions of the space file ``path`` (names only; :func:`check_space` checks them
     against a scheme). Raises TuneError with one line."""
     try:
-        with open(path, encoding='utf-8') as f:
-            document = yaml.safe_load(f)
-    except OSError as exc:
-        raise TuneError(f'space {path}: cannot read it ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise TuneError(f"space {path}: not YAML ({str(exc).splitlines()[0]})") from None
+        document = load_yaml_file(path)
+    except YamlFileError as exc:
+        raise TuneError(f'space {path}: {exc}') from None
     if not isinstance(document, dict) or set(document) != {'parameters'} \
             or not isinstance(document['parameters'], dict) or not document['parameters']:
         raise TuneError(f'space {path}: expected one key, parameters, mapping NODE.PARAMETER to '
