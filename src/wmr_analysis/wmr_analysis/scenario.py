@@ -2,7 +2,7 @@
 (no rclpy).
 
 ``scripts/run_scenario.sh`` starts each node with ``config/robot.yaml``, ``config/scenario.yaml``,
-the node's own file (``NODE_FILES``), the scenario's trajectory override and any extra
+the node's own file (``wmr_analysis.node_files``), the scenario's trajectory override and any extra
 ``--params-file``; :func:`load_scenario` reads the same files for each role, validates them with the
 same schemas, and builds the cores.
 """
@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from wmr_common.params import (SHARED_FILES, ConfigError, check_sections_apply, default_config_dir,
+from wmr_common.params import (ConfigError, check_sections_apply, default_config_dir,
                                load_parameter_files, read_parameter_file, validate)
 from wmr_common.protocol import KNOWN_RESETS
 from wmr_common.shared import SHARED, SHARED_NAMES, Limits, RobotParams, ScenarioParams
@@ -20,27 +20,11 @@ from wmr_controllers.interface import Controller
 from wmr_controllers.registry import controller_values, make_controller
 from wmr_dynamics_sim.plant_config import PLANT_SCHEMA, PlantConfig
 from wmr_supervisor.automaton import Automaton, load_automaton, supervisor_schema
-from wmr_supervisor.schemes import controllers_of, scheme_file
+from wmr_supervisor.schemes import controllers_of
 from wmr_supervisor.signals import signal_names
 from wmr_trajectory.trajectories import TRAJECTORY_SCHEMA, Trajectory, make_trajectory
 
-# The own parameter files of each node of the graph (after config/robot.yaml and scenario.yaml,
-# SHARED_FILES); any other node is a controller, whose files are controllers.yaml and the scheme's
-# file (a scheme file may carry the blocks of the controllers it names: a controller package's
-# scheme is then one file, docs/architecture.md, "Writing a controller package"). The one home of
-# which files a node gets: the bring-up (wmr_bringup.spec), the scripts/run_<node>.sh (through
-# `ros2 run wmr_bringup node`) and the offline runner read it.
-NODE_FILES = {
-    'plant': ('plant.yaml',),
-    'trajectory_generator': ('trajectory.yaml',),
-    'supervisor': (),  # the scheme's file (wmr_supervisor.schemes)
-    'recorder': ('recorder.yaml',),
-    'scenario_monitor': (),
-    'live_view': ('live_view.yaml',),
-}
-CONTROLLER_FILES = ('controllers.yaml',)
-# The nodes of a run's graph besides the controllers its automaton names (wmr_bringup.spec).
-GRAPH_NODES = tuple(NODE_FILES)
+from .node_files import GRAPH_NODES, node_files
 
 
 def check_extra_files(scheme: str, config_dir: str, extra_files: Sequence[str],
@@ -77,20 +61,6 @@ class ScenarioConfig:
     controllers: dict[str, Controller]  # controller node name -> core
     files: dict[str, list[str]]
     rate_change: float = 3.0  # the generator's rate_change (config/trajectory.yaml)
-
-
-def node_files(config_dir: str, node: str, scheme: str, extra: Sequence[str] = ()) -> list[str]:
-    """The parameter files of node ``node`` in a graph of scheme ``scheme``, in the order the node
-    gets them: the shared files, the node's own (:data:`NODE_FILES`; any other node is a controller:
-    :data:`CONTROLLER_FILES` and the scheme's file; the supervisor: the scheme's file), then
-    ``extra`` (later files win)."""
-    own = NODE_FILES.get(node, CONTROLLER_FILES)
-    own_paths = [os.path.join(config_dir, f) for f in own]
-    if node == 'supervisor':
-        own_paths = [scheme_file(scheme, config_dir)]
-    elif node not in NODE_FILES:
-        own_paths.append(scheme_file(scheme, config_dir))
-    return [os.path.join(config_dir, f) for f in SHARED_FILES] + own_paths + list(extra)
 
 
 def _values(files: Sequence[str], node: str, schema, overrides: dict[str, Any] | None = None):

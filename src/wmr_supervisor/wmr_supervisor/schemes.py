@@ -32,7 +32,7 @@ from typing import Sequence
 
 from wmr_common.params import SHARED_FILES, ConfigError, default_config_dir, load_parameter_files
 
-from .automaton import SUPERVISOR_STATIC_SCHEMA
+from .schema import SUPERVISOR_STATIC_SCHEMA
 
 __all__ = ['scheme_names', 'scheme_file', 'scheme_path', 'installed_schemes', 'controllers_of',
            'main']
