@@ -35,11 +35,13 @@ def finished(run: ScenarioRun, timeout: float = 300.0) -> ScenarioRun:
 
 
 class BusyLoad:
-    """One busy-loop process per core (``with BusyLoad(): ...``): CPU load from other processes."""
+    """A busy-loop process on every core but one, at least one (``with BusyLoad(): ...``): CPU
+    load from other processes, beside the graph's own (every node its own process: seven of them on
+    the cores left)."""
 
     def __enter__(self):
         self.processes = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
-                          for _ in range(os.cpu_count() or 2)]
+                          for _ in range(max(1, (os.cpu_count() or 2) - 1))]
         return self
 
     def alive(self) -> bool:
@@ -53,8 +55,11 @@ class BusyLoad:
 
 @pytest.fixture(scope='module')
 def baseline(tmp_path_factory):
-    """The short run in lockstep without added load: its /odom, the reference of the others."""
-    run = finished(ScenarioRun(tmp_path_factory.mktemp('baseline') / 'run', domain_id()))
+    """The short run in lockstep without added load: its /odom, the reference of the others
+    (composed; both layouts give the same /odom step by step:
+    test_run_scenario.py::test_both_layouts_give_the_same_odom_step_by_step)."""
+    run = finished(ScenarioRun(tmp_path_factory.mktemp('baseline') / 'run', domain_id(),
+                               layout='composed'))
     assert run.returncode == 0, run.report()
     run.odom = odom_sequence(run.bag)
     print(f'unloaded lockstep run: {run.wall:.1f} s of wall time, {len(run.odom)} steps')
@@ -199,14 +204,14 @@ def test_a_plant_that_sees_another_graphs_clock_stops_its_run(tmp_path):
 
 
 def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
-    """A busy loop per core beside the graph: lockstep only takes longer; the /odom of every step
-    is the unloaded run's, bit for bit."""
+    """Busy loops beside the graph, every node its own process: lockstep only takes longer; the
+    /odom of every step is the unloaded run's, bit for bit."""
     with BusyLoad() as load:
         run = finished(ScenarioRun(tmp_path / 'run', domain_id()), timeout=500)
         assert load.alive()
     assert run.returncode == 0, run.report()
     assert run.plant_summary()['command_timeouts'] == 0
-    print(f'lockstep with a busy loop per core: {run.wall:.1f} s of wall time')
+    print(f'lockstep with {len(load.processes)} busy loop(s): {run.wall:.1f} s of wall time')
     end = completion_stamp(run)
     assert end == completion_stamp(baseline)
     assert odom_until(odom_sequence(run.bag), end) == odom_until(baseline.odom, end)
@@ -220,8 +225,10 @@ def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node
     unloaded run, bit for bit, no step timed out, and the bag holds every step (docs/faults.md: in
     lockstep a stuck node is safe, only slow). The recorder is waited for once it is
     ``recorder_max_lag`` steps behind: unwaited, the plant would step on for 2 s, some thousands
-    of steps, beyond the recorder's history of 1000."""
-    with ScenarioRun(tmp_path / 'run', domain_id()) as run:
+    of steps, beyond the recorder's history of 1000. The recorder, a process of its own in both
+    layouts, in the composed one; a loop node every node its own process."""
+    layout = 'composed' if node == 'recorder' else 'processes'
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout) as run:
         run.wait_for_sim_time(0.3)
         pid = run.pid_of(node)
         os.kill(pid, signal.SIGSTOP)
@@ -244,7 +251,7 @@ def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node
 
 
 def test_real_time_under_cpu_load_counts_deadline_misses_and_keeps_running(tmp_path):
-    """Real time at 1x (a step every 1 ms of wall time) with a busy loop per core: the plant misses
+    """Real time at 1x (a step every 1 ms of wall time) with busy loops beside: the plant misses
     deadlines (it holds the previous torque, then zero after command_timeout), counts them in its
     shutdown summary, never runs ahead of the wall clock, and keeps stepping until it is stopped."""
     with BusyLoad():
@@ -601,7 +608,7 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
     from wmr_bag import reader as bag_reader
     from wmr_bag import recovery
     run = killed_run(tmp_path, 'recorder', 1.0, params={'recorder': {'chunk_size': 16384}},
-                     args=('--fault-grace', '0'))
+                     args=('--fault-grace', '0'), layout='composed')
     assert sorted(os.listdir(run.bag)) == ['bag_0.mcap']
     with pytest.raises(bag_reader.BagReadError, match='wmr_bag.recovery'):
         list(bag_reader.iter_raw(str(run.bag)))

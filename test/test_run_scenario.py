@@ -194,7 +194,9 @@ def _affinity_of_session(session: int) -> dict[str, set[int]]:
 @pytest.mark.parametrize('layout', ['processes', 'composed'])
 def test_cpu_gives_the_loop_its_own_core_and_the_listeners_the_others(tmp_path, layout):
     """--cpu N: the loop runs on core N alone (every loop node process; composed: the loop thread,
-    set by the loop once its nodes exist), the recorder and the monitor on every other core."""
+    set by the loop once its nodes exist), the recorder and the monitor on every other core. Once
+    every process has been seen so, a Ctrl-C ends the run (130, or 0 had it completed; every node its own process on one
+    core, the whole short run would take some 30 s)."""
     cores = os.sched_getaffinity(0)
     loop_core = max(cores)
     loop = (('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
@@ -208,9 +210,11 @@ def test_cpu_gives_the_loop_its_own_core_and_the_listeners_the_others(tmp_path, 
         while run.returncode is None and time.monotonic() < deadline and seen != expected:
             seen.update(_affinity_of_session(run.pid))
             time.sleep(0.2)
-        run.wait(300)
-    assert run.returncode == 0, run.report()
+        if run.process.poll() is None:
+            os.kill(run.pid, signal.SIGINT)
+        run.wait(120)
     assert seen == expected, seen
+    assert run.returncode in (0, 130), run.report()  # complete before the Ctrl-C, or ended by it
 
 
 def test_help(tmp_path):
