@@ -93,11 +93,18 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     assert 'nav2_peer' in [line for line in first.stderr.splitlines()
                            if 'its runs go through the scalar offline runner' in line][0]
     assert 'left' in first.stderr  # the progress line: runs done and the time left
-    again = run(['--study', str(study_file), '--out', str(tmp_path / 'b'), '--config', str(config),
-                 '--workers', '1'], ROOT)
-    assert again.returncode == 0, again.stderr
-    for name in ('runs.csv', 'summary.json'):
-        assert (tmp_path / 'a' / name).read_bytes() == (tmp_path / 'b' / name).read_bytes(), name
+    # twice at once on local clusters (two terminals): neither meets the other, nor warns
+    env = dict(os.environ, WMR_ROOT=str(ROOT))
+    twice = [subprocess.Popen([str(SCRIPT), '--study', str(study_file), '--out', str(tmp_path / out),
+                               '--config', str(config), '--workers', '1'], env=env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for out in 'bc']
+    for proc in twice:
+        _, stderr = proc.communicate(timeout=600)
+        assert proc.returncode == 0, stderr
+        assert 'Warning' not in stderr and 'already in use' not in stderr, stderr
+    for out in 'bc':
+        for name in ('runs.csv', 'summary.json'):
+            assert (tmp_path / 'a' / name).read_bytes() == (tmp_path / out / name).read_bytes(), name
     for name in ('distributions.png', 'overshoot_drivers.png'):
         assert (tmp_path / 'a' / name).stat().st_size > 1000
 

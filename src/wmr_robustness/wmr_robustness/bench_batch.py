@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     print(f'batch runner on Dask workers (one batch of N = {n} per worker):')
     for workers in range(1, args.workers + 1):
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+                          dashboard_address=':0') as cluster, Client(cluster) as client:
             cfg_f, study_f = client.scatter([cfg, study], broadcast=True)
             client.run(_batch, cfg, study, 2, 2)  # warm-up: each worker imports and loads the kernel
             wall = time.perf_counter()

@@ -439,7 +439,9 @@ class Cluster:
     """The Dask client of a command (``with Cluster(address, workers) as cluster``:
     ``cluster.client``): a client of the scheduler at ``address`` (SchedulerUnreachable if it does
     not answer within 10 s), else of a LocalCluster of ``workers`` single-threaded processes
-    (default: one per core), started with SIGINT ignored (:class:`_SigintIgnored`).
+    (default: one per core), started with SIGINT ignored (:class:`_SigintIgnored`). Its scheduler's
+    HTTP server (distributed starts one even without a dashboard) takes a free port: on its
+    default, 8787, a second study at once would warn that the port is taken.
     ``interrupt()``: the command was interrupted -- distributed's teardown noise muted, a
     LocalCluster's workers ended at once (:func:`_stop_local_workers`); the exit closes what is
     left."""
@@ -460,7 +462,7 @@ class Cluster:
             with _SigintIgnored():
                 self.cluster = LocalCluster(n_workers=self.workers or os.cpu_count() or 1,
                                             threads_per_worker=1, processes=True,
-                                            dashboard_address=None)
+                                            dashboard_address=':0')
             self.client = Client(self.cluster)
         return self
 
