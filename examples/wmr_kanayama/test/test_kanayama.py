@@ -143,3 +143,32 @@ def test_the_scheme_is_named_kanayama_through_the_ament_resource_index(tmp_path)
     rows = [line for line in (out / 'table.md').read_text().splitlines()
             if line.startswith('| polyline |')]
     assert [row.split('|')[2].strip() for row in rows] == ['1', 'kanayama'], rows
+
+
+def test_the_batch_runner_runs_the_kind_compiled_each_run_the_scalar_run_of_its_sample():
+    """The kind's compiled step in a kernel of its own (wmr_robustness.kernels): every run of a
+    batch of perturbed plants (noise, delay and the torque bound included) has the scalar
+    offline runner's true pose at every step, exactly, and its figures; the kernel is a file of
+    the kernel cache that calls this package's step."""
+    import numpy as np
+
+    from wmr_analysis.metrics import compute_metrics
+    from wmr_analysis.offline_runner import simulate
+    from wmr_analysis.perturbation import Perturbation
+    from wmr_analysis.scenario import load_scenario
+    from wmr_robustness.batch import BatchRunner, unsupported
+    from wmr_robustness.study import load_study
+    cfg = load_scenario('polyline', str(SCHEME))
+    assert unsupported(cfg) is None
+    study = load_study(str(ROOT / 'config' / 'studies' / 'robustness.yaml'))
+    perturbations = [Perturbation(), study.sample(3), study.sample(8)]
+    runner = BatchRunner(cfg, perturbations)
+    assert 'wmr_kanayama.kanayama import kanayama_control' in Path(runner.kernel.__file__).read_text()
+    batch = runner.run(record=True)
+    for index, p in enumerate(perturbations):
+        scalar = simulate(cfg, perturbation=p).data
+        assert np.array_equal(batch.poses[index], np.column_stack([scalar.x, scalar.y, scalar.yaw]))
+        want, got = compute_metrics(scalar, cfg.scenario), batch.metrics[index]
+        assert got['completed'] == want['completed'] and got['completed']
+        for key in ('completion_time_s', 'max_corner_overshoot_m', 'max_angular_accel_radps2'):
+            assert got[key] == want[key], key

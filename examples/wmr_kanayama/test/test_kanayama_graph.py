@@ -4,9 +4,9 @@ complete at the same step, their bags' /odom are the offline runner's step by st
 in the ``processes`` layout the kind runs in a controller process of its own (``ros2 run
 wmr_controllers controller``), which found it through its entry point.
 
-Then a robustness study that lists the scheme file: the batch runner has no compiled implementation
-of the kind, so its runs go through the scalar offline runner, with one line that says so, and
-give the scalar runner's figures."""
+Then a robustness study that lists the scheme file: the batch runner runs the kind compiled, in a
+kernel of its own (``wmr_robustness.kernels``), with no line about a scalar path, and its rows are
+the scalar offline runner's figures."""
 import json
 import subprocess
 import sys
@@ -72,7 +72,7 @@ def test_the_scheme_file_runs_in_both_layouts_as_offline_step_by_step(tmp_path):
 
 
 @pytest.mark.timeout(900)
-def test_a_study_of_the_scheme_file_runs_through_the_scalar_path_saying_so(tmp_path):
+def test_a_study_of_the_scheme_file_runs_compiled_with_the_scalar_runner_s_figures(tmp_path):
     from wmr_analysis.metrics import compute_metrics
     from wmr_analysis.offline_runner import simulate
     from wmr_robustness.monte_carlo import FIGURES
@@ -86,8 +86,7 @@ def test_a_study_of_the_scheme_file_runs_through_the_scalar_path_saying_so(tmp_p
                           str(study_file), '--out', str(tmp_path / 'out'), '--workers', '1'],
                          capture_output=True, text=True, timeout=800, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-3000:]
-    said = [line for line in out.stderr.splitlines() if 'scalar offline runner' in line]
-    assert len(said) == 1 and "kind 'kanayama'" in said[0], out.stderr
+    assert 'scalar offline runner' not in out.stderr, out.stderr
     rows = (tmp_path / 'out' / 'runs.csv').read_text().splitlines()
     assert len(rows) == 3
     # each row is the scalar runner's run of its sample
@@ -98,7 +97,7 @@ def test_a_study_of_the_scheme_file_runs_through_the_scalar_path_saying_so(tmp_p
     for row, p in zip(csv.DictReader(rows), study.samples_of(0, 2)):
         expected = compute_metrics(simulate(cfg, perturbation=p).data, cfg.scenario)
         assert row['completed'] == ('true' if expected['completed'] else 'false')
-        for key in ('completion_time_s', 'max_corner_overshoot_m'):
+        for key in ('completion_time_s', 'max_corner_overshoot_m', 'max_angular_accel_radps2'):
             if expected[key] is not None:
                 assert float(row[key]) == expected[key], key
     assert set(FIGURES) <= set(rows[0].split(','))

@@ -27,16 +27,26 @@ disturbance compensation), a new twist every control period.
 
 Lyapunov function (Kanayama's, plus the inner loop's error): V = (e_x^2 + e_y^2) / 2 +
 (1 - cos(e_theta)) / k_y + (T_v e_v)^2 / 2 + (T_omega e_omega)^2 / 2.
+
+The law, the inner loop and V are one compiled step, :func:`kanayama_control` (the interface's
+``compiled``: ``wmr_controllers.interface``): the controller node, the offline runner and the batch
+runner's kernel run it.
 """
 from __future__ import annotations
 
 import math
 from typing import Any, Mapping
 
-from wmr_common.conventions import Measurement, Reference, wrap_angle
+import numpy as np
+
+from wmr_common.conventions import Measurement, Reference
+from wmr_common.numeric import jit, wrap
 from wmr_common.params import DOUBLE, Param
 from wmr_common.shared import RobotParams
+from wmr_controllers import core
 from wmr_controllers.controllers import VELOCITY_LOOP_SCHEMA, VelocityLoop
+from wmr_controllers.core import (CP_D, CP_SIZE, M_COS, M_OMEGA, M_SIN, M_V, M_X, M_Y, M_YAW, R_VX,
+                                  R_VY, R_X, R_Y, R_YAW, R_YAW_RATE, body_torques)
 from wmr_controllers.interface import Controller
 
 KANAYAMA_SCHEMA = (
@@ -49,17 +59,59 @@ KANAYAMA_SCHEMA = (
 )
 
 
+# the kind's own columns of its row, after core.controller_params' (those of its inner loop)
+KP_KX, KP_KY, KP_KTHETA, KP_TV, KP_TW = range(CP_SIZE, CP_SIZE + 5)
+KP_SIZE = CP_SIZE + 5
+
+
+@jit
+def errors(cp, m, ref):
+    """(e_x, e_y, e_theta): the reference posture of P_o in the robot frame."""
+    d = cp[CP_D]
+    dx = ref[R_X] - d * math.cos(ref[R_YAW]) - m[M_X]
+    dy = ref[R_Y] - d * math.sin(ref[R_YAW]) - m[M_Y]
+    cos, sin = m[M_COS], m[M_SIN]
+    return cos * dx + sin * dy, -sin * dx + cos * dy, wrap(ref[R_YAW] - m[M_YAW])
+
+
+@jit
+def twist(cp, e_x, e_y, e_theta, ref):
+    """(v, omega) of Kanayama's law for the errors (e_x, e_y, e_theta)."""
+    v_r = ref[R_VX] * math.cos(ref[R_YAW]) + ref[R_VY] * math.sin(ref[R_YAW])
+    return (v_r * math.cos(e_theta) + cp[KP_KX] * e_x,
+            ref[R_YAW_RATE] + v_r * (cp[KP_KY] * e_y + cp[KP_KTHETA] * math.sin(e_theta)))
+
+
+@jit
+def kanayama_control(cp, o, m, ref, active):
+    """V, and when ``active`` the torques of the inner loop towards Kanayama's twist (else zeros)."""
+    e_x, e_y, e_theta = errors(cp, m, ref)
+    v_c, omega_c = twist(cp, e_x, e_y, e_theta, ref)
+    t_v, t_w = cp[KP_TV], cp[KP_TW]
+    loop = 0.5 * (t_v * (v_c - m[M_V])) ** 2 + 0.5 * (t_w * (omega_c - m[M_OMEGA])) ** 2
+    v = 0.5 * (e_x * e_x + e_y * e_y) + (1.0 - math.cos(e_theta)) / cp[KP_KY] + loop
+    if not active:
+        return v, 0.0, 0.0
+    tau_r, tau_l = body_torques(cp, o, m[M_V], m[M_OMEGA], (v_c - m[M_V]) / t_v,
+                                (omega_c - m[M_OMEGA]) / t_w)
+    return v, tau_r, tau_l
+
+
 class KanayamaController(Controller):
     """Kanayama's law (module docstring) on the inner (v, omega) loop."""
 
     kind = 'kanayama'
     SCHEMA = KANAYAMA_SCHEMA
+    compiled = staticmethod(kanayama_control)
 
     def __init__(self, robot: RobotParams, loop: VelocityLoop, k_x: float, k_y: float,
                  k_theta: float):
         self.d = robot.d
         self.loop = loop
         self.k_x, self.k_y, self.k_theta = float(k_x), float(k_y), float(k_theta)
+        # the compiled step's row: the inner loop's, then the gains and the loop's time constants
+        self.params = np.concatenate([loop.params, [self.k_x, self.k_y, self.k_theta,
+                                                    *loop.time_constant]])
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'KanayamaController':
@@ -75,26 +127,21 @@ class KanayamaController(Controller):
 
     def errors(self, m: Measurement, ref: Reference) -> tuple[float, float, float]:
         """(e_x, e_y, e_theta): the reference posture of P_o in the robot frame."""
-        cos_r, sin_r = math.cos(ref.yaw), math.sin(ref.yaw)
-        dx = ref.x - self.d * cos_r - m.x
-        dy = ref.y - self.d * sin_r - m.y
-        cos, sin = math.cos(m.yaw), math.sin(m.yaw)
-        return cos * dx + sin * dy, -sin * dx + cos * dy, wrap_angle(ref.yaw - m.yaw)
+        return errors(self.params, core.measurement(m), core.reference(ref))
 
     def twist(self, m: Measurement, ref: Reference) -> tuple[float, float]:
         """(v, omega) of Kanayama's law."""
-        e_x, e_y, e_theta = self.errors(m, ref)
-        v_r = ref.vx * math.cos(ref.yaw) + ref.vy * math.sin(ref.yaw)
-        return (v_r * math.cos(e_theta) + self.k_x * e_x,
-                ref.yaw_rate + v_r * (self.k_y * e_y + self.k_theta * math.sin(e_theta)))
+        r = core.reference(ref)
+        return twist(self.params, *errors(self.params, core.measurement(m), r), r)
 
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
         self.loop.observe(stamp, omega_r, omega_l, applied)
 
     def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
-        return self.loop.torques(m, *self.twist(m, ref))
+        _, tau_r, tau_l = kanayama_control(self.params, self.loop.observer.state,
+                                           core.measurement(m), core.reference(ref), True)
+        return tau_r, tau_l
 
     def lyapunov(self, m: Measurement, ref: Reference) -> float:
-        e_x, e_y, e_theta = self.errors(m, ref)
-        return (0.5 * (e_x * e_x + e_y * e_y) + (1.0 - math.cos(e_theta)) / self.k_y
-                + self.loop.lyapunov(m, *self.twist(m, ref)))
+        return kanayama_control(self.params, self.loop.observer.state, core.measurement(m),
+                                core.reference(ref), False)[0]

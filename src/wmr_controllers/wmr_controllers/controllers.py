@@ -149,12 +149,11 @@ TRACKING_SCHEMA: tuple[Param, ...] = (
 
 class TrackingController(Controller):
     """Common pipeline of the input-output linearising controllers; subclasses name their compiled
-    rules in ``core``: ``_errors(params, m, ref)`` and ``_control(params, observer, m, ref,
-    active)`` (V, and the torques when active)."""
+    rules in ``core``: ``_errors(params, m, ref)`` and the compiled step ``compiled(params,
+    observer, m, ref, active)`` (V, and the torques when active; ``interface``)."""
 
     SCHEMA = TRACKING_SCHEMA
     _errors: Any
-    _control: Any
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
                  period: float, compensation: bool = True, observer_gain: float = 1.0):
@@ -199,13 +198,13 @@ class TrackingController(Controller):
 
     def torques(self, m: Measurement, ref: Reference) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] for this step: eqs. (8) and (6) under the limits."""
-        _, tau_r, tau_l = self._control(self.params, self.observer.state, core.measurement(m),
+        _, tau_r, tau_l = self.compiled(self.params, self.observer.state, core.measurement(m),
                                         core.reference(ref), True)
         return tau_r, tau_l
 
     def lyapunov(self, m: Measurement, ref: Reference) -> float:
         """V_i = e_i^T P_i e_i + V~_i."""
-        return self._control(self.params, self.observer.state, core.measurement(m),
+        return self.compiled(self.params, self.observer.state, core.measurement(m),
                              core.reference(ref), False)[0]
 
 
@@ -214,7 +213,7 @@ class PositionController(TrackingController):
 
     kind = 'position'
     _errors = staticmethod(core.position_errors)
-    _control = staticmethod(core.position_control)
+    compiled = staticmethod(core.position_control)
 
 
 class HeadingController(TrackingController):
@@ -222,4 +221,4 @@ class HeadingController(TrackingController):
 
     kind = 'heading'
     _errors = staticmethod(core.heading_errors)
-    _control = staticmethod(core.heading_control)
+    compiled = staticmethod(core.heading_control)

@@ -10,7 +10,23 @@ controller package"). Its optional needs are class or instance attributes with t
 * ``needs_path``: a path follower; ``set_path(points)`` gets the poses (x, y) of
   ``/reference_path`` before the first step (the node subscribes to the latched topic, the
   supervisor reads it for its copy, the offline runner gives
-  ``trajectories.reference_path_points``).
+  ``trajectories.reference_path_points``);
+* ``compiled``: the kind's step as one compiled function, which the batch runner
+  (``wmr_robustness.batch``) runs inside its kernel; a kind without it runs in a study through the
+  scalar offline runner, with one line that says so.
+
+A compiled step is a module-level function compiled with ``wmr_common.numeric.jit``,
+
+    compiled(params, observer, m, ref, active) -> (V, tau_r, tau_l)
+
+of the instance's ``params`` (a float64 row: ``wmr_controllers.core.controller_params``' columns
+first, which the shared disturbance observer and ``core.body_torques`` read, then the kind's own),
+``observer`` the state of that observer (``core.O_*``; the caller feeds it with ``core.observe``),
+``m`` and ``ref`` the tuples of ``core.measurement`` and ``core.reference``: the Lyapunov function,
+and when ``active`` the torques (else zeros). The kind's ``torques`` and ``lyapunov`` call it, so
+the nodes, the offline runner and the batch runner run the same machine code. It keeps no state of
+its own besides the observer's (a path follower, or a kind with a state of its own, has no compiled
+step).
 """
 from __future__ import annotations
 
@@ -34,6 +50,8 @@ class Controller(ABC):
     (``wmr_common.shared.SHARED``)."""
     needs_wheel_states: bool = False
     needs_path: bool = False
+    compiled: ClassVar[Any] = None
+    """The compiled step (module docstring), or None."""
 
     @classmethod
     @abstractmethod

@@ -1,6 +1,6 @@
 """The batch runner against the scalar offline runner, run by run: the same true pose at every step
 (exactly), the same transitions at the same steps, the same figures; and the per-kind table
-refusing what it has no compiled implementation of.
+refusing a kind without a compiled step.
 
 A short polyline (one corner, about 2.5 s simulated) and a quarter of a small circle keep the scalar
 runs fast; the samples come from the repository's study (every perturbation, measurement noise and
@@ -19,7 +19,7 @@ from wmr_analysis.perturbation import Perturbation
 from wmr_analysis.scenario import load_scenario
 from wmr_controllers.controllers import PositionController
 from wmr_robustness import batch as batch_module
-from wmr_robustness.batch import VECTOR_KINDS, BatchRunner, unsupported
+from wmr_robustness.batch import BatchRunner, unsupported
 from wmr_robustness.study import load_study
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -152,26 +152,38 @@ def test_a_failed_run_stops_when_the_settle_time_has_passed(config):
     assert m['simulated_time_s'] == pytest.approx(failed_at, abs=1.5 * cfg.period)
 
 
-def test_kinds_without_a_compiled_implementation_are_refused_in_one_line(config):
-    class Custom(PositionController):
-        kind = 'custom_position'
-
+def test_kinds_without_a_compiled_step_are_refused_in_one_line(config):
+    """A kind runs in the batch by its compiled step (wmr_controllers.interface), whatever its
+    name; one without a step, or one that computes its torques otherwise below the class naming
+    the step, is refused with one line naming the controller and the kind."""
     cfg = load_scenario('polyline', '1', str(config))
     assert unsupported(cfg) is None
     core = cfg.controllers['position_controller']
-    cfg.controllers['position_controller'] = Custom(core.robot, core.limits, core.kp, core.kd,
-                                                    core.period)
-    reason = unsupported(cfg)
-    assert "kind 'custom_position'" in reason and '\n' not in reason
-    assert all(k in reason for k in VECTOR_KINDS)
+
+    def replace(cls):
+        cfg.controllers['position_controller'] = cls(core.robot, core.limits, core.kp, core.kd,
+                                                     core.period)
+        return unsupported(cfg)
+
+    class Renamed(PositionController):  # another name, the same step
+        kind = 'renamed_position'
+
+    assert replace(Renamed) is None
+
+    class Uncompiled(PositionController):
+        kind = 'custom_position'
+        compiled = None
+
+    reason = replace(Uncompiled)
+    assert "controller 'position_controller' is of kind 'custom_position'" in reason
+    assert 'no compiled step' in reason and '\n' not in reason
     with pytest.raises(ValueError, match='custom_position'):
         BatchRunner(cfg, [Perturbation()])
 
-    class Impostor(PositionController):  # a kind name of the table on another class
-        kind = 'position'
+    class Overriding(PositionController):  # its torques are not the step's
+        kind = 'overriding_position'
 
-    cfg.controllers['position_controller'] = Impostor(core.robot, core.limits, core.kp, core.kd,
-                                                      core.period)
-    assert 'position' in unsupported(cfg)
-    figure_eight = load_scenario('figure_eight', '1', str(config))
-    assert 'FigureEight' in unsupported(figure_eight)
+        def torques(self, m, ref):
+            return 0.0, 0.0
+
+    assert 'overrides torques' in replace(Overriding)

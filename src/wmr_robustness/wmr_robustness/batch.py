@@ -18,9 +18,10 @@ the run's own generator, as the scalar runner does), collects the transitions an
 poses, and drops the runs that have ended. The state of the runs is a set of arrays, one row per
 run (``kernel``'s column constants).
 
-What the kernel runs is a table per kind: a controller kind is supported when
-:data:`VECTOR_KINDS` maps it to a kernel code, a trajectory when :data:`VECTOR_TRAJECTORIES` packs
-its class; the automaton itself (modes, edges, guards over the signals of
+What the kernel runs is a table per kind: a controller kind is supported when it has a compiled
+step (``wmr_controllers.interface``: ``compiled``; the kinds of ``wmr_controllers`` and of other
+packages alike, the latter in a kernel of their own, ``wmr_robustness.kernels``), a trajectory
+when :data:`VECTOR_TRAJECTORIES` packs its class; the automaton itself (modes, edges, guards over the signals of
 ``wmr_supervisor.signals``, resets of ``wmr_common.protocol``) is data, packed into arrays.
 :func:`unsupported` says why a scenario cannot run here (a scheme whose controller kind has no
 compiled implementation, for example).
@@ -44,25 +45,50 @@ import numpy as np
 from wmr_analysis.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
 from wmr_analysis.scenario import ScenarioConfig
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate, resets_hold
-from wmr_controllers.controllers import HeadingController, PositionController, TrackingController
 from wmr_controllers.core import CP_SIZE, O_SIZE
+from wmr_controllers.interface import Controller
 from wmr_dynamics_sim.model import Model
 from wmr_supervisor.signals import CornerSignals
 from wmr_trajectory.geometry import _drop_straight_vertices, project_to_polyline
 from wmr_trajectory.trajectories import Circle, Polyline
 
 from . import kernel as K
+from .kernels import BUILT_IN, kernel_for, step_name
 
-__all__ = ['VECTOR_KINDS', 'VECTOR_TRAJECTORIES', 'unsupported', 'BatchRunner', 'BatchResult']
+__all__ = ['VECTOR_TRAJECTORIES', 'compiled_step', 'unsupported', 'BatchRunner', 'BatchResult']
 
 GROUP = 256            # runs advanced by one kernel call (bounds the noise block's memory)
 TX_CAPACITY = 4096     # transitions one kernel call can record before it returns
 
-# controller kind -> (the scalar class it mirrors, its kernel code)
-VECTOR_KINDS = {
-    'position': (PositionController, K.POSITION),
-    'heading': (HeadingController, K.HEADING),
-}
+
+
+def _owner(cls: type, attribute: str) -> type:
+    return next(c for c in cls.__mro__ if attribute in vars(c))
+
+
+def compiled_step(core: Controller) -> tuple[str, str] | str:
+    """(module, name) of the compiled step of controller ``core``, or why it has none (one line):
+    no ``compiled``, a path follower, a step that is not a module-level compiled function, a row
+    that is not one of floats with the core's columns first, or a class below the one that names
+    the step that computes its torques, Lyapunov function or observer otherwise."""
+    cls = type(core)
+    step = getattr(cls, 'compiled', None)
+    if step is None:
+        return 'has no compiled step'
+    if core.needs_path:
+        return 'follows a path (the kernel has none)'
+    name = step_name(step)
+    if name is None:
+        return 'names a compiled step that is not a module-level wmr_common.numeric.jit function'
+    params = getattr(core, 'params', None)
+    if not (isinstance(params, np.ndarray) and params.ndim == 1 and params.size >= CP_SIZE
+            and params.dtype == np.float64):
+        return f'has no float64 row params of at least {CP_SIZE} columns'
+    owner = _owner(cls, 'compiled')
+    for attribute in ('torques', 'lyapunov', 'observe'):
+        if _owner(cls, attribute) is not owner and issubclass(_owner(cls, attribute), owner):
+            return f'overrides {attribute} below the class that names its compiled step'
+    return name
 
 
 # --- trajectories: one packer per class ----------------------------------------------------------
@@ -91,11 +117,10 @@ def unsupported(cfg: ScenarioConfig) -> str | None:
     """Why the batch runner cannot run scenario ``cfg`` (one line), or None when it can."""
     for name in cfg.automaton.controllers:
         core = cfg.controllers[name]
-        kind = core.kind
-        entry = VECTOR_KINDS.get(kind)
-        if entry is None or type(core) is not entry[0]:
-            return (f"scheme {cfg.scheme}: controller '{name}' is of kind '{kind}', which has no "
-                    f"compiled implementation (compiled kinds: {', '.join(VECTOR_KINDS)})")
+        step = compiled_step(core)
+        if isinstance(step, str):
+            return (f"scheme {cfg.scheme}: controller '{name}' is of kind '{core.kind}', which "
+                    f'{step}')
     if type(cfg.trajectory) not in VECTOR_TRAJECTORIES:
         return (f"trajectory {cfg.trajectory_name}: {type(cfg.trajectory).__name__} has no "
                 f"compiled sampler (compiled: "
@@ -141,10 +166,17 @@ class BatchRunner:
         self.mode_names = list(automaton.modes)
         ctrl_names = list(automaton.controllers)
         cores = [cfg.controllers[name] for name in ctrl_names]
-        self.ctrl_kind = np.array([VECTOR_KINDS[core.kind][1] for core in cores], dtype=np.int64)
-        # unsupported() checked that each is a kind of VECTOR_KINDS: a TrackingController
-        self.ctrl_p = np.array([cast(TrackingController, core).params
-                                for core in cores]).reshape(-1, CP_SIZE)
+        # unsupported() checked that each has a compiled step and a row
+        steps = [cast(tuple, compiled_step(core)) for core in cores]
+        plugins = sorted({step for step in steps if step not in BUILT_IN})
+        self.kernel = kernel_for(plugins)
+        self.ctrl_kind = np.array([BUILT_IN[step] if step in BUILT_IN
+                                   else len(BUILT_IN) + plugins.index(step) for step in steps],
+                                  dtype=np.int64)
+        rows = [cast(np.ndarray, getattr(core, 'params')) for core in cores]
+        self.ctrl_p = np.zeros((len(rows), max([CP_SIZE] + [row.size for row in rows])))
+        for c, row in enumerate(rows):
+            self.ctrl_p[c, :row.size] = row
         self.mode_ctrl = np.array([ctrl_names.index(automaton.modes[m].controller)
                                    for m in self.mode_names], dtype=np.int64)
         self._pack_automaton(automaton)
@@ -262,7 +294,7 @@ class BatchRunner:
                 first = r.ist[runs, K.I_K]
                 n_tx = TX_CAPACITY
                 while n_tx == TX_CAPACITY:  # until no run stopped for a full transition buffer
-                    n_tx = K.advance(
+                    n_tx = self.kernel.advance(
                         runs, k0, k0 + NOISE_BLOCK, limit, r.fs, r.ist, r.obs, r.has_prev,
                         r.prev_end, r.overshoot, r.hist, r.plant, noise, self.ctrl_kind,
                         self.ctrl_p, self.mode_ctrl, self.edge_first, self.edge_target,
