@@ -501,3 +501,52 @@ def test_a_kind_is_registered_once_under_a_valid_name():
     with pytest.raises(ValueError, match='not a valid name'):
         register(Unnamed)
     assert controller_class('position') is PositionController
+
+
+# --- the second-order disturbance observer (disturbance_bandwidth) ----------------------------------
+def observer_row(robot, bandwidth, period=1e-3, gain=1.0):
+    from wmr_controllers import core
+    return core.controller_params(robot, Limits(), period, gain=gain, bandwidth=bandwidth)
+
+
+def test_second_order_observer_error_has_both_poles_at_exp_minus_bandwidth_t():
+    """A constant unmodelled acceleration a along the heading (no torque, no turning: the
+    nominal acceleration is zero): the estimate's error delta_k = a - d_k obeys
+    delta_k+2 - 2 p delta_k+1 + p^2 delta_k = 0 with p = exp(-bandwidth T) (the design's double
+    pole, docs/derivation.md), and the estimate reaches a."""
+    from wmr_controllers import core
+    robot, period, bandwidth, a = RobotParams(), 1e-3, 200.0, 0.7
+    cp = observer_row(robot, bandwidth, period)
+    o = np.zeros(core.O_SIZE)
+    errors = []
+    for k in range(400):
+        rate = (0.2 + a * k * period) / robot.r  # v = r omega_wheel, both wheels alike
+        core.observe(cp, o, k * period, rate, rate, 0.0, 0.0)
+        errors.append(a - o[core.O_EV])
+    p = math.exp(-bandwidth * period)
+    for k in range(2, 60):
+        assert errors[k + 2] - 2 * p * errors[k + 1] + p * p * errors[k] == pytest.approx(0.0, abs=1e-9)
+    assert abs(errors[-1]) < 1e-9 * a and o[core.O_EW] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_second_order_observer_takes_the_noise_of_the_rates_down_thirtyfold():
+    """White noise on the measured yaw rate alone (no disturbance): the one-period residual
+    (gain 1) differences it over T, std sqrt(2) sigma / T; the second-order observer at
+    200 rad/s about 1/32 of that (the square root of the sum of its squared impulse response
+    from the rate to the estimate)."""
+    from wmr_controllers import core
+    robot, period = RobotParams(), 1e-3
+    sigma_w = 1e-3  # rad/s on omega: each wheel rate's noise n gives c (n_r - n_l)
+    noise = np.random.default_rng(5).normal(0.0, sigma_w / (robot.r / (2 * robot.b)) / math.sqrt(2),
+                                            (20000, 2))
+    estimates = {}
+    for bandwidth in (0.0, 200.0):
+        cp = observer_row(robot, bandwidth, period)
+        o = np.zeros(core.O_SIZE)
+        out = []
+        for k, (nr, nl) in enumerate(noise):
+            core.observe(cp, o, k * period, nr, nl, 0.0, 0.0)
+            out.append(o[core.O_EW])
+        estimates[bandwidth] = np.std(out[500:])
+    assert estimates[0.0] == pytest.approx(math.sqrt(2) * sigma_w / period, rel=0.03)
+    assert 25.0 < estimates[0.0] / estimates[200.0] < 40.0

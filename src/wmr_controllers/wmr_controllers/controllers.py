@@ -92,11 +92,12 @@ class VelocityLoop:
 
     def __init__(self, robot: RobotParams, limits: Limits, period: float,
                  time_constant: Sequence[float] = (0.05, 0.05), compensation: bool = True,
-                 observer_gain: float = 1.0):
+                 observer_gain: float = 1.0, observer_bandwidth: float = 0.0):
         self.time_constant = (float(time_constant[0]), float(time_constant[1]))
         self.compensation = compensation
         self.params = core.controller_params(robot, limits, period, gain=observer_gain,
-                                             compensation=compensation)
+                                             compensation=compensation,
+                                             bandwidth=observer_bandwidth)
         self.observer = DisturbanceObserver(self.params)
         self._body_torques = BodyTorques(self.observer)
 
@@ -105,7 +106,8 @@ class VelocityLoop:
         """The loop from the validated values of :data:`VELOCITY_LOOP_SCHEMA` and the shared ones."""
         return cls(RobotParams.from_values(values), Limits.from_values(values),
                    values['control_period'], values['inner_loop.time_constant'],
-                   values['disturbance_compensation'], values['disturbance_gain'])
+                   values['disturbance_compensation'], values['disturbance_gain'],
+                   values['disturbance_bandwidth'])
 
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
         self.observer.update(stamp, omega_r, omega_l, applied)
@@ -125,6 +127,11 @@ class VelocityLoop:
                 f'{"on" if self.compensation else "off"}')
 
 
+DISTURBANCE_BANDWIDTH = Param(
+    'disturbance_bandwidth', DOUBLE, 0.0, 'bandwidth of a second-order disturbance observer of the '
+    'measured (v, omega), both poles of its error at exp(-bandwidth T) (0: the one-period residual '
+    'weighted by disturbance_gain; docs/derivation.md)', 'rad/s', low=0.0)
+
 VELOCITY_LOOP_SCHEMA = (
     Param('inner_loop.time_constant', DOUBLE_ARRAY, [0.05, 0.05], 'time constants T_v, T_omega '
           'of the first-order inner loop on (v, omega)', 's', low=0.0, low_open=True, length=2),
@@ -132,6 +139,7 @@ VELOCITY_LOOP_SCHEMA = (
           'last period (as the paper\'s controllers here)'),
     Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
           'estimate', '', low=0.0, low_open=True, high=1.0),
+    DISTURBANCE_BANDWIDTH,
 )
 
 
@@ -144,6 +152,7 @@ TRACKING_SCHEMA: tuple[Param, ...] = (
           'last period (false: the paper\'s controller as printed)'),
     Param('disturbance_gain', DOUBLE, 1.0, 'weight of the newest residual in the disturbance '
           'estimate (1: the last period\'s residual)', '', low=0.0, low_open=True, high=1.0),
+    DISTURBANCE_BANDWIDTH,
 )
 
 
@@ -156,7 +165,8 @@ class TrackingController(Controller):
     _errors: Any
 
     def __init__(self, robot: RobotParams, limits: Limits, kp: Sequence[float], kd: Sequence[float],
-                 period: float, compensation: bool = True, observer_gain: float = 1.0):
+                 period: float, compensation: bool = True, observer_gain: float = 1.0,
+                 observer_bandwidth: float = 0.0):
         self.robot = robot
         self.limits = limits
         self.kp = (float(kp[0]), float(kp[1]))
@@ -166,7 +176,7 @@ class TrackingController(Controller):
         self.compensation = compensation
         # the row of the compiled rules (core.CP_*), which the batch kernel reads as it is
         self.params = core.controller_params(robot, limits, period, self.kp, self.kd, self.p,
-                                             observer_gain, compensation)
+                                             observer_gain, compensation, observer_bandwidth)
         self.observer = DisturbanceObserver(self.params)
 
     @classmethod
@@ -175,7 +185,7 @@ class TrackingController(Controller):
         control period (``wmr_common.shared.SHARED``)."""
         return cls(RobotParams.from_values(values), Limits.from_values(values), values['kp'],
                    values['kd'], values['control_period'], values['disturbance_compensation'],
-                   values['disturbance_gain'])
+                   values['disturbance_gain'], values['disturbance_bandwidth'])
 
     @property
     def needs_wheel_states(self) -> bool:  # type: ignore[override]  # the interface's default is a class attribute

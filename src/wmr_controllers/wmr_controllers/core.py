@@ -20,15 +20,16 @@ from wmr_common.numeric import clip, coriolis, jit, wrap
 from wmr_common.shared import Limits, RobotParams
 
 # a controller's parameters: robot, gains, period, J, J^-1, M, J M^-1 (row-major 2x2), P (row-major
-# 4x4), observer gain, compensation, limits
+# 4x4), observer gain, compensation, limits, the second-order observer's two gains (0: none)
 (CP_R, CP_B, CP_C, CP_D, CP_MD, CP_KP0, CP_KP1, CP_KD0, CP_KD1, CP_PERIOD) = range(10)
 CP_J, CP_JI, CP_M, CP_JM, CP_P = 10, 14, 18, 22, 26
-CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX = 42, 43, 44, 45, 46
-CP_SIZE = 47
+CP_GAIN, CP_COMP, CP_AMAX, CP_LAT, CP_VMAX, CP_L1, CP_L2 = 42, 43, 44, 45, 46, 47, 48
+CP_SIZE = 49
 
-# an observer's state: whether it has seen a step, that step's stamp and wheel rates, the estimate
-O_SEEN, O_STAMP, O_WR, O_WL, O_EV, O_EW = range(6)
-O_SIZE = 6
+# an observer's state: whether it has seen a step, that step's stamp and wheel rates, the estimate,
+# and the second-order observer's estimate of (v, omega)
+O_SEEN, O_STAMP, O_WR, O_WL, O_EV, O_EW, O_XV, O_XW = range(8)
+O_SIZE = 8
 
 # a measurement (M_) and a reference (R_), as tuples
 M_X, M_Y, M_YAW, M_V, M_OMEGA, M_COS, M_SIN = range(7)
@@ -37,10 +38,11 @@ R_X, R_Y, R_YAW, R_VX, R_VY, R_YAW_RATE, R_AX, R_AY, R_YAW_ACCEL = range(9)
 
 def controller_params(robot: RobotParams, limits: Limits, period: float,
                       kp=(0.0, 0.0), kd=(0.0, 0.0), p=None, gain: float = 1.0,
-                      compensation: bool = True) -> np.ndarray:
+                      compensation: bool = True, bandwidth: float = 0.0) -> np.ndarray:
     """The row (``CP_*``) of a controller on the nominal ``robot`` under ``limits``: gains ``kp``,
     ``kd`` and the Lyapunov matrix ``p`` (4x4; None: zeros) of an input-output linearising
-    controller, the observer's ``gain``, and whether the estimate is compensated."""
+    controller, the observer's ``gain``, whether the estimate is compensated, and the
+    ``bandwidth`` [rad/s] of the second-order observer (0: the one-period one, :func:`observe`)."""
     jac = body_jacobian(robot)
     mass = mass_matrix(robot)
     row = np.zeros(CP_SIZE)
@@ -48,8 +50,12 @@ def controller_params(robot: RobotParams, limits: Limits, period: float,
     for at, matrix in ((CP_J, jac), (CP_JI, np.linalg.inv(jac)), (CP_M, mass),
                        (CP_JM, jac @ np.linalg.inv(mass)), (CP_P, np.zeros((4, 4)) if p is None else p)):
         row[at:at + matrix.size] = np.asarray(matrix, dtype=float).ravel()
+    l1 = l2 = 0.0
+    if bandwidth > 0.0:  # both poles of the estimation error at z = exp(-bandwidth T)
+        pole = math.exp(-bandwidth * period)
+        l1, l2 = 1.0 - pole * pole, (1.0 - pole) ** 2
     row[CP_GAIN:] = (gain, 1.0 if compensation else 0.0, limits.max_angular_accel,
-                     limits.max_lateral_accel, limits.max_speed)
+                     limits.max_lateral_accel, limits.max_speed, l1, l2)
     return row
 
 
@@ -85,21 +91,39 @@ def solve2(a00, a01, a10, a11, b0, b1):
 
 @jit
 def observe(cp, o, stamp, omega_r, omega_l, applied_r, applied_l):
-    """The disturbance observer's step (``controllers.DisturbanceObserver``): after a first step, on
-    each later one the residual of the last period, (v, omega)' measured minus
-    J M^-1 (tau - C(Theta'_prev)), moves the estimate (o[O_EV], o[O_EW]) by the gain towards it."""
+    """The disturbance observer's step (``controllers.DisturbanceObserver``). The nominal
+    acceleration of the last period is J M^-1 (tau - C(Theta'_prev)); after a first step, on each
+    later one:
+
+    * one-period (``CP_L1`` 0): the residual, (v, omega)' measured (the difference of the rates)
+      minus the nominal, moves the estimate (o[O_EV], o[O_EW]) by the gain towards it;
+    * second-order (``CP_L1`` > 0): the prediction of (v, omega) over the period (the estimate of
+      the last one plus T times the nominal acceleration and the estimated disturbance) is
+      corrected by l1 times its error against the measured (v, omega), the estimate by
+      l2 / T times it. The estimation error then has both poles at exp(-bandwidth T)
+      (docs/derivation.md): the measurement noise enters as noise on (v, omega), not on its
+      difference over one period."""
+    r, c = cp[CP_R], cp[CP_C]
+    v1, w1 = 0.5 * r * (omega_r + omega_l), c * (omega_r - omega_l)
     if o[O_SEEN] != 0.0 and stamp > o[O_STAMP]:
         dt = stamp - o[O_STAMP]
-        r, c = cp[CP_R], cp[CP_C]
-        v0, w0 = 0.5 * r * (o[O_WR] + o[O_WL]), c * (o[O_WR] - o[O_WL])
-        v1, w1 = 0.5 * r * (omega_r + omega_l), c * (omega_r - omega_l)
         cr, cl = coriolis(r, c, cp[CP_MD], o[O_WR], o[O_WL])
         n0, n1 = matvec(cp, CP_JM, applied_r - cr, applied_l - cl)
-        rv = (v1 - v0) / dt - n0
-        rw = (w1 - w0) / dt - n1
-        gain = cp[CP_GAIN]
-        o[O_EV] = o[O_EV] + gain * (rv - o[O_EV])
-        o[O_EW] = o[O_EW] + gain * (rw - o[O_EW])
+        if cp[CP_L1] > 0.0:
+            pv, pw = o[O_XV] + dt * (n0 + o[O_EV]), o[O_XW] + dt * (n1 + o[O_EW])
+            ev, ew = v1 - pv, w1 - pw
+            o[O_XV], o[O_XW] = pv + cp[CP_L1] * ev, pw + cp[CP_L1] * ew
+            o[O_EV] = o[O_EV] + cp[CP_L2] * ev / dt
+            o[O_EW] = o[O_EW] + cp[CP_L2] * ew / dt
+        else:
+            v0, w0 = 0.5 * r * (o[O_WR] + o[O_WL]), c * (o[O_WR] - o[O_WL])
+            rv = (v1 - v0) / dt - n0
+            rw = (w1 - w0) / dt - n1
+            gain = cp[CP_GAIN]
+            o[O_EV] = o[O_EV] + gain * (rv - o[O_EV])
+            o[O_EW] = o[O_EW] + gain * (rw - o[O_EW])
+    else:
+        o[O_XV], o[O_XW] = v1, w1
     o[O_SEEN], o[O_STAMP], o[O_WR], o[O_WL] = 1.0, stamp, omega_r, omega_l
 
 

@@ -364,7 +364,8 @@ class Nav2PeerController(Controller):
                  plan_update_frequency: float = 1.0, xy_goal_tolerance: float = 0.25,
                  yaw_goal_tolerance: float = 0.25, max_robot_pose_search_dist: float = 1.5,
                  local_plan_extent: float = 1.5, time_constant: Sequence[float] = (0.05, 0.05),
-                 compensation: bool = True, observer_gain: float = 1.0):
+                 compensation: bool = True, observer_gain: float = 1.0,
+                 observer_bandwidth: float = 0.0):
         self.robot, self.limits, self.period = robot, limits, period
         self.shim_params, self.rpp = shim, rpp
         self.shim = RotationShim(shim)
@@ -376,7 +377,8 @@ class Nav2PeerController(Controller):
         self.dt = self.tick_ns * 1e-9
         self.xy_goal_tolerance, self.yaw_goal_tolerance = xy_goal_tolerance, yaw_goal_tolerance
         self.search, self.extent = max_robot_pose_search_dist, local_plan_extent
-        self.loop = VelocityLoop(robot, limits, period, time_constant, compensation, observer_gain)
+        self.loop = VelocityLoop(robot, limits, period, time_constant, compensation, observer_gain,
+                                 observer_bandwidth)
         self.time_constant, self.compensation = self.loop.time_constant, compensation
         self.observer = self.loop.observer
         self.route: Route | None = None
@@ -421,7 +423,8 @@ class Nav2PeerController(Controller):
                    local_plan_extent=values['rpp.local_plan_extent'],
                    time_constant=values['inner_loop.time_constant'],
                    compensation=values['disturbance_compensation'],
-                   observer_gain=values['disturbance_gain'])
+                   observer_gain=values['disturbance_gain'],
+                   observer_bandwidth=values['disturbance_bandwidth'])
 
     # --- the interface of a controller kind (wmr_controllers.interface.Controller) -----------
     @property

@@ -349,3 +349,34 @@ def test_resume_refuses_a_folder_without_a_study_and_a_changed_study(tmp_path, u
     assert 'the study differs' in result.stderr and 'seed' in result.stderr
     result = run(['--resume', str(uninterrupted), '--samples', '3'], ROOT)
     assert result.returncode == 2 and 'not with --samples' in result.stderr
+
+
+def test_a_params_file_is_read_by_every_run_and_recorded_with_its_digest(tmp_path):
+    """--params-file (here the second-order observer variant): every row is the batch runner's run
+    of its sample with the file read after the config files, not the one without it, and
+    summary.json records the file with the SHA-256 of its text (what --resume checks)."""
+    import hashlib
+
+    from wmr_analysis.scenario import load_scenario
+    from wmr_robustness.batch import BatchRunner
+    config = small_config(tmp_path)
+    study_file = config / 'studies' / 'one.yaml'
+    study = yaml.safe_load((config / 'studies' / 'small.yaml').read_text())
+    study.update(schemes=['1'], samples=2)
+    study_file.write_text(yaml.safe_dump(study))
+    variant = CONFIG / 'variants' / 'observer_bandwidth.yaml'
+    done = run(['--study', str(study_file), '--out', str(tmp_path / 'out'), '--config', str(config),
+                '--workers', '1', '--params-file', str(variant)], ROOT)
+    assert done.returncode == 0, done.stderr
+    with open(tmp_path / 'out' / 'runs.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    samples = load_study(str(study_file), str(config)).samples_of(0, 2)
+    with_file = BatchRunner(load_scenario('polyline', '1', str(config), [str(variant)]),
+                            samples).run().metrics
+    without = BatchRunner(load_scenario('polyline', '1', str(config)), samples).run().metrics
+    for row, want, other in zip(rows, with_file, without):
+        assert float(row['max_angular_accel_radps2']) == want['max_angular_accel_radps2']
+        assert want['max_angular_accel_radps2'] != other['max_angular_accel_radps2']
+    recorded = json.loads((tmp_path / 'out' / 'summary.json').read_text())['study']['params_files']
+    assert recorded == [{'path': str(variant),
+                         'sha256': hashlib.sha256(variant.read_bytes()).hexdigest()}]

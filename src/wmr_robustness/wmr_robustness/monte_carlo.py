@@ -1,7 +1,9 @@
 """The Monte Carlo driver: a robustness study split into batches and run on dask.distributed.
 
 ``scripts/monte_carlo.sh --study FILE --out DIR [--samples N] [--trajectory NAME] [--scheduler ADDRESS]
-[--workers N]``; ``scripts/monte_carlo.sh --resume DIR [--scheduler ADDRESS] [--workers N]``
+[--workers N] [--config DIR] [--params-file FILE ...]``; ``scripts/monte_carlo.sh --resume DIR
+[--scheduler ADDRESS] [--workers N]``. ``--params-file`` (a variant, a tuned ``best.yaml``) is read
+after the config files by every run, as the nodes and the offline runner read it.
 
 Every (trajectory, scheme) pair of the study is split into batches of ``batch_size`` consecutive
 samples; each batch is one Dask task that draws its samples from the study's seed
@@ -31,14 +33,16 @@ down (:class:`Signals`, :func:`_stop_local_workers`), says so in one line and ex
 ``DIR/runs.csv`` (:func:`read_rows`), runs only the batches whose rows are missing (a batch is
 identified by trajectory, scheme and sample range, :func:`plan`), and writes the complete files.
 
-Bad input (study file, scheme, a scheme the batch runner has no compiled implementation for, an
-output folder that holds files or cannot be written, an unreachable scheduler) is one line on
-stderr and exit status 2, before a LocalCluster starts.
+Bad input (study file, scheme, parameter file, an output folder that holds files or cannot be
+written, an unreachable scheduler) is one line on stderr and exit status 2, before a LocalCluster
+starts. A scheme whose controller kind has no compiled step runs through the scalar offline runner,
+with one line that says so.
 """
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import io
 import json
 import logging
@@ -47,7 +51,7 @@ import os
 import signal
 import sys
 import time
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -482,9 +486,22 @@ class Cluster:
             self.cluster.close()
 
 
-def study_record(study: Study, config_dir: str) -> dict:
-    """The study as summary.json records it (and ``--resume`` checks it against)."""
-    return {'file': study.path, 'config': os.path.abspath(config_dir), 'samples': study.samples,
+def _digest(path: str) -> str:
+    try:
+        with open(path, 'rb') as f:
+            return hashlib.sha256(f.read()).hexdigest()
+    except OSError as exc:
+        raise _Fail(f'cannot read the parameter file {path} ({exc.strerror})') from None
+
+
+def study_record(study: Study, config_dir: str, params_files: Sequence[str] = ()) -> dict:
+    """The study as summary.json records it (and ``--resume`` checks it against): the
+    ``--params-file`` files with a digest of their text, so that a resume runs what the first
+    runs ran."""
+    return {'file': study.path, 'config': os.path.abspath(config_dir),
+            'params_files': [{'path': os.path.abspath(f), 'sha256': _digest(f)}
+                             for f in params_files],
+            'samples': study.samples,
             'seed': study.seed, 'batch_size': study.batch_size,
             'limit_tolerance': study.limit_tolerance, 'schemes': list(study.schemes),
             'trajectories': list(study.trajectories),
@@ -544,7 +561,7 @@ def run_tasks(tasks, scenarios: dict, study: Study, client, rows: list, signals:
 
 
 def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, config_dir: str,
-                  total: int) -> dict:
+                  total: int, params_files: Sequence[str] = ()) -> dict:
     """runs.csv, summary.json and the figures of ``rows`` (sorted); the summary, marked partial
     when ``rows`` holds fewer than ``total`` runs."""
     rows.sort(key=lambda r: (study.trajectories.index(r['trajectory']),
@@ -552,7 +569,7 @@ def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, con
     os.makedirs(out, exist_ok=True)
     write_csv(os.path.join(out, 'runs.csv'), rows)
     groups = {key: [r for r in rows if (r['trajectory'], r['scheme']) == key] for key in scenarios}
-    summary: dict[str, Any] = {'study': study_record(study, config_dir),
+    summary: dict[str, Any] = {'study': study_record(study, config_dir, params_files),
                                'partial': len(rows) < total, 'runs_done': len(rows), 'runs_total': total,
                                'results': []}
     for (trajectory, scheme), group in groups.items():
@@ -633,7 +650,8 @@ class _Fail(Exception):
 
 
 def _load_resume(folder: str):
-    """The study, config directory and finished rows of the interrupted study in ``folder``."""
+    """The study, config directory, parameter files and finished rows of the interrupted study in
+    ``folder``."""
     path = os.path.join(folder, 'summary.json')
     try:
         with open(path, encoding='utf-8') as f:
@@ -647,6 +665,7 @@ def _load_resume(folder: str):
                     f'({type(exc).__name__}: {exc})') from None
     try:
         config_dir = recorded['config']
+        params_files = [entry['path'] for entry in recorded.get('params_files', [])]
         base = load_study(recorded['file'], config_dir)
         study = Study(base.path, base.schemes, tuple(recorded['trajectories']),
                       int(recorded['samples']), base.seed, base.batch_size, base.limit_tolerance,
@@ -656,7 +675,7 @@ def _load_resume(folder: str):
     except (KeyError, TypeError, ValueError) as exc:
         raise _Fail(f'--resume {folder}: {path} does not record the study '
                     f'({type(exc).__name__}: {exc})') from None
-    mine = study_record(study, config_dir)
+    mine = study_record(study, config_dir, params_files)
     changed = [k for k in mine if mine[k] != recorded.get(k)]
     if changed:
         raise _Fail(f'--resume {folder}: the study differs from the one the folder was run with '
@@ -665,7 +684,7 @@ def _load_resume(folder: str):
         rows = read_rows(os.path.join(folder, 'runs.csv'))
     except (OSError, ValueError, KeyError, StopIteration) as exc:
         raise _Fail(f"--resume {folder}: cannot read its runs.csv ({exc})") from None
-    return study, config_dir, rows, partial
+    return study, config_dir, params_files, rows, partial
 
 
 def main(argv=None) -> int:
@@ -688,6 +707,9 @@ def main(argv=None) -> int:
     parser.add_argument('--workers', type=int, default=None,
                         help='LocalCluster worker processes (default: the number of cores)')
     parser.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')
+    parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='a parameter file read after the config files, as the nodes read it '
+                        '(repeatable; later files win): a variant, a tuned best.yaml')
     args = parser.parse_args(argv)
 
     def fail(message: str) -> int:
@@ -700,17 +722,19 @@ def main(argv=None) -> int:
     try:
         if args.resume:
             given = [f'--{k}' for k in ('study', 'out', 'samples', 'trajectory', 'config')
-                     if getattr(args, k) is not None]
+                     if getattr(args, k) is not None] + (['--params-file'] if args.params_file
+                                                          else [])
             if given:
                 return fail(f'--resume takes the study from DIR/summary.json: not with '
                             f'{", ".join(given)}')
             out = args.resume
-            study, config_dir, rows, partial = _load_resume(out)
+            study, config_dir, params_files, rows, partial = _load_resume(out)
             check_output_dir(out, empty=False, what='--resume')
         else:
             if not args.study or not args.out:
                 return fail('--study and --out are required (or --resume DIR)')
             out, config_dir = args.out, args.config or default_config_dir()
+            params_files = [os.path.abspath(f) for f in args.params_file]
             try:
                 study = load_study(args.study, config_dir)
             except StudyError as exc:
@@ -726,7 +750,7 @@ def main(argv=None) -> int:
                                 if t in (args.trajectory or study.trajectories)),
                           args.samples or study.samples, study.seed, study.batch_size,
                           study.limit_tolerance, study.distributions)
-        scenarios = {(trajectory, scheme): load_scenario(trajectory, scheme, config_dir)
+        scenarios = {(trajectory, scheme): load_scenario(trajectory, scheme, config_dir, params_files)
                      for trajectory in study.trajectories for scheme in study.schemes}
         if not args.resume:
             try:
@@ -754,7 +778,7 @@ def main(argv=None) -> int:
         redo = {(t[0], t[1], i) for t in todo for i in range(t[2], t[3])}
         rows = [r for r in rows if (r['trajectory'], r['scheme'], r['sample']) not in redo]
         if not todo:
-            write_outputs(out, rows, study, scenarios, config_dir, total)
+            write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
             print(f'[monte_carlo] {out}: all {total} runs were there; files rewritten',
                   file=sys.stderr)
             return 0
@@ -780,7 +804,7 @@ def main(argv=None) -> int:
                 return 1
             except Interrupted as stop:
                 cluster.interrupt()
-                summary = write_outputs(out, rows, study, scenarios, config_dir, total)
+                summary = write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
                 print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} "
                       f"runs kept in {out} (runs.csv; summary.json marked partial); "
                       f"scripts/monte_carlo.sh --resume {out} runs the other "
@@ -790,7 +814,7 @@ def main(argv=None) -> int:
         return fail(str(exc))
     finally:
         signals.restore()
-    summary = write_outputs(out, rows, study, scenarios, config_dir, total)
+    summary = write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
     print(table(summary))
     print(f'\n{total} runs in {wall:.1f} s wall; files in {out}')
     return 0
