@@ -7,11 +7,12 @@
 # supervisor and the reference keep the nominal values of config/ (robot.yaml, controllers.yaml):
 # only the plant, its start, what the controllers measure and the torque the wheels get change.
 #
-# schemes        the automata to compare: NAME of config/supervisor_NAME.yaml. The compiled batch
-#                runner runs a scheme when every controller kind it uses has a compiled
-#                implementation (wmr_robustness.batch.VECTOR_KINDS: position, heading) and its
-#                guards read signals it computes; another (3, nav2_peer) goes through the scalar
-#                offline runner, about a hundred times slower (one line says so).
+# schemes        the automata to compare: NAME of config/supervisor_NAME.yaml, or the path of a
+#                scheme file. The compiled batch runner runs a scheme when every controller kind
+#                it uses has a compiled step (wmr_controllers.interface: Controllers 1 and 2,
+#                Kanayama's) and its guards read signals it computes; another (nav2_peer, a path
+#                follower) goes through the scalar offline runner, about a hundred times slower
+#                (one line says so).
 # trajectories   names of config/trajectory.yaml (sparse, dense, polyline, circle).
 # samples        perturbed plants per scheme and trajectory (--samples overrides it).
 # seed           sample i is drawn from SeedSequence([seed, i, 0]) and its measurement noise from

@@ -176,7 +176,7 @@ def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
 
 
 def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(tmp_path):
-    """The Nav2 peer (a kind without a compiled implementation): a task's rows are the scalar
+    """The Nav2 peer (a kind without a compiled step: a path follower): a task's rows are the scalar
     offline runner's figures of each sample -- the runner the compiled one is checked against --
     on the perturbed plant of that sample."""
     from wmr_analysis.metrics import compute_metrics

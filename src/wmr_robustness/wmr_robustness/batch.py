@@ -21,10 +21,10 @@ run (``kernel``'s column constants).
 What the kernel runs is a table per kind: a controller kind is supported when it has a compiled
 step (``wmr_controllers.interface``: ``compiled``; the kinds of ``wmr_controllers`` and of other
 packages alike, the latter in a kernel of their own, ``wmr_robustness.kernels``), a trajectory
-when :data:`VECTOR_TRAJECTORIES` packs its class; the automaton itself (modes, edges, guards over the signals of
-``wmr_supervisor.signals``, resets of ``wmr_common.protocol``) is data, packed into arrays.
-:func:`unsupported` says why a scenario cannot run here (a scheme whose controller kind has no
-compiled implementation, for example).
+when :data:`VECTOR_TRAJECTORIES` packs its class; the automaton itself (modes, edges, guards over
+the signals of ``wmr_supervisor.signals``, resets of ``wmr_common.protocol``) is data, packed into
+arrays. :func:`unsupported` says why a scenario cannot run here (a scheme whose controller kind has
+no compiled step, for example).
 
 The arithmetic of each run does not depend on the other runs of its batch, so a run gives the same
 numbers in any batch, and a rerun the same numbers bit for bit. The model's and the controllers'
