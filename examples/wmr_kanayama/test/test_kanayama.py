@@ -172,3 +172,14 @@ def test_the_batch_runner_runs_the_kind_compiled_each_run_the_scalar_run_of_its_
         assert got['completed'] == want['completed'] and got['completed']
         for key in ('completion_time_s', 'max_corner_overshoot_m', 'max_angular_accel_radps2'):
             assert got[key] == want[key], key
+
+
+def test_a_kernel_cache_that_cannot_be_created_falls_back_to_the_temporary_directory(monkeypatch):
+    import tempfile
+
+    from wmr_robustness import kernels
+    monkeypatch.setenv('WMR_KERNEL_CACHE', '/proc/wmr-kernels')  # no folder can be made there
+    monkeypatch.setattr(kernels, '_KERNELS', {})
+    kernel = kernels.kernel_for([('wmr_kanayama.kanayama', 'kanayama_control')])
+    assert Path(kernel.__file__).parent == Path(tempfile.gettempdir()) / f'wmr-kernels-{os.getuid()}'
+    assert hasattr(kernel, 'advance')

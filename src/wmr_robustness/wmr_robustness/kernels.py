@@ -48,7 +48,9 @@ def step_name(step: Any) -> tuple[str, str] | None:
 
 def cache_folder() -> str:
     """Where generated kernels live: ``$WMR_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/wmr/kernels``
-    (``~/.cache/wmr/kernels``)."""
+    (``~/.cache/wmr/kernels``); :func:`kernel_for` falls back to a folder in the temporary
+    directory where that cannot be created. A kernel file is a few tens of kB, one per set of
+    kinds and version of the sources; old ones can be deleted at any time."""
     folder = os.environ.get('WMR_KERNEL_CACHE')
     if not folder:
         base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
@@ -107,7 +109,11 @@ def kernel_for(steps: Sequence[tuple[str, str]]) -> ModuleType:
             digest.update(f.read())
     name = f'wmr_kernel_{digest.hexdigest()[:24]}'
     folder = cache_folder()
-    os.makedirs(folder, exist_ok=True)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:  # an unwritable home: a folder of this user's in the temporary directory
+        folder = os.path.join(tempfile.gettempdir(), f'wmr-kernels-{os.getuid()}')
+        os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, name + '.py')
     if not os.path.exists(path):  # written whole, then renamed: other processes read it whole
         fd, tmp = tempfile.mkstemp(dir=folder, suffix='.tmp')
