@@ -9,9 +9,11 @@
 
   <exec_depend>wmr_common</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>wmr_analysis</test_depend>
   <test_depend>wmr_bringup</test_depend>
+  <test_depend>wmr_robustness</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
