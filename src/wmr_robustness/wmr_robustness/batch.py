@@ -61,7 +61,6 @@ GROUP = 256            # runs advanced by one kernel call (bounds the noise bloc
 TX_CAPACITY = 4096     # transitions one kernel call can record before it returns
 
 
-
 def _owner(cls: type, attribute: str) -> type:
     return next(c for c in cls.__mro__ if attribute in vars(c))
 

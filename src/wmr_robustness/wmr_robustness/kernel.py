@@ -118,7 +118,9 @@ def closest(seg, px, py):
 
 @jit
 def control(kind, cp, o, m, ref, active):
-    """The controller of ``kind``: its V, and its torques when ``active`` (else zeros)."""
+    """The controller of ``kind``: its V, and its torques when ``active`` (else zeros). The kernel
+    of a scheme with kinds of other packages is this file's text with this function replaced by
+    one that also calls their compiled steps (``wmr_robustness.kernels``)."""
     if kind == POSITION:
         return position_control(cp, o, m, ref, active)
     return heading_control(cp, o, m, ref, active)
