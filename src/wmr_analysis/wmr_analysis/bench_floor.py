@@ -41,7 +41,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_common.codec import (SupervisorState, clock_bytes, encode_supervisor_state, leading_stamp_ns,
                               odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes)
 from wmr_common.conventions import Reference
-from wmr_common.node_support import STEP_QOS
+from wmr_common.node_support import STEP_QOS, waiting
 from wmr_controllers.controller_node import DRAIN_PERIOD
 
 PERIOD_NS = 1_000_000
@@ -169,7 +169,7 @@ class DisabledController(Node):
 
     def drain(self):
         for subscription in self.subscriptions_taken:
-            while subscription.handle.take_message(subscription.msg_type, True) is not None:
+            for _ in waiting(subscription, lock=False):
                 pass
 
     def destroy_node(self):

@@ -58,7 +58,7 @@ from wmr_bag.errors import BagReadError
 from wmr_bag.reader import message_class
 from wmr_common.codec import CodecError, decode_odom, decode_wheel_angles, leading_stamp_ns
 from wmr_common.conventions import BASE_FRAME, ODOM_FRAME, yaw_to_quaternion
-from wmr_common.node_support import declare_schema, node_usage, resolve_topic_names, run_node
+from wmr_common.node_support import declare_schema, node_usage, resolve_topic_names, run_node, waiting
 from wmr_common.params import DOUBLE, INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 from wmr_common.shared import SHARED, RobotParams
 from wmr_common.urdf import wheel_transforms
@@ -276,19 +276,12 @@ class LiveViewNode(Node):
             subscription = entry.subscription
             assert subscription is not None  # subscribed when served
             fresh = False
-            while True:
-                try:
-                    with subscription.handle:
-                        result = subscription.handle.take_message(subscription.msg_type, True)
-                except Exception:  # noqa: BLE001 - a handle destroyed at shutdown has nothing
-                    break
-                if result is None:
-                    break
-                entry.last = result[0]
+            for data, _ in waiting(subscription):
+                entry.last = data
                 entry.received += 1
                 fresh = True
                 if entry.every:
-                    self._send(entry, result[0])
+                    self._send(entry, data)
             if fresh and not entry.every:
                 assert entry.last is not None  # fresh: a message was taken
                 self._send(entry, entry.last)

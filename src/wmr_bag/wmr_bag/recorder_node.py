@@ -56,7 +56,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from wmr_common.codec import clock_bytes, leading_stamp_ns
 from wmr_common.node_support import (EXIT_CONFIG, declare_schema, given_parameters, node_usage,
-                                     resolve_topic_names, run_node)
+                                     resolve_topic_names, run_node, waiting)
 from wmr_common.params import INTEGER, STRING, STRING_ARRAY, ConfigError, Param
 
 from .definitions import MessageDefinition, installed_lookup, message_definition
@@ -334,17 +334,9 @@ class RecorderNode(Node):
     def _take_pending(self, topic: str, subscription, batch: list) -> int:
         """Take every message waiting on ``topic`` into ``batch`` (for the writer thread)."""
         clock = self._clock_recorded and topic == self._clock_topic
-        take, msg_type, count = subscription.handle.take_message, subscription.msg_type, \
-            self._losses.taken
+        count = self._losses.taken
         taken = 0
-        while True:
-            try:
-                result = take(msg_type, True)
-            except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
-                break
-            if result is None:
-                break
-            data, info = result
+        for data, info in waiting(subscription, lock=False):
             if clock:  # the recorded clock topic is also the recorder's time
                 self._on_clock(data)
             count(topic, info.get('publication_sequence_number'))

@@ -121,18 +121,35 @@ def publishers_not_heard(subscription) -> int:
     return 0
 
 
+def waiting(subscription, lock: bool = True):
+    """Every message waiting in the reader of ``subscription`` (one in no executor), oldest first,
+    as the (data, info) pairs rclpy takes one at a time; nothing more once its handle has been
+    destroyed (at shutdown). ``lock``: each take holds the handle, as rclpy's executor does; the
+    recorder's reception thread and the benchmark's floor take without it. The one home of the
+    "take every waiting message" loop."""
+    handle = subscription.handle
+    take, msg_type = handle.take_message, subscription.msg_type
+    while True:
+        try:
+            if lock:
+                with handle:
+                    result = take(msg_type, True)
+            else:
+                result = take(msg_type, True)
+        except Exception:  # noqa: BLE001 - a destroyed handle has nothing left
+            return
+        if result is None:
+            return
+        yield result
+
+
 def take_waiting(subscription) -> None:
     """Take every message waiting in ``subscription``'s reader, in order, to its callback (one
     not in an executor); the bus delivers as it goes, so there is nothing waiting in its own."""
     if isinstance(subscription, intra.LocalSubscription):
         return
-    take = subscription.handle.take_message
-    while True:
-        with subscription.handle:
-            taken = take(subscription.msg_type, True)
-        if taken is None:
-            return
-        subscription.callback(taken[0])
+    for data, _ in waiting(subscription):
+        subscription.callback(data)
 
 
 _EMPTY_ARRAY_TYPE = {DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY, STRING_ARRAY: Parameter.Type.STRING_ARRAY}
