@@ -486,21 +486,24 @@ class Cluster:
             self.cluster.close()
 
 
-def _digest(path: str) -> str:
-    try:
-        with open(path, 'rb') as f:
-            return hashlib.sha256(f.read()).hexdigest()
-    except OSError as exc:
-        raise _Fail(f'cannot read the parameter file {path} ({exc.strerror})') from None
+def params_record(paths: Sequence[str]) -> list[dict]:
+    """The ``--params-file`` files as summary.json records them, read once: each absolute path with
+    the SHA-256 of its text, so that a resume can tell that it runs what the first runs ran."""
+    record = []
+    for path in paths:
+        try:
+            with open(path, 'rb') as f:
+                digest = hashlib.sha256(f.read()).hexdigest()
+        except OSError as exc:
+            raise _Fail(f'parameter file {path}: cannot read it ({exc.strerror})') from None
+        record.append({'path': os.path.abspath(path), 'sha256': digest})
+    return record
 
 
-def study_record(study: Study, config_dir: str, params_files: Sequence[str] = ()) -> dict:
-    """The study as summary.json records it (and ``--resume`` checks it against): the
-    ``--params-file`` files with a digest of their text, so that a resume runs what the first
-    runs ran."""
-    return {'file': study.path, 'config': os.path.abspath(config_dir),
-            'params_files': [{'path': os.path.abspath(f), 'sha256': _digest(f)}
-                             for f in params_files],
+def study_record(study: Study, config_dir: str, params: Sequence[dict] = ()) -> dict:
+    """The study as summary.json records it (and ``--resume`` checks it against); ``params``:
+    :func:`params_record`'s."""
+    return {'file': study.path, 'config': os.path.abspath(config_dir), 'params_files': list(params),
             'samples': study.samples,
             'seed': study.seed, 'batch_size': study.batch_size,
             'limit_tolerance': study.limit_tolerance, 'schemes': list(study.schemes),
@@ -561,7 +564,7 @@ def run_tasks(tasks, scenarios: dict, study: Study, client, rows: list, signals:
 
 
 def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, config_dir: str,
-                  total: int, params_files: Sequence[str] = ()) -> dict:
+                  total: int, params: Sequence[dict] = ()) -> dict:
     """runs.csv, summary.json and the figures of ``rows`` (sorted); the summary, marked partial
     when ``rows`` holds fewer than ``total`` runs."""
     rows.sort(key=lambda r: (study.trajectories.index(r['trajectory']),
@@ -569,7 +572,7 @@ def write_outputs(out: str, rows: list[dict], study: Study, scenarios: dict, con
     os.makedirs(out, exist_ok=True)
     write_csv(os.path.join(out, 'runs.csv'), rows)
     groups = {key: [r for r in rows if (r['trajectory'], r['scheme']) == key] for key in scenarios}
-    summary: dict[str, Any] = {'study': study_record(study, config_dir, params_files),
+    summary: dict[str, Any] = {'study': study_record(study, config_dir, params),
                                'partial': len(rows) < total, 'runs_done': len(rows), 'runs_total': total,
                                'results': []}
     for (trajectory, scheme), group in groups.items():
@@ -650,8 +653,8 @@ class _Fail(Exception):
 
 
 def _load_resume(folder: str):
-    """The study, config directory, parameter files and finished rows of the interrupted study in
-    ``folder``."""
+    """The study, config directory, parameter files (:func:`params_record`) and finished rows of the
+    interrupted study in ``folder``."""
     path = os.path.join(folder, 'summary.json')
     try:
         with open(path, encoding='utf-8') as f:
@@ -665,7 +668,7 @@ def _load_resume(folder: str):
                     f'({type(exc).__name__}: {exc})') from None
     try:
         config_dir = recorded['config']
-        params_files = [entry['path'] for entry in recorded.get('params_files', [])]
+        paths = [entry['path'] for entry in recorded.get('params_files', [])]
         base = load_study(recorded['file'], config_dir)
         study = Study(base.path, base.schemes, tuple(recorded['trajectories']),
                       int(recorded['samples']), base.seed, base.batch_size, base.limit_tolerance,
@@ -675,7 +678,8 @@ def _load_resume(folder: str):
     except (KeyError, TypeError, ValueError) as exc:
         raise _Fail(f'--resume {folder}: {path} does not record the study '
                     f'({type(exc).__name__}: {exc})') from None
-    mine = study_record(study, config_dir, params_files)
+    params = params_record(paths)
+    mine = study_record(study, config_dir, params)
     changed = [k for k in mine if mine[k] != recorded.get(k)]
     if changed:
         raise _Fail(f'--resume {folder}: the study differs from the one the folder was run with '
@@ -684,7 +688,7 @@ def _load_resume(folder: str):
         rows = read_rows(os.path.join(folder, 'runs.csv'))
     except (OSError, ValueError, KeyError, StopIteration) as exc:
         raise _Fail(f"--resume {folder}: cannot read its runs.csv ({exc})") from None
-    return study, config_dir, params_files, rows, partial
+    return study, config_dir, params, rows, partial
 
 
 def main(argv=None) -> int:
@@ -728,13 +732,13 @@ def main(argv=None) -> int:
                 return fail(f'--resume takes the study from DIR/summary.json: not with '
                             f'{", ".join(given)}')
             out = args.resume
-            study, config_dir, params_files, rows, partial = _load_resume(out)
+            study, config_dir, params, rows, partial = _load_resume(out)
             check_output_dir(out, empty=False, what='--resume')
         else:
             if not args.study or not args.out:
                 return fail('--study and --out are required (or --resume DIR)')
             out, config_dir = args.out, args.config or default_config_dir()
-            params_files = [os.path.abspath(f) for f in args.params_file]
+            params = params_record(args.params_file)
             try:
                 study = load_study(args.study, config_dir)
             except StudyError as exc:
@@ -750,7 +754,8 @@ def main(argv=None) -> int:
                                 if t in (args.trajectory or study.trajectories)),
                           args.samples or study.samples, study.seed, study.batch_size,
                           study.limit_tolerance, study.distributions)
-        scenarios = {(trajectory, scheme): load_scenario(trajectory, scheme, config_dir, params_files)
+        files = [entry['path'] for entry in params]
+        scenarios = {(trajectory, scheme): load_scenario(trajectory, scheme, config_dir, files)
                      for trajectory in study.trajectories for scheme in study.schemes}
         if not args.resume:
             try:
@@ -778,7 +783,7 @@ def main(argv=None) -> int:
         redo = {(t[0], t[1], i) for t in todo for i in range(t[2], t[3])}
         rows = [r for r in rows if (r['trajectory'], r['scheme'], r['sample']) not in redo]
         if not todo:
-            write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
+            write_outputs(out, rows, study, scenarios, config_dir, total, params)
             print(f'[monte_carlo] {out}: all {total} runs were there; files rewritten',
                   file=sys.stderr)
             return 0
@@ -804,7 +809,7 @@ def main(argv=None) -> int:
                 return 1
             except Interrupted as stop:
                 cluster.interrupt()
-                summary = write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
+                summary = write_outputs(out, rows, study, scenarios, config_dir, total, params)
                 print(f"[monte_carlo] interrupted ({stop}): {summary['runs_done']} of {total} "
                       f"runs kept in {out} (runs.csv; summary.json marked partial); "
                       f"scripts/monte_carlo.sh --resume {out} runs the other "
@@ -814,7 +819,7 @@ def main(argv=None) -> int:
         return fail(str(exc))
     finally:
         signals.restore()
-    summary = write_outputs(out, rows, study, scenarios, config_dir, total, params_files)
+    summary = write_outputs(out, rows, study, scenarios, config_dir, total, params)
     print(table(summary))
     print(f'\n{total} runs in {wall:.1f} s wall; files in {out}')
     return 0
