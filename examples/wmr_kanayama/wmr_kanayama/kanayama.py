@@ -46,7 +46,7 @@ from wmr_common.shared import RobotParams
 from wmr_controllers import core
 from wmr_controllers.controllers import VELOCITY_LOOP_SCHEMA, VelocityLoop
 from wmr_controllers.core import (CP_D, CP_SIZE, M_COS, M_OMEGA, M_SIN, M_V, M_X, M_Y, M_YAW, R_VX,
-                                  R_VY, R_X, R_Y, R_YAW, R_YAW_RATE, body_torques)
+                                  R_VY, R_X, R_Y, R_YAW, R_YAW_RATE, velocity_loop)
 from wmr_controllers.interface import Controller
 
 KANAYAMA_SCHEMA = (
@@ -61,7 +61,6 @@ KANAYAMA_SCHEMA = (
 
 # the kind's own columns of its row, after core.controller_params' (those of its inner loop)
 KP_KX, KP_KY, KP_KTHETA, KP_TV, KP_TW = range(CP_SIZE, CP_SIZE + 5)
-KP_SIZE = CP_SIZE + 5
 
 
 @jit
@@ -87,14 +86,10 @@ def kanayama_control(cp, o, m, ref, active):
     """V, and when ``active`` the torques of the inner loop towards Kanayama's twist (else zeros)."""
     e_x, e_y, e_theta = errors(cp, m, ref)
     v_c, omega_c = twist(cp, e_x, e_y, e_theta, ref)
-    t_v, t_w = cp[KP_TV], cp[KP_TW]
-    loop = 0.5 * (t_v * (v_c - m[M_V])) ** 2 + 0.5 * (t_w * (omega_c - m[M_OMEGA])) ** 2
-    v = 0.5 * (e_x * e_x + e_y * e_y) + (1.0 - math.cos(e_theta)) / cp[KP_KY] + loop
-    if not active:
-        return v, 0.0, 0.0
-    tau_r, tau_l = body_torques(cp, o, m[M_V], m[M_OMEGA], (v_c - m[M_V]) / t_v,
-                                (omega_c - m[M_OMEGA]) / t_w)
-    return v, tau_r, tau_l
+    loop, tau_r, tau_l = velocity_loop(cp, o, m[M_V], m[M_OMEGA], v_c, omega_c, cp[KP_TV],
+                                       cp[KP_TW], active)
+    return (0.5 * (e_x * e_x + e_y * e_y) + (1.0 - math.cos(e_theta)) / cp[KP_KY] + loop, tau_r,
+            tau_l)
 
 
 class KanayamaController(Controller):

@@ -68,27 +68,14 @@ class DisturbanceObserver:
                      float(applied[0]), float(applied[1]))
 
 
-class BodyTorques:
-    """The last stage every controller kind shares: the torques (tau_r, tau_l) [N m] that give the
-    requested body accelerations (v', omega') at the state (v, omega), under the limits
-    (``limits.py``), less the disturbance estimate of ``observer`` when compensating, through
-    eq. (6) of the nominal model: tau = M J^-1 (v', omega') + C(Theta') (:func:`core.body_torques`).
-    So all kinds run under the same limits."""
-
-    def __init__(self, observer: DisturbanceObserver):
-        self.observer = observer
-
-    def __call__(self, v: float, omega: float, v_dot: float, omega_dot: float) -> tuple[float, float]:
-        return core.body_torques(self.observer.params, self.observer.state, float(v), float(omega),
-                                 float(v_dot), float(omega_dot))
-
-
 class VelocityLoop:
     """The inner loop of a kinematic controller (one that commands a twist (v_c, omega_c): the
     Nav2 peer, a kinematic tracking law): (v, omega) follow the command as a first-order system,
-    v' = (v_c - v) / T_v, omega' = (omega_c - omega) / T_omega, through :class:`BodyTorques` (the
-    limits, the nominal model, the disturbance estimate of its own :class:`DisturbanceObserver`
-    with compensation on). Its parameters are :data:`VELOCITY_LOOP_SCHEMA`."""
+    v' = (v_c - v) / T_v, omega' = (omega_c - omega) / T_omega, through :func:`core.body_torques`,
+    the last stage every controller kind shares (the limits, eq. (6) of the nominal model, the
+    disturbance estimate of its own :class:`DisturbanceObserver` with compensation on); both are
+    the compiled :func:`core.velocity_loop`, which a kind's compiled step calls too. Its
+    parameters are :data:`VELOCITY_LOOP_SCHEMA`."""
 
     def __init__(self, robot: RobotParams, limits: Limits, period: float,
                  time_constant: Sequence[float] = (0.05, 0.05), compensation: bool = True,
@@ -99,7 +86,6 @@ class VelocityLoop:
                                              compensation=compensation,
                                              bandwidth=observer_bandwidth)
         self.observer = DisturbanceObserver(self.params)
-        self._body_torques = BodyTorques(self.observer)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'VelocityLoop':
@@ -114,13 +100,15 @@ class VelocityLoop:
 
     def torques(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega."""
-        t_v, t_w = self.time_constant
-        return self._body_torques(m.v, m.omega, (v_c - m.v) / t_v, (omega_c - m.omega) / t_w)
+        _, tau_r, tau_l = core.velocity_loop(self.params, self.observer.state, float(m.v),
+                                             float(m.omega), float(v_c), float(omega_c),
+                                             *self.time_constant, True)
+        return tau_r, tau_l
 
     def lyapunov(self, m: Measurement, v_c: float, omega_c: float) -> float:
         """(T_v e_v)^2 / 2 + (T_omega e_omega)^2 / 2 of the loop's error (v_c - v, omega_c - omega)."""
-        t_v, t_w = self.time_constant
-        return 0.5 * (t_v * (v_c - m.v)) ** 2 + 0.5 * (t_w * (omega_c - m.omega)) ** 2
+        return core.velocity_loop(self.params, self.observer.state, float(m.v), float(m.omega),
+                                  float(v_c), float(omega_c), *self.time_constant, False)[0]
 
     def describe(self) -> str:
         return (f'inner loop T={list(self.time_constant)} s, disturbance compensation '

@@ -164,6 +164,19 @@ def body_torques(cp, o, v, omega, v_dot, omega_dot):
 
 
 @jit
+def velocity_loop(cp, o, v, omega, v_c, omega_c, t_v, t_w, active):
+    """The inner loop of a kinematic controller (``controllers.VelocityLoop``) at (v, omega)
+    towards the twist (v_c, omega_c): its Lyapunov term (T_v e_v)^2 / 2 + (T_omega e_omega)^2 / 2,
+    and when ``active`` the torques asking v' = (v_c - v) / T_v, omega' = (omega_c - omega) /
+    T_omega (else zeros)."""
+    loop = 0.5 * (t_v * (v_c - v)) ** 2 + 0.5 * (t_w * (omega_c - omega)) ** 2
+    if not active:
+        return loop, 0.0, 0.0
+    tau_r, tau_l = body_torques(cp, o, v, omega, (v_c - v) / t_v, (omega_c - omega) / t_w)
+    return loop, tau_r, tau_l
+
+
+@jit
 def quadratic(cp, e):
     """e^T P e, each (e P)_j summed from its first term on, then their products with e_j likewise."""
     p = cp[CP_P:CP_P + 16]
