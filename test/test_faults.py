@@ -154,19 +154,29 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, la
     """A run started on a domain where a graph with the same node names already runs in the same
     namespace refuses before anything of it starts: one line naming the domain and the namespace
     with both remedies, exit 2, nothing left in its run directory. The running graph is unharmed:
-    it completes with the offline runner's /odom, bit for bit. (The first graph still runs when
-    the second has decided: composed, at 0.25 ms a step or less, a 12 m square, about 15 s
-    simulated; every node its own process, at 0.65 ms or more, 6 m, about 8 s.)"""
+    it completes with the offline runner's /odom, bit for bit. (The first graph must still run
+    when the second decides, which the second says at once, before its gated processes end: the
+    first drives, composed, twice round a 3 m square, about 39 s simulated, 8 s of wall time or
+    more at 0.2 ms a step; every node its own process, 6 m, about 10 s simulated at 0.65 ms or
+    more a step.)"""
     from wmr_analysis.offline_runner import simulate
     from wmr_analysis.scenario import load_scenario
-    path = [0.0, 0.0, 3.0, 0.0, 3.0, 3.0] + ([0.0, 3.0, 0.0, 0.0] if layout == 'composed' else [])
+    square = [3.0, 0.0, 3.0, 3.0, 0.0, 3.0, 0.0, 0.0]
+    path = [0.0, 0.0] + (square * 2 if layout == 'composed' else square[:4])
     params = {'trajectory_generator': {'polyline.waypoints': path}}
     domain = domain_id()
     with ScenarioRun(tmp_path / 'first', domain, layout=layout, params=params) as first:
         first.wait_for_sim_time(0.2)
         second = ScenarioRun(tmp_path / 'second', domain, layout=layout, params=params)
-        status = second.wait(120)
-        first_ran_on = first.process.poll() is None
+        first_ran_on = None  # whether the first ran when the second said its decision
+        deadline = time.monotonic() + 120
+        while second.process.poll() is None and time.monotonic() < deadline:
+            if first_ran_on is None and 'a graph already runs' in second.stderr:
+                first_ran_on = first.process.poll() is None
+            time.sleep(0.02)
+        status = second.wait(10)
+        if first_ran_on is None:  # it ended before a look saw its line
+            first_ran_on = first.process.poll() is None
         first.wait(300)
     assert first_ran_on, 'the first graph ended before the second decided: nothing was tested'
     assert status == 2, second.report()

@@ -764,12 +764,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         b.start_gated()
         others = b.other_graph()
         if others:
-            b.close_gates()
             domain = os.environ.get('ROS_DOMAIN_ID', '0')
             ns = '/' + config.namespace
+            # said at once; the gated processes, perhaps still importing, end after it
             print(f'[run] error: a graph already runs on ROS_DOMAIN_ID {domain} in namespace {ns} '
                   f'(its nodes {", ".join(others)} are there): give this run its own namespace '
                   '(--namespace NS) or its own domain (ROS_DOMAIN_ID)', file=sys.stderr)
+            b.close_gates()
             _empty(out, created)
             return EXIT_USAGE
         if b.start_graph():
