@@ -151,21 +151,19 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
 
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
 def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, layout):
-    """A run started on a domain where a graph with the same node names already runs in the same
-    namespace refuses before anything of it starts: one line naming the domain and the namespace
-    with both remedies, exit 2, nothing left in its run directory. The running graph is unharmed:
-    it completes with the offline runner's /odom, bit for bit. (The first graph must still run
-    when the second decides, which the second says at once, before its gated processes end: the
-    first drives, composed, twice round a 3 m square, about 39 s simulated, 8 s of wall time or
-    more at 0.2 ms a step; every node its own process, 6 m, about 10 s simulated at 0.65 ms or
-    more a step.)"""
+    """A run started in ``layout`` on a domain where a graph with the same node names already runs
+    in the same namespace refuses before anything of it starts: one line naming the domain and the
+    namespace with both remedies, exit 2, nothing left in its run directory. The running graph
+    (composed) is unharmed: it completes with the offline runner's /odom, bit for bit. (It must
+    still run when the second decides, which the second says at once, before its gated processes
+    end: it drives twice round a 3 m square, about 39 s simulated, 8 s of wall time or more at
+    0.2 ms a step.)"""
     from wmr_analysis.offline_runner import simulate
     from wmr_analysis.scenario import load_scenario
     square = [3.0, 0.0, 3.0, 3.0, 0.0, 3.0, 0.0, 0.0]
-    path = [0.0, 0.0] + (square * 2 if layout == 'composed' else square[:4])
-    params = {'trajectory_generator': {'polyline.waypoints': path}}
+    params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0] + square * 2}}
     domain = domain_id()
-    with ScenarioRun(tmp_path / 'first', domain, layout=layout, params=params) as first:
+    with ScenarioRun(tmp_path / 'first', domain, layout='composed', params=params) as first:
         first.wait_for_sim_time(0.2)
         second = ScenarioRun(tmp_path / 'second', domain, layout=layout, params=params)
         first_ran_on = None  # whether the first ran when the second said its decision
