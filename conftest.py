@@ -36,3 +36,9 @@ try:
     settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'shared-machine'))
 except ImportError:  # pragma: no cover - hypothesis is pinned in requirements.txt
     pass
+
+
+def pytest_collection_modifyitems(config, items):
+    """The type check (test/test_types.py, about a minute of one core from a fresh clone) first, so
+    that it runs beside the others' first minute, not after them."""
+    items.sort(key=lambda item: 0 if item.nodeid.startswith('test/test_types.py') else 1)

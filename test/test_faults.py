@@ -1,7 +1,8 @@
 """Faults with real processes (issue 5, "Faults" and "Load"): every test runs
 scripts/run_scenario.sh on a short trajectory (scenario_process.SHORT_PATH: 1 m, a corner, 1 m;
-about 4 s simulated) on a DDS domain of its own, then kills, stalls or signals a process and
-checks what the rest of the graph did, the report and the bag. docs/faults.md lists the cases.
+about 6.4 s simulated; or STRAIGHT, 0.5 m, about 3.3 s) on a DDS domain of its own, then kills,
+stalls or signals a process and checks what the rest of the graph did, the report and the bag.
+docs/faults.md lists the cases.
 
 Wall times on the shared 2-core machine: about 30 s for an unloaded lockstep run, each test 0.5-1.5
 min, the file 4.5-6 min (measured; the machine is shared).
@@ -27,6 +28,12 @@ from scenario_process import (NS, ROOT, Peer, ScenarioRun, alive,
 pytestmark = pytest.mark.timeout(600)
 NODES = ('recorder', 'plant', 'trajectory_generator', 'position_controller', 'heading_controller',
          'scenario_monitor', 'supervisor')
+
+
+# The tests that compare a run with the unloaded one need no corner: a straight 0.5 m, complete at
+# about 3.3 s simulated against the short path's 6.4 s, half the CPU of a run with every node its
+# own process (about 3.5 ms of CPU a step).
+STRAIGHT = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 0.5, 0.0]}}
 
 
 def finished(run: ScenarioRun, timeout: float = 300.0) -> ScenarioRun:
@@ -55,11 +62,11 @@ class BusyLoad:
 
 @pytest.fixture(scope='module')
 def baseline(tmp_path_factory):
-    """The short run in lockstep without added load: its /odom, the reference of the others
+    """The straight run in lockstep without added load: its /odom, the reference of the others
     (composed; both layouts give the same /odom step by step:
     test_run_scenario.py::test_both_layouts_give_the_same_odom_step_by_step)."""
     run = finished(ScenarioRun(tmp_path_factory.mktemp('baseline') / 'run', domain_id(),
-                               layout='composed'))
+                               params=STRAIGHT, layout='composed'))
     assert run.returncode == 0, run.report()
     run.odom = odom_sequence(run.bag)
     print(f'unloaded lockstep run: {run.wall:.1f} s of wall time, {len(run.odom)} steps')
@@ -215,7 +222,7 @@ def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
     """Busy loops beside the graph, every node its own process: lockstep only takes longer; the
     /odom of every step is the unloaded run's, bit for bit."""
     with BusyLoad() as load:
-        run = finished(ScenarioRun(tmp_path / 'run', domain_id()), timeout=500)
+        run = finished(ScenarioRun(tmp_path / 'run', domain_id(), params=STRAIGHT), timeout=500)
         assert load.alive()
     assert run.returncode == 0, run.report()
     assert run.plant_summary()['command_timeouts'] == 0
@@ -236,7 +243,7 @@ def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node
     of steps, beyond the recorder's history of 1000. The recorder, a process of its own in both
     layouts, in the composed one; a loop node every node its own process."""
     layout = 'composed' if node == 'recorder' else 'processes'
-    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout) as run:
+    with ScenarioRun(tmp_path / 'run', domain_id(), params=STRAIGHT, layout=layout) as run:
         run.wait_for_sim_time(0.3)
         pid = run.pid_of(node)
         os.kill(pid, signal.SIGSTOP)
@@ -615,7 +622,7 @@ def test_recorder_killed_its_complete_chunks_are_recovered(tmp_path, baseline):
 
     from wmr_bag import reader as bag_reader
     from wmr_bag import recovery
-    run = killed_run(tmp_path, 'recorder', 1.0, params={'recorder': {'chunk_size': 16384}},
+    run = killed_run(tmp_path, 'recorder', 1.0, params={'recorder': {'chunk_size': 16384}, **STRAIGHT},
                      args=('--fault-grace', '0'), layout='composed')
     assert sorted(os.listdir(run.bag)) == ['bag_0.mcap']
     with pytest.raises(bag_reader.BagReadError, match='wmr_bag.recovery'):

@@ -93,7 +93,8 @@ def test_sigterm_to_the_experiment_alone_stops_the_run(tmp_path):
 
 
 def test_a_node_slow_to_stop_after_completion_does_not_fail_the_run(tmp_path):
-    with ScenarioRun(tmp_path / 'run', domain_id()) as run:
+    straight = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 0.5, 0.0]}}  # 3.3 s
+    with ScenarioRun(tmp_path / 'run', domain_id(), params=straight) as run:
         supervisor = None
         deadline = time.monotonic() + 400
         # Freeze the supervisor as soon as the monitor reports completion: it can then not answer
