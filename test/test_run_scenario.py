@@ -156,14 +156,16 @@ def test_realtime_priority_runs_the_loop_under_sched_fifo_and_the_listeners_abov
     """--realtime-priority 11 in real time: the loop runs under SCHED_FIFO 11 (every node process;
     composed: the loop thread, the main thread of the loop process), the recorder and monitor
     under SCHED_FIFO 12 (as the kernel reports each process); the run completes, every process
-    exits 0 and every step is recorded."""
+    exits 0 and every step is recorded. (A straight 0.5 m, 3.3 s simulated, 6.6 s of wall time:
+    the loop under SCHED_FIFO takes the cores from everything else on the machine while it runs.)"""
     sched_fifo = 1
     loop = (('plant', 'trajectory_generator', 'position_controller', 'heading_controller',
              'supervisor') if layout == 'processes' else ('loop',))
     expected = {**{name: (sched_fifo, 11) for name in loop},
                 'recorder': (sched_fifo, 12), 'scenario_monitor': (sched_fifo, 12)}
     seen = {}
-    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout,
+    straight = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 0.5, 0.0]}}
+    with ScenarioRun(tmp_path / 'run', domain_id(), layout=layout, params=straight,
                      args=('--realtime-factor', '0.5', '--realtime-priority', '11')) as run:
         deadline = time.monotonic() + 120
         while run.returncode is None and time.monotonic() < deadline and seen != expected:
