@@ -5,7 +5,8 @@
 #   scripts/benchmark.sh [--floor-steps N] [--realtime-factors F,F] [--realtime-priority P] [--json FILE]
 #   scripts/benchmark.sh --live-view PAIRS [--json FILE]   (the live view's cost on the step time)
 #   scripts/benchmark.sh --batch [--json FILE]: the batch runner against the offline runner
-#   (wmr_robustness.bench_batch)
+#   (benchmarks/bench_batch.py)
+# The benchmarks are scripts of the folder benchmarks/, not installed.
 set -euo pipefail
 # shellcheck disable=SC1091
 source "$(dirname "${BASH_SOURCE[0]}")/lib/usage.sh"
@@ -14,5 +15,5 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"
 set +u; source "$ROOT/scripts/env.sh"; set -u
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
-if [ "${1:-}" = "--batch" ]; then shift; exec python -m wmr_robustness.bench_batch "$@"; fi
-exec python -m wmr_analysis.benchmark "$@"
+if [ "${1:-}" = "--batch" ]; then shift; exec python "$ROOT/benchmarks/bench_batch.py" "$@"; fi
+exec python "$ROOT/benchmarks/benchmark.py" "$@"

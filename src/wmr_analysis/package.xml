@@ -16,12 +16,9 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-websockets</exec_depend>
   <!-- foxglove (the live view's WebSocket server, PyPI foxglove-sdk) has no rosdep key:
        requirements.txt installs it. -->
   <exec_depend>python3-yaml</exec_depend>

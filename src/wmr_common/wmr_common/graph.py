@@ -1,5 +1,5 @@
 """Several nodes of the graph in one process, on a private rclpy context (the integration tests'
-harness, and the single-process run of ``wmr_analysis.benchmark``).
+harness, and the single-process run of ``benchmarks/benchmark.py``).
 
     from wmr_common.graph import Graph
     with Graph(tmp_path, overrides={'plant': {'lockstep_timeout': 0.2}}) as graph:

@@ -42,7 +42,7 @@ import time
 from wmr_common.entry import child_environment
 from wmr_common.node_support import fifo_permitted
 
-from .bench_floor import ROLES
+from bench_floor import ROLES  # beside this file (run as a script: its folder is on sys.path)
 
 LAYOUTS = ('composed', 'processes')
 PLANT_TOPICS = ('clock', 'odom', 'wheel_states')
@@ -52,17 +52,20 @@ FIGURES = ('completion_time_s', 'max_corner_overshoot_m', 'rms_path_error_m', 'm
            'max_lateral_accel_mps2', 'max_angular_accel_radps2')
 
 
-def _python(*args):
-    return [sys.executable, '-m', *args]
+def _python(module: str, *args: str) -> list[str]:
+    """The command that runs ``benchmarks/MODULE.py`` (a file of this folder, which is not
+    installed) with ``args``."""
+    return [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), f'{module}.py'),
+            *args]
 
 
 def pingpong(steps: int, typed: bool = False) -> float:
     """Mean round trip [ms] between two processes (bench_pingpong), as bytes or ``typed``."""
     flags = ('--typed',) if typed else ()
-    pong = subprocess.Popen(_python('wmr_analysis.bench_pingpong', '--role', 'pong', *flags),
+    pong = subprocess.Popen(_python('bench_pingpong', '--role', 'pong', *flags),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        out = subprocess.run(_python('wmr_analysis.bench_pingpong', '--role', 'ping', '--steps',
+        out = subprocess.run(_python('bench_pingpong', '--role', 'ping', '--steps',
                                      str(steps), *flags), capture_output=True, text=True,
                              timeout=600, check=True).stdout
     finally:
@@ -73,11 +76,11 @@ def pingpong(steps: int, typed: bool = False) -> float:
 
 def floor_multi(steps: int) -> float:
     """ms per step of the same-topology floor with one process per role."""
-    others = [subprocess.Popen(_python('wmr_analysis.bench_floor', '--roles', role),
+    others = [subprocess.Popen(_python('bench_floor', '--roles', role),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
               for role in ROLES if role != 'plant']
     try:
-        out = subprocess.run(_python('wmr_analysis.bench_floor', '--roles', 'plant', '--steps',
+        out = subprocess.run(_python('bench_floor', '--roles', 'plant', '--steps',
                                      str(steps), '--settle', '4'),
                              capture_output=True, text=True, timeout=600, check=True).stdout
     finally:
@@ -92,7 +95,7 @@ def floor_single(steps: int) -> float:
     """ms per step of the same-topology floor with every role in one process; no recorder, like
     the graph's single-process run."""
     roles = [role for role in ROLES if role != 'sink_recorder']
-    out = subprocess.run(_python('wmr_analysis.bench_floor', '--roles', ','.join(roles), '--steps',
+    out = subprocess.run(_python('bench_floor', '--roles', ','.join(roles), '--steps',
                                  str(steps), '--settle', '0.5'),
                          capture_output=True, text=True, timeout=600, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])['step_ms']
@@ -133,7 +136,7 @@ def _live_view_client(out: str, run: subprocess.Popen):
         except OSError:
             match = None
         if match:
-            return subprocess.Popen(_python('wmr_analysis.bench_live_client', '--url',
+            return subprocess.Popen(_python('bench_live_client', '--url',
                                             match.group(1)), stdout=subprocess.PIPE, text=True)
         time.sleep(0.2)
     raise RuntimeError(f'the live view did not start (logs in {out}/logs)')
@@ -283,7 +286,7 @@ def live_view_overhead(root: str, work: str, pairs: int) -> dict:
 
 
 def bag_figures(bag: str, config_dir: str) -> dict:
-    from .analyze import analyze_bag
+    from wmr_analysis.analyze import analyze_bag
     _, metrics = analyze_bag(bag, config_dir)
     return metrics
 
@@ -322,7 +325,7 @@ def main(argv=None) -> int:
                         help='instead: the live view\'s cost, over PAIRS pairs of runs without and '
                         'with it (run_scenario.sh --live-view and a client reading every channel)')
     args = parser.parse_args(argv)
-    root = os.environ.get('WMR_ROOT') or os.getcwd()
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository's
     if args.live_view > 0:
         with tempfile.TemporaryDirectory() as work:
             f = live_view_overhead(root, work, args.live_view)

@@ -26,8 +26,8 @@ from wmr_analysis.offline_runner import simulate
 from wmr_analysis.scenario import load_scenario
 from wmr_common.params import default_config_dir
 
-from .batch import BatchRunner
-from .study import load_study
+from wmr_robustness.batch import BatchRunner
+from wmr_robustness.study import load_study
 
 
 def _batch(cfg, study, n: int, steps: int, offset: int = 0) -> tuple[float, float, float]:

@@ -17,7 +17,7 @@ graph's nodes do, and waits for the same inputs before it answers, so a step has
 - supervisor: on odom + reference publishes supervisor/state; takes wheel_torque_cmd;
 - sink (recorder, monitor): the recorder takes every topic raw, the monitor supervisor/state.
 
-``python -m wmr_analysis.bench_floor --roles plant,generator,... --steps N`` runs the given roles in
+``python benchmarks/bench_floor.py --roles plant,generator,... --steps N`` runs the given roles in
 one process; the benchmark starts one process per role for the multi-process floor.
 """
 from __future__ import annotations

@@ -11,8 +11,8 @@ rclpy's typed messages instead (built, serialised and deserialised by rclpy: wha
 node pays). The mean round trip over ``--steps`` steps is printed as JSON:
 ``{"round_trip_ms": ..., "steps": ...}``.
 
-    python -m wmr_analysis.bench_pingpong --role pong [--typed] &
-    python -m wmr_analysis.bench_pingpong --role ping --steps 5000 [--typed]
+    python benchmarks/bench_pingpong.py --role pong [--typed] &
+    python benchmarks/bench_pingpong.py --role ping --steps 5000 [--typed]
 """
 from __future__ import annotations
 

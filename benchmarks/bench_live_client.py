@@ -3,7 +3,7 @@ to the live view, subscribes to every channel it advertises (as Foxglove does fo
 layout) and reads every message until the server goes away or SIGTERM; prints
 ``{"messages": N, "bytes": B, "channels": C}``.
 
-    python -m wmr_analysis.bench_live_client --url ws://127.0.0.1:8765 [--wait 60]
+    python benchmarks/bench_live_client.py --url ws://127.0.0.1:8765 [--wait 60]
 """
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from wmr_analysis import benchmark
+import benchmark  # benchmarks/ (pytest.ini: pythonpath)
 
 
 @pytest.fixture(autouse=True)
@@ -36,7 +36,7 @@ def test_a_composed_run_of_the_benchmark_records_every_message(tmp_path):
     """The benchmark's graph run (the bring-up, composed, recorded) on a short polyline: it
     completes, its step time comes from run.json, and the bag holds every /clock, /odom and
     /wheel_states the plant published (steps 0..N, the last one published too)."""
-    root = str(Path(__file__).resolve().parents[3])
+    root = str(Path(__file__).resolve().parents[2])
     short = tmp_path / 'short.yaml'
     short.write_text(SHORT)
     run, _ = benchmark.graph_run(root, str(tmp_path / 'run'), trajectory='polyline',
