@@ -5,7 +5,7 @@ subscription id, uint64 log time [ns], payload, little endian) and ``Time`` (opc
 
 By default it offers the subprotocols ``foxglove.sdk.v1`` (what the server of foxglove-sdk 0.30.3
 accepts, and the Foxglove app offers) and ``foxglove.websocket.v1`` (the protocol's first name,
-which the live view accepts too: wmr_analysis.ws_subprotocol); ``subprotocols=`` offers others.
+which the live view accepts too: wmr_tools.ws_subprotocol); ``subprotocols=`` offers others.
 The messages above are the same under both names.
 
     with FoxgloveClient('ws://127.0.0.1:8765') as client:

@@ -20,7 +20,7 @@ from wmr_bringup.inprocess import assert_graph_equals_offline, run_in_one_proces
 from wmr_common.params import default_config_dir
 CONFIG = Path(default_config_dir())
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE
+from wmr_tools.monitor_node import EXIT_COMPLETE
 from wmr_analysis.offline_runner import run_metrics
 from wmr_analysis.scenario import load_scenario
 from wmr_common.params import DOUBLE, Param

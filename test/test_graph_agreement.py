@@ -13,7 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from wmr_bringup.inprocess import assert_graph_equals_offline, run_in_one_process
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE
+from wmr_tools.monitor_node import EXIT_COMPLETE
 from wmr_analysis.offline_runner import run_metrics
 from wmr_analysis.scenario import load_scenario
 

@@ -16,7 +16,7 @@ from wmr_bringup.inprocess import OdomLog, assert_graph_equals_offline
 from wmr_common.params import default_config_dir
 CONFIG = Path(default_config_dir())
 
-from wmr_analysis.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode
+from wmr_tools.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode
 from wmr_analysis.offline_runner import run_metrics
 from wmr_analysis.scenario import load_scenario
 from wmr_common.codec import decode_supervisor_state

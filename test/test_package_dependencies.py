@@ -110,7 +110,7 @@ def imported_dependencies(package_xml: Path) -> dict[str, list[str]]:
 def test_the_packages_are_found():
     names = {package_name(p) for p in PACKAGE_XMLS}
     assert {'wmr_common', 'wmr_dynamics_sim', 'wmr_trajectory', 'wmr_controllers',
-            'wmr_supervisor', 'wmr_analysis'} <= names
+            'wmr_supervisor', 'wmr_analysis', 'wmr_tools'} <= names
     for package_xml in PACKAGE_XMLS:
         assert package_name(package_xml) == package_xml.parent.name
     assert {'wmr_nav2_peer', 'wmr_kanayama'} <= names

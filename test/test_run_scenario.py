@@ -29,7 +29,7 @@ from nav_msgs.msg import Odometry, Path as PathMsg
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_analysis.monitor_node import (EXIT_COMPLETE, EXIT_FAULT, EXIT_NOT_SETTLED,
+from wmr_tools.monitor_node import (EXIT_COMPLETE, EXIT_FAULT, EXIT_NOT_SETTLED,
                                        EXIT_WALL_TIMEOUT, ScenarioMonitorNode)
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS, fifo_permitted
 

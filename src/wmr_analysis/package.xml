@@ -3,7 +3,7 @@
 <package format="3">
   <name>wmr_analysis</name>
   <version>0.1.0</version>
-  <description>Offline runner, scenario monitor, bag analysis, metrics, figures and reports.</description>
+  <description>Offline runner, bag analysis, metrics, figures, reports and the experiments.</description>
   <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,14 +13,8 @@
   <exec_depend>wmr_trajectory</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- foxglove (the live view's WebSocket server, PyPI foxglove-sdk) has no rosdep key:
-       requirements.txt installs it. -->
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

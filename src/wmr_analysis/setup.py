@@ -14,15 +14,13 @@ setup(
     zip_safe=True,
     maintainer='WMR hybrid-control maintainers',
     maintainer_email='maintainers@wmr-hybrid-control.org',
-    description='Offline runner, scenario monitor, bag analysis, metrics, figures and reports.',
+    description='Offline runner, bag analysis, metrics, figures, reports and the experiments.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'offline = wmr_analysis.offline_runner:main',
-            'scenario_monitor = wmr_common.entry:scenario_monitor',
             'analyze = wmr_analysis.analyze:main',
             'compare = wmr_analysis.compare:main',
-            'live_view = wmr_common.entry:live_view',
         ],
     },
 )

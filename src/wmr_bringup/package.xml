@@ -9,6 +9,7 @@
 
   <exec_depend>wmr_common</exec_depend>
   <exec_depend>wmr_analysis</exec_depend>
+  <exec_depend>wmr_tools</exec_depend>
   <exec_depend>wmr_bag</exec_depend>
   <exec_depend>wmr_dynamics_sim</exec_depend>
   <exec_depend>wmr_trajectory</exec_depend>

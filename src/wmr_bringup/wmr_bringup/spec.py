@@ -42,10 +42,10 @@ NODES = {
                    'wmr_supervisor.supervisor_node:SupervisorNode.exit_status'),
     'recorder': ('wmr_bag', 'recorder', 'wmr_bag.recorder_node:RecorderNode',
                  'wmr_bag.recorder_node:RecorderNode.finish'),
-    'scenario_monitor': ('wmr_analysis', 'scenario_monitor',
-                         'wmr_analysis.monitor_node:ScenarioMonitorNode', None),
-    'live_view': ('wmr_analysis', 'live_view', 'wmr_analysis.live_view_node:LiveViewNode',
-                  'wmr_analysis.live_view_node:LiveViewNode.stop'),
+    'scenario_monitor': ('wmr_tools', 'scenario_monitor',
+                         'wmr_tools.monitor_node:ScenarioMonitorNode', None),
+    'live_view': ('wmr_tools', 'live_view', 'wmr_tools.live_view_node:LiveViewNode',
+                  'wmr_tools.live_view_node:LiveViewNode.stop'),
 }
 CONTROLLER = ('wmr_controllers', 'controller', 'wmr_controllers.controller_node:ControllerNode',
               None)

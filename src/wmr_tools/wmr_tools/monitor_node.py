@@ -424,7 +424,7 @@ def _exit_status(node: ScenarioMonitorNode) -> int:
 def main(args=None):
     return run_node(ScenarioMonitorNode, args, after_spin=_exit_status,
                     usage=lambda: node_usage(
-                        'wmr_analysis', 'scenario_monitor', __doc__, MONITOR_SCHEMA,
+                        'wmr_tools', 'scenario_monitor', __doc__, MONITOR_SCHEMA,
                         'Exit status: 0 complete, 1 the supervisor reported a fault, 3 P_c did not '
                         'settle at the goal in time, 4 no new step within wall_timeout, 5 stopped '
                         'before a verdict.'))

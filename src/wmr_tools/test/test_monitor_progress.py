@@ -1,6 +1,6 @@
 """The monitor's estimate of the time left: until the reference ends, then at most what is left of
 the settle time (the run ends once the robot is at rest at the goal)."""
-from wmr_analysis.monitor_node import time_left
+from wmr_tools.monitor_node import time_left
 
 
 def test_before_the_end_of_the_reference_the_wall_time_to_it():

@@ -1,5 +1,5 @@
 """docs/foxglove/wmr_layout.json: what the configuration gives (regenerate with
-``python -m wmr_analysis.foxglove_layout``), reading only topics the graph publishes (and so a bag
+``python -m wmr_tools.foxglove_layout``), reading only topics the graph publishes (and so a bag
 holds) or the layout's own scripts make, with the limits of config/robot.yaml and a log10 V_i
 series for every mode of every scheme (both read here with yaml, independently of the
 generator), and the robot's URDF in the 3D panel from /robot_description, its joints from
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from wmr_analysis import foxglove_layout
+from wmr_tools import foxglove_layout
 
 ROOT = Path(__file__).resolve().parents[3]
 LAYOUT = ROOT / 'docs' / 'foxglove' / 'wmr_layout.json'

@@ -1,4 +1,4 @@
-"""The handshake rules of the live view's gate (wmr_analysis.ws_subprotocol), against upgrade
+"""The handshake rules of the live view's gate (wmr_tools.ws_subprotocol), against upgrade
 requests written here by hand (RFC 6455 section 4.1 and 4.2.2), and the gate in front of a
 stand-in server that answers as foxglove-sdk 0.30.3 does (101 with ``foxglove.sdk.v1`` when it is
 offered, else 400 "Missing expected sec-websocket-protocol header")."""
@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from wmr_analysis.ws_subprotocol import (HandshakeError, SubprotocolGate, decide, offered_subprotocols,
+from wmr_tools.ws_subprotocol import (HandshakeError, SubprotocolGate, decide, offered_subprotocols,
                                          rename_answer)
 
 KEY = 'dGhlIHNhbXBsZSBub25jZQ=='      # RFC 6455's example key

@@ -2,8 +2,8 @@
 configuration with the Foxglove SDK's layout types (``foxglove.layouts``), so that it follows the
 limits of ``config/robot.yaml`` and the modes of every ``config/supervisor_<NAME>.yaml``.
 
-    python -m wmr_analysis.foxglove_layout [--config DIR] [--out FILE]   # default: the docs file
-    python -m wmr_analysis.foxglove_layout --check                       # exit 1 if it is stale
+    python -m wmr_tools.foxglove_layout [--config DIR] [--out FILE]   # default: the docs file
+    python -m wmr_tools.foxglove_layout --check                       # exit 1 if it is stale
 
 The layout reads only what both the live view and a bag carry (the graph in the root namespace):
 
@@ -44,7 +44,7 @@ WHEEL_STATES = '/wheel_states'
 LOG_FLOOR = 1e-12   # V_i below it (0 at the goal) plot at log10 = -12
 
 MOTION_SCRIPT = '''// The motion of P_o from /odom as numbers, with the limits of config/robot.yaml
-// (written by python -m wmr_analysis.foxglove_layout).
+// (written by python -m wmr_tools.foxglove_layout).
 import {{ Input }} from "./types";
 
 export const inputs = ["/odom"];
@@ -106,7 +106,7 @@ export default function script(event: Input<"/supervisor/state">): Output {{
 
 TF_SCRIPT = '''// The robot's pose from /odom as a transform odom -> base_link, so that the 3D panel places the
 // robot's URDF (/robot_description) from a bag too, which holds no /tf
-// (written by python -m wmr_analysis.foxglove_layout).
+// (written by python -m wmr_tools.foxglove_layout).
 import {{ Input }} from "./types";
 import {{ FrameTransforms }} from "@foxglove/schemas";
 
@@ -258,7 +258,7 @@ def main(argv=None) -> int:
             current = None
         if current != text:
             print(f'foxglove_layout: {out} is not the layout of {config_dir}: run '
-                  'python -m wmr_analysis.foxglove_layout', file=sys.stderr)
+                  'python -m wmr_tools.foxglove_layout', file=sys.stderr)
             return 1
         print(f'{out}: up to date')
         return 0

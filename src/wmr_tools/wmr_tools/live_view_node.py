@@ -2,9 +2,9 @@
 the Foxglove SDK's server (``foxglove-sdk``) on a loopback port behind a pass-through on ``host``
 and ``port`` that accepts both names of the protocol, ``foxglove.sdk.v1`` and
 ``foxglove.websocket.v1``, and logs a refused handshake with its reason
-(:mod:`wmr_analysis.ws_subprotocol`; docs/nodes.md, "Both subprotocol names").
+(:mod:`wmr_tools.ws_subprotocol`; docs/nodes.md, "Both subprotocol names").
 
-``ros2 run wmr_analysis live_view`` (``scripts/run_live_view.sh``), then connect Foxglove to
+``ros2 run wmr_tools live_view`` (``scripts/run_live_view.sh``), then connect Foxglove to
 ``ws://127.0.0.1:8765`` (``host`` and ``port`` in ``config/live_view.yaml``) and import the layout
 ``docs/foxglove/wmr_layout.json``.
 
@@ -383,9 +383,9 @@ class LiveViewNode(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run wmr_analysis live_view [--ros-args -p port:=8765]``."""
+    """``ros2 run wmr_tools live_view [--ros-args -p port:=8765]``."""
     return run_node(LiveViewNode, args=args, after_spin=lambda node: node.stop(),
-                    usage=lambda: node_usage('wmr_analysis', 'live_view', __doc__, LIVE_VIEW_SCHEMA,
+                    usage=lambda: node_usage('wmr_tools', 'live_view', __doc__, LIVE_VIEW_SCHEMA,
                                              'Its parameters have their home in config/live_view.yaml '
                                              '(scripts/run_live_view.sh).'))
 
