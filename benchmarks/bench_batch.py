@@ -22,8 +22,8 @@ import os
 import sys
 import time
 
-from wmr_analysis.offline_runner import simulate
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.offline_runner import simulate
+from wmr_scenario.scenario import load_scenario
 from wmr_common.params import default_config_dir
 
 from wmr_robustness.batch import BatchRunner

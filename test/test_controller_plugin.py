@@ -21,8 +21,8 @@ from wmr_common.params import default_config_dir
 CONFIG = Path(default_config_dir())
 
 from wmr_tools.monitor_node import EXIT_COMPLETE
-from wmr_analysis.offline_runner import run_metrics
-from wmr_analysis.scenario import load_scenario
+from wmr_analysis.offline import run_metrics
+from wmr_scenario.scenario import load_scenario
 from wmr_common.params import DOUBLE, Param
 from wmr_controllers.controllers import PositionController
 from wmr_controllers.registry import kinds, register

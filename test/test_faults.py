@@ -122,8 +122,8 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
     test_run_scenario.py::test_both_layouts_give_the_same_odom_step_by_step), on a 12 m square,
     about 15 s simulated: long enough that both graphs still run while their domains are
     counted."""
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0, 3.0, 0.0, 3.0, 3.0,
                                                               0.0, 3.0, 0.0, 0.0]}}
     domains = domain_id(), domain_id()
@@ -165,8 +165,8 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, la
     still run when the second decides, which the second says at once, before its gated processes
     end: it drives twice round a 3 m square, about 39 s simulated, 8 s of wall time or more at
     0.2 ms a step.)"""
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     square = [3.0, 0.0, 3.0, 3.0, 0.0, 3.0, 0.0, 0.0]
     params = {'trajectory_generator': {'polyline.waypoints': [0.0, 0.0] + square * 2}}
     domain = domain_id()

@@ -14,8 +14,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from wmr_bringup.inprocess import assert_graph_equals_offline, run_in_one_process
 
 from wmr_tools.monitor_node import EXIT_COMPLETE
-from wmr_analysis.offline_runner import run_metrics
-from wmr_analysis.scenario import load_scenario
+from wmr_analysis.offline import run_metrics
+from wmr_scenario.scenario import load_scenario
 
 
 @pytest.fixture(scope='module')

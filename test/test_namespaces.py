@@ -20,8 +20,8 @@ from wmr_common.graph import Graph, config_files
 from wmr_bringup.inprocess import OdomLog
 
 from wmr_analysis.bag_analysis import load_run
-from wmr_analysis.offline_runner import simulate
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.offline_runner import simulate
+from wmr_scenario.scenario import load_scenario
 from wmr_bag.reader import topics as bag_topics
 from wmr_bag.recorder_node import RecorderNode
 from wmr_controllers.controller_node import ControllerNode

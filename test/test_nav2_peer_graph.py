@@ -17,8 +17,8 @@ from wmr_common.params import default_config_dir
 CONFIG = Path(default_config_dir())
 
 from wmr_tools.monitor_node import EXIT_COMPLETE, ScenarioMonitorNode
-from wmr_analysis.offline_runner import run_metrics
-from wmr_analysis.scenario import load_scenario
+from wmr_analysis.offline import run_metrics
+from wmr_scenario.scenario import load_scenario
 from wmr_common.codec import decode_supervisor_state
 from wmr_common.node_support import STEP_QOS
 from wmr_controllers.controller_node import ControllerNode

@@ -519,8 +519,8 @@ def dense_scheme1(tmp_path_factory):
 @pytest.fixture(scope='module')
 def offline_dense_scheme1():
     """The offline runner's figures of the dense staircase under Scheme 1."""
-    from wmr_analysis.offline_runner import run_metrics
-    from wmr_analysis.scenario import load_scenario
+    from wmr_analysis.offline import run_metrics
+    from wmr_scenario.scenario import load_scenario
     return run_metrics(load_scenario('dense', '1'))[0]
 
 
@@ -577,7 +577,7 @@ def test_dense_scheme1_plant_counts_equal_the_bag(dense_scheme1):
 @needs_graph
 @pytest.mark.timeout(1800)
 def test_dense_scheme1_agrees_with_the_offline_runner(dense_scheme1, offline_dense_scheme1):
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     monitor = (dense_scheme1.out / 'logs' / 'scenario_monitor.log').read_text()
     t_graph = float(re.search(r'complete at t=(\S+) s', monitor).group(1))
     cfg = load_scenario('dense', '1')
@@ -610,8 +610,8 @@ def test_scheme2_completes_as_separate_processes_never_switches_and_equals_offli
     switches twice): every node exits 0, no switch, and every recorded /odom up to the verdict is
     the offline runner's, bit for bit. (The dense staircase under Scheme 2 is checked step for
     step in one process, test_graph_agreement.py, and as a recorded graph by the main job.)"""
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     with ScenarioRun(tmp_path / 'run', domain_id(), scheme='2') as run:
         run.wait(600)
     assert run.returncode == 0, run.report()
@@ -634,8 +634,8 @@ def test_both_layouts_give_the_same_odom_step_by_step(tmp_path):
     """Scheme 1 on the short polyline in each layout (at once, each on its own domain): both
     complete at the same step, and their bags' /odom are the same step by step, bit for bit, and
     the offline runner's, up to the verdict."""
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     domains = [domain_id()]
     while len(domains) < 2:
         domains += [d for d in [domain_id()] if d not in domains]

@@ -17,8 +17,8 @@ from wmr_common.params import default_config_dir
 CONFIG = Path(default_config_dir())
 
 from wmr_tools.monitor_node import EXIT_COMPLETE
-from wmr_analysis.offline_runner import run_metrics
-from wmr_analysis.scenario import load_scenario
+from wmr_analysis.offline import run_metrics
+from wmr_scenario.scenario import load_scenario
 
 WAYPOINTS = [0.0, 0.0, 1.5, 0.0, 1.5, 1.2]  # one left turn at (1.5, 0)
 

@@ -12,8 +12,8 @@ from scenario_process import ROOT, ScenarioRun, domain_id, odom_sequence  # noqa
 
 
 def test_best_yaml_of_a_search_runs_in_the_graph_as_offline(tmp_path):
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     space = tmp_path / 'space.yaml'
     space.write_text(yaml.safe_dump({'parameters': {'supervisor.corner_rate': [0.5, 1.0],
                                                     'heading_controller.kd[1]': [5.0, 20.0]}}))

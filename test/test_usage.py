@@ -86,7 +86,7 @@ def test_a_misspelt_section_is_refused_before_anything_starts(tmp_path):
     commands = {
         'run_scenario': ['bash', str(ROOT / 'scripts' / 'run_scenario.sh'), '--trajectory', 'dense',
                          '--scheme', '2', '--out', str(tmp_path / 'run'), '--params-file', str(typo)],
-        'offline': [sys.executable, '-m', 'wmr_analysis.offline_runner', '--trajectory', 'dense',
+        'offline': [sys.executable, '-m', 'wmr_analysis.offline', '--trajectory', 'dense',
                     '--params-file', str(typo)],
         'offline_experiment': ['bash', str(ROOT / 'scripts' / 'offline_experiment.sh'), '--out',
                                str(tmp_path / 'off'), '--params-file', str(typo)],
@@ -101,7 +101,7 @@ def test_a_misspelt_section_is_refused_before_anything_starts(tmp_path):
         assert 'position_controller' in lines[0]  # the names it could have meant
     assert not (tmp_path / 'run').exists() and not (tmp_path / 'off').exists()
     # a section for a controller the configuration defines, though not in this scheme, is fine
-    ok = subprocess.run([sys.executable, '-m', 'wmr_analysis.scenario', 'check', '--scheme', '2',
+    ok = subprocess.run([sys.executable, '-m', 'wmr_scenario.scenario', 'check', '--scheme', '2',
                          '--params-file', str(ROOT / 'config' / 'variants' / 'paper_controllers.yaml')],
                         capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0, ok.stderr

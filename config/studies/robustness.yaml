@@ -2,7 +2,7 @@
 # plant is not the model the controllers were designed on.
 #   scripts/monte_carlo.sh --study config/studies/robustness.yaml --out DIR [--samples N]
 #
-# Each sample is one perturbed plant (wmr_analysis.perturbation): it is run under every scheme on
+# Each sample is one perturbed plant (wmr_scenario.perturbation): it is run under every scheme on
 # every trajectory, so the schemes are compared on the same plants. The controllers, the
 # supervisor and the reference keep the nominal values of config/ (robot.yaml, controllers.yaml):
 # only the plant, its start, what the controllers measure and the torque the wheels get change.

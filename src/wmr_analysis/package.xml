@@ -8,10 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>wmr_common</exec_depend>
+  <exec_depend>wmr_scenario</exec_depend>
   <exec_depend>wmr_bag</exec_depend>
-  <exec_depend>wmr_dynamics_sim</exec_depend>
   <exec_depend>wmr_trajectory</exec_depend>
-  <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'offline = wmr_analysis.offline_runner:main',
+            'offline = wmr_analysis.offline:main',
             'analyze = wmr_analysis.analyze:main',
             'compare = wmr_analysis.compare:main',
         ],

@@ -8,7 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>wmr_common</exec_depend>
-  <exec_depend>wmr_analysis</exec_depend>
+  <exec_depend>wmr_scenario</exec_depend>
   <exec_depend>wmr_tools</exec_depend>
   <exec_depend>wmr_bag</exec_depend>
   <exec_depend>wmr_dynamics_sim</exec_depend>

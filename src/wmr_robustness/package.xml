@@ -9,6 +9,7 @@
 
   <exec_depend>wmr_analysis</exec_depend>
   <exec_depend>wmr_common</exec_depend>
+  <exec_depend>wmr_scenario</exec_depend>
   <exec_depend>wmr_controllers</exec_depend>
   <exec_depend>wmr_dynamics_sim</exec_depend>
   <exec_depend>wmr_supervisor</exec_depend>

@@ -8,9 +8,9 @@
 #
 # The file is the whole scheme: the supervisor's automaton and the parameter block of the
 # controller it adds (a scheme's file is given to its controllers too, after
-# config/controllers.yaml: wmr_analysis.node_files).
+# config/controllers.yaml: wmr_scenario.node_files).
 #   ros2 run wmr_bringup run --trajectory dense --scheme-file examples/wmr_kanayama/config/supervisor_kanayama.yaml --out DIR
-#   python -m wmr_analysis.offline_runner --trajectory dense --scheme-file examples/wmr_kanayama/config/supervisor_kanayama.yaml
+#   python -m wmr_analysis.offline --trajectory dense --scheme-file examples/wmr_kanayama/config/supervisor_kanayama.yaml
 /**/supervisor:
   ros__parameters:
     automaton:

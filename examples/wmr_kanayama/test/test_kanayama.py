@@ -153,9 +153,9 @@ def test_the_batch_runner_runs_the_kind_compiled_each_run_the_scalar_run_of_its_
     import numpy as np
 
     from wmr_analysis.metrics import compute_metrics
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.perturbation import Perturbation
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.perturbation import Perturbation
+    from wmr_scenario.scenario import load_scenario
     from wmr_robustness.batch import BatchRunner, unsupported
     from wmr_robustness.study import load_study
     cfg = load_scenario('polyline', str(SCHEME))

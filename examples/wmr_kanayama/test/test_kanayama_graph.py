@@ -35,8 +35,8 @@ def bring_up(out: Path, layout: str, params: Path, domain: int) -> subprocess.Po
 
 @pytest.mark.timeout(900)
 def test_the_scheme_file_runs_in_both_layouts_as_offline_step_by_step(tmp_path):
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     params = write_parameter_file(tmp_path / 'short.yaml', short_run_parameters())
     domains = [domain_id()]
     while len(domains) < 2:
@@ -74,7 +74,7 @@ def test_the_scheme_file_runs_in_both_layouts_as_offline_step_by_step(tmp_path):
 @pytest.mark.timeout(900)
 def test_a_study_of_the_scheme_file_runs_compiled_with_the_scalar_runner_s_figures(tmp_path):
     from wmr_analysis.metrics import compute_metrics
-    from wmr_analysis.offline_runner import simulate
+    from wmr_scenario.offline_runner import simulate
     from wmr_robustness.monte_carlo import FIGURES
     from wmr_robustness.study import load_study
     study_file = tmp_path / 'study.yaml'
@@ -90,7 +90,7 @@ def test_a_study_of_the_scheme_file_runs_compiled_with_the_scalar_runner_s_figur
     rows = (tmp_path / 'out' / 'runs.csv').read_text().splitlines()
     assert len(rows) == 3
     # each row is the scalar runner's run of its sample
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     import csv
     cfg = load_scenario('polyline', str(SCHEME))
     study = load_study(str(study_file))

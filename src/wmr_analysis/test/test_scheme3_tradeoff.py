@@ -12,8 +12,8 @@ from pathlib import Path
 
 import yaml
 
-from wmr_analysis.offline_runner import run_metrics
-from wmr_analysis.scenario import load_scenario
+from wmr_analysis.offline import run_metrics
+from wmr_scenario.scenario import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config'
 WAYPOINTS = [0.0, 0.0, 3.0, 0.0, 3.0, 3.0, 6.0, 3.0]

@@ -19,7 +19,7 @@ from wmr_supervisor.schemes import scheme_file, scheme_names
 from .bag_analysis import load_run
 from .metrics import compute_metrics
 from .report import print_table, write_figures
-from .scenario import default_config_dir
+from wmr_common.params import default_config_dir
 
 
 def shared_values(config_dir: str) -> dict:

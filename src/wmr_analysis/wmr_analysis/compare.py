@@ -18,7 +18,7 @@ from wmr_common.params import ConfigError
 from .analyze import analyze_bag
 from .metrics import METRIC_KEYS
 from .report import comparison_table, print_table
-from .scenario import default_config_dir
+from wmr_common.params import default_config_dir
 
 
 class InputError(ValueError):

@@ -26,12 +26,12 @@ import time
 from wmr_common.conventions import format_duration
 from wmr_common.entry import child_environment
 from wmr_common.outdir import OutputDirError, check_output_dir
-from wmr_common.params import ConfigError, file_error
+from wmr_common.params import ConfigError, default_config_dir, file_error
+from wmr_scenario.scenario import load_scenario
 
 from .metrics import METRIC_KEYS, incompletion_reason
-from .offline_runner import run_metrics
+from .offline import run_metrics
 from .report import comparison_table, print_table, write_report
-from .scenario import default_config_dir, load_scenario
 
 TRAJECTORIES = ('sparse', 'dense')
 SCHEMES = ('1', '2')  # the paper's Scheme 1 and Scheme 2 (config/experiment.yaml lists the default)

@@ -1,9 +1,10 @@
 """The figures of a run, computed from its per-step record (no rclpy).
 
-The offline runner and the bag analysis both build a :class:`RunData` -- the offline runner from its
-loop, ``analyze`` from the recorded ``/odom``, ``/reference``, ``/reference_path``,
-``/wheel_states`` and ``/supervisor/state`` -- and call :func:`compute_metrics`, so a lockstep bag and
-an offline run of the same scenario give the same figures.
+The offline runner and the bag analysis both build a :class:`~wmr_scenario.run_data.RunData` --
+the offline runner from its loop, ``analyze`` from the recorded ``/odom``, ``/reference``,
+``/reference_path``, ``/wheel_states`` and ``/supervisor/state`` -- and call
+:func:`compute_metrics`, so a lockstep bag and an offline run of the same scenario give the same
+figures.
 
 Definitions (docs/results.md):
 
@@ -37,12 +38,12 @@ All figures cover the samples from the start up to completion (the whole run if 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from wmr_common.protocol import goal_reached, reference_finished, run_complete
-from wmr_common.shared import Limits, ScenarioParams
+from wmr_common.shared import ScenarioParams
+from wmr_scenario.run_data import RunData
 from wmr_trajectory.geometry import corner_overshoot, distance_to_polyline
 
 METRIC_KEYS = ('completion_time_s', 'goal_reached_time_s', 'average_speed_mps',
@@ -57,54 +58,6 @@ PAPER = {
     ('dense', '1'): {'completion_time_s': 27.2, 'average_speed_mps': 0.882},
     ('dense', '2'): {'completion_time_s': 24.6, 'average_speed_mps': 0.976},
 }
-
-
-@dataclass
-class RunData:
-    """The per-step record of one run. Arrays have one row per step, in stamp order.
-
-    t [s]; pose of P_o (x, y, yaw) and twist (v, omega) as on /odom; pc: P_c (N, 2);
-    ref: reference point (N, 2); progress [s] of the reference; mode: active mode per step;
-    lyapunov: mode -> V per step; tau: applied wheel torques (N, 2) (NaN where unknown);
-    transitions: the supervisor's transition records (dicts); path (M, 2), corners [(x, y)],
-    goal (x, y), length [m] and duration [s] of the trajectory; ref_yaw: heading of the reference
-    per step [rad] (None if unknown); limits: the motion limits the run used
-    (``wmr_common.shared.Limits``, None if unknown); torque_bound: the bound on |tau| of each wheel
-    [N m] if one was configured, else None; v_measured, omega_measured: the twist the controllers
-    received, noise included (None if not recorded). The figures draw the limits they are given.
-    """
-
-    trajectory: str
-    scheme: str
-    period: float
-    d: float
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    yaw: np.ndarray
-    v: np.ndarray
-    omega: np.ndarray
-    ref: np.ndarray
-    progress: np.ndarray
-    mode: list
-    lyapunov: dict
-    tau: np.ndarray
-    transitions: list
-    path: np.ndarray
-    corners: list
-    goal: tuple
-    length: float
-    duration: float
-    faults: list = field(default_factory=list)
-    ref_yaw: np.ndarray | None = None
-    limits: Limits | None = None
-    torque_bound: float | None = None
-    v_measured: np.ndarray | None = None
-    omega_measured: np.ndarray | None = None
-
-    @property
-    def pc(self) -> np.ndarray:
-        return np.column_stack([self.x + self.d * np.cos(self.yaw), self.y + self.d * np.sin(self.yaw)])
 
 
 def _goal_distance(run: RunData) -> np.ndarray:

@@ -95,7 +95,7 @@ def experiment_schemes(config_dir: str) -> tuple[list[str], list[str]]:
 # --- the sweep -----------------------------------------------------------------------------------
 def _swept_resets(config_dir: str, scheme: str, edge: str) -> tuple[list[str], float]:
     """The resets of ``edge`` of ``scheme`` and the corner rate they set."""
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     automaton = load_scenario('dense', scheme, config_dir).automaton
     found = [e for e in automaton.edges if e.name == edge]
     if not found:
@@ -121,8 +121,8 @@ def _rate_file(out: str, scheme: str, edge: str, resets: Sequence[str], rate: fl
 
 
 def _run_one(job: tuple[str, str, str, str, float]) -> dict:
-    from wmr_analysis.offline_runner import run_metrics
-    from wmr_analysis.scenario import load_scenario
+    from wmr_analysis.offline import run_metrics
+    from wmr_scenario.scenario import load_scenario
     config_dir, trajectory, scheme, params, rate = job
     metrics, _ = run_metrics(load_scenario(trajectory, scheme, config_dir, [params]))
     metrics['corner_rate'] = rate
@@ -384,7 +384,7 @@ def plot(rows: Sequence[dict], path: str, swept_scheme: str):
 def front(config_dir: str, out: str) -> str:
     """Write ``pareto.png``, ``pareto.md`` and ``pareto.json`` into ``out`` from its results;
     returns the table."""
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     with open(os.path.join(out, 'results.json'), encoding='utf-8') as f:
         results = json.load(f)
     summary = swept = None

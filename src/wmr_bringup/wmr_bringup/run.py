@@ -128,7 +128,7 @@ def say(text: str, err: bool = False) -> None:
 
 def check_arguments(args) -> RunConfig:
     """Validate everything before anything starts; a RunConfig, or UsageError / ConfigError."""
-    from wmr_analysis.scenario import check_extra_files, load_scenario
+    from wmr_scenario.scenario import check_extra_files, load_scenario
     from wmr_supervisor.schemes import scheme_path
     from wmr_trajectory.trajectories import TRAJECTORY_NAMES
     if args.scheme_file is not None:

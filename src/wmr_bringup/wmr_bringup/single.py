@@ -3,7 +3,7 @@
     python -m wmr_bringup.single NODE [--scheme NAME] [--config DIR]
 
 prints the node's package, its executable and its parameter files, one a line, as the bring-up
-gives them (:func:`wmr_bringup.spec.node_spec`, :func:`wmr_analysis.node_files.node_files`); a
+gives them (:func:`wmr_bringup.spec.node_spec`, :func:`wmr_scenario.node_files.node_files`); a
 node name that is not one of the graph's is a controller (the generic executable under that
 name). ``scripts/lib/run_node.sh`` reads these lines and runs
 ``ros2 run PACKAGE EXECUTABLE --ros-args --params-file FILE ... ARGS``.
@@ -15,7 +15,7 @@ import argparse
 import sys
 from typing import Sequence
 
-from wmr_analysis.node_files import GRAPH_NODES
+from wmr_scenario.node_files import GRAPH_NODES
 from wmr_common.params import ConfigError, default_config_dir
 
 from .spec import RunConfig, node_spec

@@ -9,7 +9,7 @@ Everything that starts a graph reads it: the run command (``wmr_bringup.run``), 
 (``wmr_bringup.loop``), one node started by hand (``wmr_bringup.single``, behind
 ``scripts/run_<node>.sh``) and the in-process compositions of the tests
 (``wmr_bringup.composition``). Which parameter files a node gets is
-:func:`wmr_analysis.node_files.node_files`, which the offline runner reads too.
+:func:`wmr_scenario.node_files.node_files`, which the offline runner reads too.
 
 The layouts (docs/architecture.md, "Layouts"):
 
@@ -24,7 +24,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from wmr_analysis.node_files import node_files
+from wmr_scenario.node_files import node_files
 from wmr_supervisor.schemes import controllers_of
 
 LAYOUTS = ('composed', 'processes')

@@ -14,9 +14,9 @@ import pytest
 import yaml
 
 from wmr_analysis.metrics import compute_metrics
-from wmr_analysis.offline_runner import simulate
-from wmr_analysis.perturbation import Perturbation
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.offline_runner import simulate
+from wmr_scenario.perturbation import Perturbation
+from wmr_scenario.scenario import load_scenario
 from wmr_controllers.controllers import PositionController
 from wmr_robustness import batch as batch_module
 from wmr_robustness.batch import BatchRunner, unsupported

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from wmr_analysis.perturbation import FIELDS
+from wmr_scenario.perturbation import FIELDS
 from wmr_robustness.study import load_study
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -134,7 +134,7 @@ def test_the_batches_of_a_worker_killed_mid_study_are_run_on_the_other(tmp_path,
     process) is killed; the study completes on the other, with the rows the batch runner gives
     in this process."""
     import signal
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     from wmr_robustness.monte_carlo import run_batch
     address, workers = cluster
     config = small_config(tmp_path)
@@ -180,8 +180,8 @@ def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(
     offline runner's figures of each sample -- the runner the compiled one is checked against --
     on the perturbed plant of that sample."""
     from wmr_analysis.metrics import compute_metrics
-    from wmr_analysis.offline_runner import simulate
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.offline_runner import simulate
+    from wmr_scenario.scenario import load_scenario
     from wmr_robustness.batch import unsupported
     from wmr_robustness.monte_carlo import FIGURES, run_batch
     config = small_config(tmp_path)
@@ -206,7 +206,7 @@ def test_the_two_paths_give_the_same_rows_for_a_scheme_both_can_run(tmp_path):
     """Scheme 1 by the compiled runner and by the scalar path of a task: the same figures (the
     RMS path error to 1e-12: its mean is summed in another order), so a table mixing both paths
     compares like with like."""
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     from wmr_robustness.monte_carlo import FIGURES, run_batch, scalar_figures
     config = small_config(tmp_path)
     study = load_study(str(config / 'studies' / 'small.yaml'))
@@ -357,7 +357,7 @@ def test_a_params_file_is_read_by_every_run_and_recorded_with_its_digest(tmp_pat
     summary.json records the file with the SHA-256 of its text (what --resume checks)."""
     import hashlib
 
-    from wmr_analysis.scenario import load_scenario
+    from wmr_scenario.scenario import load_scenario
     from wmr_robustness.batch import BatchRunner
     config = small_config(tmp_path)
     study_file = config / 'studies' / 'one.yaml'

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_analysis.perturbation import FIELDS
+from wmr_scenario.perturbation import FIELDS
 from wmr_robustness.monte_carlo import main
 from wmr_robustness.study import StudyError, load_study, parse_study
 

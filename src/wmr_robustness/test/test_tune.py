@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_analysis.perturbation import Perturbation
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.perturbation import Perturbation
+from wmr_scenario.scenario import load_scenario
 from wmr_robustness.batch import BatchRunner
 from wmr_robustness.study import load_study
 

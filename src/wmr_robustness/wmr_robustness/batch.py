@@ -2,13 +2,13 @@
 (``wmr_robustness.kernel``, numba; no rclpy).
 
 Each step does, for one run, what one iteration of the scalar offline runner
-(``wmr_analysis.offline_runner.simulate``) does, in the same order and with the same arithmetic:
+(``wmr_scenario.offline_runner.simulate``) does, in the same order and with the same arithmetic:
 the plant's state becomes the measurement (plus that run's measurement noise), the reference at the
 run's progress, every controller's disturbance observer, errors, Lyapunov function and the active
 controller's torques, the signals, the hybrid automaton's guards, MLF condition, transition and
 resets, the run's completion or failure, then the torque channel (delay, bound) and the RK4
 integration of the perturbed plant. The controllers keep the nominal model; each run's plant has
-its own parameters (``wmr_analysis.perturbation``). A run stops at the step it completes or fails,
+its own parameters (``wmr_scenario.perturbation``). A run stops at the step it completes or fails,
 and its figures -- those of ``wmr_analysis.metrics.compute_metrics``, accumulated step by step --
 are kept.
 
@@ -42,8 +42,8 @@ from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 
-from wmr_analysis.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
-from wmr_analysis.scenario import ScenarioConfig
+from wmr_scenario.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
+from wmr_scenario.scenario import ScenarioConfig
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate, resets_hold
 from wmr_controllers.core import CP_SIZE, O_SIZE
 from wmr_controllers.interface import Controller

@@ -1,6 +1,6 @@
 """The compiled step of the batch runner (numba, no rclpy): :func:`advance` moves runs of a batch on
 by up to one block of steps, each run on its own, doing at every step what one iteration of the
-scalar offline runner (``wmr_analysis.offline_runner.simulate``) does, in the same order and with
+scalar offline runner (``wmr_scenario.offline_runner.simulate``) does, in the same order and with
 the same arithmetic (``wmr_robustness.batch`` describes the step and packs the arrays). The model
 and the controllers are not written here: their compiled rules (``wmr_common.numeric``,
 ``wmr_controllers.core``) are the ones the scalar runner and the nodes call.

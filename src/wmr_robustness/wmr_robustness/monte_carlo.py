@@ -55,8 +55,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from wmr_analysis.perturbation import FIELDS
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.perturbation import FIELDS
+from wmr_scenario.scenario import load_scenario
 from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import ConfigError, default_config_dir
 
@@ -110,7 +110,7 @@ def scalar_figures(cfg, perturbation) -> dict:
     runner gives: ``compute_metrics``'s, the count of switches that broke the MLF condition and
     the simulated time at the end."""
     from wmr_analysis.metrics import compute_metrics
-    from wmr_analysis.offline_runner import simulate
+    from wmr_scenario.offline_runner import simulate
     data = simulate(cfg, perturbation=perturbation).data
     figures = compute_metrics(data, cfg.scenario)
     figures['mlf_violations'] = sum(1 for t in data.transitions if not t['mlf_held'])

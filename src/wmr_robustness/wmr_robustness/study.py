@@ -4,7 +4,7 @@ the distribution of every perturbation (no rclpy). The file format is documented
 
 Sampling: sample i of a study is drawn from its own generator, ``SeedSequence([seed, i, 0])``: one
 uniform number u_j and one standard normal z_j for each field j of
-:data:`wmr_analysis.perturbation.FIELDS`, in that order, whatever the distributions are. Field j
+:data:`wmr_scenario.perturbation.FIELDS`, in that order, whatever the distributions are. Field j
 takes its value from u_j (``uniform``, ``integers``, ``choice``) or z_j (``normal``), so sample i
 depends only on the seed and i -- not on how the study is split into batches, nor on how many
 samples it has -- and changing one field's distribution leaves every other field's values as they
@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wmr_analysis.perturbation import FIELDS, NOMINAL, Perturbation
+from wmr_scenario.perturbation import FIELDS, NOMINAL, Perturbation
 from wmr_common.params import YamlFileError, load_yaml_file
 
 __all__ = ['StudyError', 'Distribution', 'Study', 'load_study', 'parse_study']

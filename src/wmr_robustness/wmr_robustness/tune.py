@@ -73,8 +73,8 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from wmr_analysis.perturbation import Perturbation
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.perturbation import Perturbation
+from wmr_scenario.scenario import load_scenario
 from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import (DOUBLE, DOUBLE_ARRAY, ConfigError, YamlFileError, default_config_dir,
                                load_parameter_files, load_yaml_file, nested)

@@ -2,7 +2,7 @@
 (no rclpy).
 
 ``scripts/run_scenario.sh`` starts each node with ``config/robot.yaml``, ``config/scenario.yaml``,
-the node's own file (``wmr_analysis.node_files``), the scenario's trajectory override and any extra
+the node's own file (``wmr_scenario.node_files``), the scenario's trajectory override and any extra
 ``--params-file``; :func:`load_scenario` reads the same files for each role, validates them with the
 same schemas, and builds the cores.
 """
@@ -107,11 +107,11 @@ def load_scenario(trajectory: str, scheme: str, config_dir: str | None = None,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m wmr_analysis.scenario check --scheme NAME [--namespace NS] [--params-file F ...]``:
+    """``python -m wmr_scenario.scenario check --scheme NAME [--namespace NS] [--params-file F ...]``:
     the check scripts/run_scenario.sh makes of its --params-file files before it starts a node."""
     import argparse
     import sys
-    parser = argparse.ArgumentParser(allow_abbrev=False, prog='python -m wmr_analysis.scenario',
+    parser = argparse.ArgumentParser(allow_abbrev=False, prog='python -m wmr_scenario.scenario',
                                      description='Checks the extra parameter files of a run.')
     sub = parser.add_subparsers(dest='command', required=True)
     check = sub.add_parser('check', allow_abbrev=False,

@@ -10,35 +10,31 @@ same numbers:
    hold or release the reference progress from step k+1 on;
 5. the plant integrates one period with the torques held.
 
-With a :class:`~wmr_analysis.perturbation.Perturbation` the plant is the perturbed one (its
+With a :class:`~wmr_scenario.perturbation.Perturbation` the plant is the perturbed one (its
 parameters, start, torque delay and bound) and the controllers and the supervisor see its state
 with measurement noise; the record (``RunData``) and the figures are the plant's true state. The
 default (no perturbation) is the nominal plant and a noiseless measurement.
 
-``python -m wmr_analysis.offline_runner --trajectory dense --scheme 1`` prints the run's figures.
+``ros2 run wmr_analysis offline --trajectory dense --scheme 1`` prints the run's figures
+(``wmr_analysis.offline``).
 """
 from __future__ import annotations
 
-import argparse
 import copy
-import json
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from wmr_common.conventions import Measurement, as_received
 from wmr_common.protocol import ReferenceProgress, run_complete
-from wmr_common.params import ConfigError
 from wmr_dynamics_sim.model import OMEGA_L, OMEGA_R, Integrator, Model, odom_fields
 from wmr_supervisor.automaton import Supervisor
-from wmr_supervisor.schemes import scheme_path
 from wmr_supervisor.signals import CornerSignals, SignalComputer
 from wmr_trajectory.trajectories import reference_at, reference_path_points
 
-from .metrics import RunData, compute_metrics
 from .perturbation import MeasurementNoise, Perturbation, TorqueChannel
-from .scenario import ScenarioConfig, load_scenario
+from .run_data import RunData
+from .scenario import ScenarioConfig
 
 
 @dataclass
@@ -143,39 +139,3 @@ def simulate(cfg: ScenarioConfig, max_steps: int | None = None, stop_at_completi
         length=traj.length, duration=traj.duration, ref_yaw=arr[:, 11], limits=cfg.limits,
         v_measured=arr[:, 12], omega_measured=arr[:, 13])
     return OfflineRun(data, np.array(states), decisions)
-
-
-def run_metrics(cfg: ScenarioConfig, **kwargs) -> tuple[dict, OfflineRun]:
-    run = simulate(cfg, **kwargs)
-    return compute_metrics(run.data, cfg.scenario), run
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
-        allow_abbrev=False, prog='offline',
-        description='Run one scenario offline (no ROS) and print its figures as JSON.')
-    parser.add_argument('--trajectory', required=True, help='trajectory name (config/trajectory.yaml)')
-    parser.add_argument('--scheme', default='1', metavar='NAME',
-                        help='the scheme config/supervisor_NAME.yaml: 1 (hybrid, the default), '
-                        '2 (Controller 1 only) or another (python -m wmr_supervisor.schemes names)')
-    parser.add_argument('--scheme-file', default=None, metavar='PATH',
-                        help='instead of --scheme: the automaton file PATH, from anywhere (a '
-                        "controller package's scheme)")
-    parser.add_argument('--config', default=None, help='config directory (default: $WMR_ROOT/config)')
-    parser.add_argument('--params-file', action='append', default=[],
-                        help='extra parameter file applied to every node (repeatable)')
-    args = parser.parse_args(argv)
-    try:
-        scheme = args.scheme if args.scheme_file is None else scheme_path(args.scheme_file)
-        cfg = load_scenario(args.trajectory, scheme, args.config, args.params_file)
-    except ConfigError as exc:
-        print(f"offline: error: {exc.reason if exc.parameter == 'scheme' else exc}",
-              file=sys.stderr)
-        return 2
-    metrics, _ = run_metrics(cfg)
-    print(json.dumps(metrics, indent=2))
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -3,7 +3,7 @@ scripts/run_<node>.sh read it before any node starts, the offline runner reads i
 
 The one home of which files a node gets: the bring-up (``wmr_bringup.spec``), the
 scripts/run_<node>.sh (through ``python -m wmr_bringup.single``) and the offline runner
-(``wmr_analysis.scenario``) read it.
+(``wmr_scenario.scenario``) read it.
 """
 from __future__ import annotations
 

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from wmr_analysis.offline_runner import simulate
-from wmr_analysis.perturbation import (NOISE_BLOCK, MeasurementNoise, Perturbation, TorqueChannel,
+from wmr_scenario.offline_runner import simulate
+from wmr_scenario.perturbation import (NOISE_BLOCK, MeasurementNoise, Perturbation, TorqueChannel,
                                        noise_generator)
-from wmr_analysis.scenario import load_scenario
+from wmr_scenario.scenario import load_scenario
 
 
 @pytest.fixture(scope='module')
