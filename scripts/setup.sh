@@ -41,12 +41,14 @@ if [ "$(cat "$VENV/.wmr-requirements" 2>/dev/null)" != "$req_hash" ]; then
     set +u; source /opt/ros/jazzy/setup.bash; set -u
     "$PY" -m venv --system-site-packages "$VENV"
     grep -v '^ros-jazzy' requirements.txt | grep -v '^colcon' > "$VENV/requirements-nonros.txt"
-    "$VENV/bin/pip" install --quiet -r "$VENV/requirements-nonros.txt"
+    "$VENV/bin/pip" install --quiet --no-compile -r "$VENV/requirements-nonros.txt"
   else
     say "creating $VENV and installing the pinned dependencies (about a minute)"
     "$PY" -m venv "$VENV"
     "$VENV/bin/pip" install --quiet --upgrade "pip==23.2.1" >/dev/null 2>&1 || true
-    "$VENV/bin/pip" install --quiet -r requirements.txt -c constraints.txt
+    # --no-compile: Python compiles a module when it is first imported; compiling every installed
+    # file here took 10 s of the minute, most of it for modules nothing imports
+    "$VENV/bin/pip" install --quiet --no-compile -r requirements.txt -c constraints.txt
   fi
   echo "$req_hash" > "$VENV/.wmr-requirements"
 else
