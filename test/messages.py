@@ -1,4 +1,4 @@
-"""Messages of one step for the node tests, built with the encoders of ``wmr_common.codec``
+"""Messages of one step for the node tests, built with the typed encoders (``typed_encoders.py``)
 (tested against the interface contract in ``src/wmr_common/test/test_codec.py``), and what they
 carry read back field by field here (not through the nodes' own decoders), so that expectations
 come from the messages.
@@ -14,8 +14,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from wmr_common.codec import (encode_handover, encode_odom, encode_reference, encode_wheel_states,
-                              stamp_ns, time_of)
+from typed_encoders import encode_odom, encode_reference, encode_wheel_states, time_of
+from wmr_common.codec import encode_handover, stamp_ns
 from wmr_common.conventions import (Measurement, Reference, Sample, reference_from_fields,
                                     yaw_to_quaternion)
 

@@ -57,7 +57,8 @@ def test_a_foxglove_client_receives_odom_bytes_pose_and_latched_path(tmp_path):
     from nav_msgs.msg import Odometry, Path as PathMsg
     from geometry_msgs.msg import PoseStamped
     from rclpy.serialization import deserialize_message
-    from wmr_common.codec import decode_odom, encode_odom
+    from typed_encoders import encode_odom
+    from wmr_common.codec import decode_odom
     from wmr_common.conventions import yaw_to_quaternion
     from wmr_common.node_support import LATCHED_QOS, STEP_QOS
 
@@ -222,7 +223,7 @@ class OdomSource:
         self.next = 0.0
 
     def spin(self, seconds: float) -> None:
-        from wmr_common.codec import encode_odom
+        from typed_encoders import encode_odom
         from wmr_common.conventions import yaw_to_quaternion
         end = time.monotonic() + seconds
         while time.monotonic() < end:

@@ -1,5 +1,7 @@
 """The message codec (wmr_common.codec) against the interface contract of docs/architecture.md."""
 import math
+import pathlib
+import sys
 
 import pytest
 from builtin_interfaces.msg import Time
@@ -12,17 +14,18 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
 
-from wmr_common.codec import (CodecError, SupervisorState, WheelPair, clock_bytes, decode_handover,
-                              encode_handover, leading_stamp_ns,
-                              odom_bytes, reference_bytes, torque_command_bytes, wheel_states_bytes,
-                              decode_events, decode_odom,
-                              decode_path, decode_reference, decode_supervisor_state,
-                              decode_torque_command, decode_wheel_angles, decode_wheel_states, encode_events,
-                              encode_odom, encode_reference, encode_supervisor_state,
-                              encode_torque_command, encode_wheel_states, event_status,
-                              reference_progress_ns, set_stamp, stamp_ns,
-                              stamp_seconds, supervisor_state_message)
+from wmr_common.codec import (CodecError, SupervisorState, WheelPair, clock_bytes, decode_events,
+                              decode_handover, decode_odom, decode_path, decode_reference,
+                              decode_supervisor_state, decode_torque_command, decode_wheel_angles,
+                              decode_wheel_states, encode_events, encode_handover,
+                              encode_supervisor_state, event_status, leading_stamp_ns, odom_bytes,
+                              reference_bytes, reference_progress_ns, set_stamp, stamp_ns,
+                              stamp_seconds, torque_command_bytes, wheel_states_bytes)
 from wmr_common.conventions import Reference, yaw_to_quaternion
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[3] / 'test'))
+from typed_encoders import (encode_odom, encode_reference, encode_torque_command,  # noqa: E402 (after its path)
+                            encode_wheel_states, supervisor_state_message)
 
 
 def test_stamps_are_integer_nanoseconds_and_seconds_are_ns_times_1e_9():
