@@ -235,11 +235,12 @@ def test_lockstep_under_cpu_load_gives_the_same_odom(tmp_path, baseline):
 @pytest.mark.parametrize('node', ['position_controller', 'supervisor', 'recorder'])
 def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node):
     """Lockstep; at t >= 0.3 s the active controller, the supervisor or the recorder is SIGSTOPped
-    (alive, its DDS participant too, but stuck) for 2 s of wall time, less than lockstep_timeout
-    (5 s), then SIGCONT: the plant waits for it, so the run completes with the /odom of the
+    (alive, its DDS participant too, but stuck) for 1 s of wall time, less than lockstep_timeout
+    (5 s) by more than Fast DDS's heartbeat period (3 s, the longest a lost reliable sample waits
+    to be sent again; docs/faults.md), then SIGCONT: the plant waits for it, so the run completes with the /odom of the
     unloaded run, bit for bit, no step timed out, and the bag holds every step (docs/faults.md: in
     lockstep a stuck node is safe, only slow). The recorder is waited for once it is
-    ``recorder_max_lag`` steps behind: unwaited, the plant would step on for 2 s, some thousands
+    ``recorder_max_lag`` steps behind: unwaited, the plant would step on for 1 s, some thousands
     of steps, beyond the recorder's history of 1000. The recorder, a process of its own in both
     layouts, in the composed one; a loop node every node its own process."""
     layout = 'composed' if node == 'recorder' else 'processes'
@@ -248,7 +249,7 @@ def test_a_node_stopped_in_lockstep_only_delays_the_run(tmp_path, baseline, node
         pid = run.pid_of(node)
         os.kill(pid, signal.SIGSTOP)
         try:
-            time.sleep(2.0)
+            time.sleep(1.0)
             stopped_mid_run = run.process.poll() is None
         finally:
             os.kill(pid, signal.SIGCONT)

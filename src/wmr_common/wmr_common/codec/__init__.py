@@ -1,11 +1,13 @@
-"""The graph's messages, out and in (message types, no rclpy).
+"""The graph's messages, out and in.
 
-The nodes write the per-step messages as CDR bytes (``*_bytes``, ``encode_supervisor_state``: a copy
-of a byte template with the numbers written in) and the others as typed messages (``encode_*``, which
-fill ``msg`` when one is given), and read them through the ``decode_*`` functions; the bag analysis
-reads the recorded messages through the same decoders. The offline runner passes its numbers through
-the conversions these functions use (``Measurement.as_received``, ``conventions.as_received``), so a
-lockstep graph and an offline run see bit-identical numbers (docs/architecture.md).
+The nodes write the per-step messages as CDR bytes (``*_bytes``: a copy of a byte template with the
+numbers written in, the template serialised by rclpy from a prototype message at its first use;
+``encode_supervisor_state``, whose strings vary, written field by field) and the others as typed
+messages (``encode_*``, which fill ``msg`` when one is given), and read them through the
+``decode_*`` functions; the bag analysis reads the recorded messages through the same decoders. The
+offline runner passes its numbers through the conversions these functions use
+(``Measurement.as_received``, ``conventions.as_received``), so a lockstep graph and an offline run
+see bit-identical numbers (docs/architecture.md).
 
 Stamps are matched as integer nanoseconds (:func:`stamp_ns`) and seen by the cores as float
 seconds ``ns * 1e-9`` (:func:`stamp_seconds`), the number the offline runner computes for step k

@@ -98,59 +98,73 @@ _STAMP = struct.Struct('<iI')
 _ONE = _U32.pack(1)
 
 
+class _Marks:
+    """Numbers that mark the fields of a prototype message: each mark's bytes differ from every
+    other mark's and from the bytes a message's strings, counts and zeros give, so that each one is
+    found once in the prototype's CDR (:class:`_Template` checks it)."""
+
+    def __init__(self):
+        self.count = 0
+
+    def stamp(self) -> tuple[int, int]:
+        """(sec, nanosec) for a builtin_interfaces/Time or Duration."""
+        self.count += 1
+        return 0x4D52_0000 + self.count, 999_000_000 + self.count
+
+    def doubles(self, n: int) -> tuple[float, ...]:
+        """``n`` float64 for fields that follow each other (an array, a sequence, a vector)."""
+        first, self.count = self.count, self.count + n
+        return tuple(1e300 * (1 + i / 4096) for i in range(first + 1, first + n + 1))
+
+
 class _Template:
     """The CDR bytes of a message whose strings and sequence lengths never change, with the offsets
     of its stamps and numbers: each message is a copy of the template with those written in. This
     is what a node publishes on a per-step topic: rclpy's conversion of a typed message walks
     every nested field in Python (an Odometry's two 36-element covariance arrays included) and
-    cost a third of the trajectory generator's wall time."""
+    cost a third of the trajectory generator's wall time.
 
-    def __init__(self):
-        self.buf = bytearray(_CDR_LE)
+    The bytes are rclpy's own: ``prototype`` is a typed message with its strings and sequences as
+    every message will have them and its stamps and numbers set to :class:`_Marks`; rclpy
+    serialises it, and :meth:`stamp` and :meth:`doubles` locate each mark's bytes, note the offset
+    and write zeros there. No alignment is computed here. A message's template is built at its
+    first use (``functools.cache``): rclpy and the message packages cost a process that writes
+    and reads none of these messages (the bring-up, for one) 0.7 s of CPU to import."""
+
+    def __init__(self, prototype):
+        from rclpy.serialization import serialize_message
+        self.buf = bytearray(serialize_message(prototype))
+        if self.buf[:4] != _CDR_LE:  # the offsets and Structs below are little endian
+            raise RuntimeError(f'{type(prototype).__name__} not serialised as little-endian CDR')
         self.numbers: dict[int, tuple[str, int]] = {}  # offset -> struct codes, their count
+        self.what = type(prototype).__name__
 
-    def _align(self, size: int) -> int:
-        self.buf += bytes((-(len(self.buf) - 4)) % size)
-        return len(self.buf)
-
-    def stamp(self) -> int:
-        """A builtin_interfaces/Time or Duration; its offset."""
-        offset = self._align(4)
-        self.buf += bytes(8)
-        self.numbers[offset] = ('iI', 2)
+    def _locate(self, data: bytes, code: str, count: int) -> int:
+        offset = self.buf.find(data)
+        if offset < 0 or self.buf.find(data, offset + 1) >= 0:
+            raise RuntimeError(f'a mark of {self.what} found {"twice" if offset >= 0 else "nowhere"}'
+                               ' in its CDR')
+        self.buf[offset:offset + len(data)] = bytes(len(data))
+        self.numbers[offset] = (code, count)
         return offset
 
-    def uint32(self, value: int) -> None:
-        self._align(4)
-        self.buf += _U32.pack(value)
+    def stamp(self, mark: tuple[int, int]) -> int:
+        """The offset of a builtin_interfaces/Time or Duration set to ``mark``."""
+        return self._locate(_STAMP.pack(*mark), 'iI', 2)
 
-    def string(self, text: str) -> None:
-        data = text.encode('utf-8')
-        self.uint32(len(data) + 1)
-        self.buf += data + b'\x00'
-
-    def strings(self, texts: Sequence[str]) -> None:
-        self.uint32(len(texts))
-        for text in texts:
-            self.string(text)
-
-    def doubles(self, n: int) -> tuple[int, struct.Struct]:
-        """``n`` float64, zero in the template; their offset and the Struct that writes them."""
-        offset = self._align(8) if n else len(self.buf)
-        self.buf += bytes(8 * n)
-        if n:
-            self.numbers[offset] = (f'{n}d', n)
-        return offset, struct.Struct(f'<{n}d')
+    def doubles(self, marks: Sequence[float]) -> tuple[int, struct.Struct]:
+        """The offset of the ``len(marks)`` float64 set to ``marks``, one after the other, and the
+        Struct that writes them."""
+        n = len(marks)
+        pack = struct.Struct(f'<{n}d')
+        if n == 0:  # an empty sequence: nothing to write
+            return len(self.buf), pack
+        return self._locate(pack.pack(*marks), f'{n}d', n), pack
 
     def reader(self, *offsets: int) -> '_Layout':
         """Reads the numbers at ``offsets`` (those of :meth:`stamp` and :meth:`doubles`) from a
         message laid out as this template."""
         return _Layout(bytes(self.buf), self.numbers, offsets)
-
-    def sequence(self, n: int) -> tuple[int, struct.Struct]:
-        """A sequence of ``n`` float64 (its count, then the numbers)."""
-        self.uint32(n)
-        return self.doubles(n)
 
 
 class _Layout:

@@ -1,28 +1,35 @@
 """/odom (nav_msgs/Odometry): its bytes and its reader."""
 from __future__ import annotations
 
+import functools
 
 from ..conventions import (BASE_FRAME, ODOM_FRAME, Measurement)
 
-from .cdr import NS, _CdrReader, _Template, _put_stamp
+from .cdr import NS, _CdrReader, _Marks, _Template, _put_stamp
 from .stamps import stamp_seconds
 
 
-def _odom_template():
-    t = _Template()
-    stamp = t.stamp()
-    t.string(ODOM_FRAME)  # header.frame_id
-    t.string(BASE_FRAME)  # child_frame_id
-    pose = t.doubles(7)
-    t.doubles(36)  # pose covariance: zero
-    linear = t.doubles(1)  # twist.linear.x; linear y, z and angular x, y: zero
-    t.doubles(4)
-    angular_z = t.doubles(1)
-    t.doubles(36)  # twist covariance: zero
-    return t.buf, stamp, pose, linear, angular_z, t.reader(stamp, pose[0], linear[0], angular_z[0])
+@functools.cache
+def _odom():
+    """The template (bytes, the offsets and Structs of the stamp, the pose, v and omega) and the
+    reader of the plant's layout."""
+    from nav_msgs.msg import Odometry
+    marks, msg = _Marks(), Odometry()
+    msg.header.frame_id, msg.child_frame_id = ODOM_FRAME, BASE_FRAME
+    stamp = msg.header.stamp.sec, msg.header.stamp.nanosec = marks.stamp()
+    position, orientation = msg.pose.pose.position, msg.pose.pose.orientation
+    pose = (position.x, position.y, position.z,
+            orientation.x, orientation.y, orientation.z, orientation.w) = marks.doubles(7)
+    linear, angular_z = marks.doubles(1), marks.doubles(1)
+    msg.twist.twist.linear.x = linear[0]
+    msg.twist.twist.angular.z = angular_z[0]  # the covariances and the other twist fields: zero
+    t = _Template(msg)
+    stamp_at, pose_at, linear_at, angular_z_at = (t.stamp(stamp), t.doubles(pose),
+                                                  t.doubles(linear), t.doubles(angular_z))
+    return (t.buf, stamp_at, pose_at, linear_at, angular_z_at,
+            t.reader(stamp_at, pose_at[0], linear_at[0], angular_z_at[0]))
 
 
-_ODOM, _ODOM_STAMP, _ODOM_POSE, _ODOM_V, _ODOM_OMEGA, _ODOM_READ = _odom_template()
 # The newest message read and what it gave (bytes and the result are immutable): in the composed
 # loop the supervisor and the active controller read the same /odom and /reference objects.
 _last_odom: tuple = (None, None)
@@ -31,12 +38,12 @@ _last_odom: tuple = (None, None)
 def odom_bytes(ns: int, fields) -> bytes:
     """The CDR bytes of :func:`encode_odom`'s message (what the plant publishes)."""
     x, y, qx, qy, qz, qw, v, omega = fields
-    buf = _ODOM.copy()
-    _put_stamp(buf, _ODOM_STAMP, ns)
-    offset, pose = _ODOM_POSE
-    pose.pack_into(buf, offset, x, y, 0.0, qx, qy, qz, qw)
-    _ODOM_V[1].pack_into(buf, _ODOM_V[0], v)
-    _ODOM_OMEGA[1].pack_into(buf, _ODOM_OMEGA[0], omega)
+    template, stamp, (pose_at, pose), (v_at, v_pack), (omega_at, omega_pack), _ = _odom()
+    buf = template.copy()
+    _put_stamp(buf, stamp, ns)
+    pose.pack_into(buf, pose_at, x, y, 0.0, qx, qy, qz, qw)
+    v_pack.pack_into(buf, v_at, v)
+    omega_pack.pack_into(buf, omega_at, omega)
     return bytes(buf)
 
 
@@ -49,7 +56,7 @@ def decode_odom(msg) -> Measurement:
         last = _last_odom  # one read: a snapshot, whatever another thread does
         if msg is last[0]:  # the message another node of the process read this step
             return last[1]
-        numbers = _ODOM_READ(msg)
+        numbers = _odom()[5](msg)
         if numbers is not None:  # the plant's layout
             sec, nanosec, x, y, _, qx, qy, qz, qw, v, omega = numbers
             measurement = Measurement.from_odom_fields((sec * NS + nanosec) * 1e-9, x, y, qx, qy,

@@ -1,46 +1,58 @@
 """/reference (trajectory_msgs/MultiDOFJointTrajectory): its bytes and its reader."""
 from __future__ import annotations
 
+import functools
 
 from ..conventions import ODOM_FRAME, Reference, reference_fields, reference_from_fields
 
-from .cdr import NS, CodecError, _CdrReader, _put_stamp, _Template
+from .cdr import NS, CodecError, _CdrReader, _Marks, _put_stamp, _Template
 from .stamps import stamp_ns, stamp_seconds
 
 REFERENCE_JOINT = 'reference'
 
 
-def _reference_template():
-    t = _Template()
-    stamp = t.stamp()
-    t.string(ODOM_FRAME)
-    t.strings([REFERENCE_JOINT])
-    t.uint32(1)  # points
-    t.uint32(1)  # transforms
-    pose = t.doubles(7)
-    t.uint32(1)  # velocities
-    velocity = t.doubles(6)
-    t.uint32(1)  # accelerations
-    acceleration = t.doubles(6)
-    progress = t.stamp()  # time_from_start
-    read = t.reader(stamp, pose[0], velocity[0], acceleration[0], progress)
-    return t.buf, stamp, pose, velocity, acceleration, progress, read
+@functools.cache
+def _reference():
+    """The template (bytes, the offsets and Structs of the stamp, the pose, the velocity, the
+    acceleration and the progress) and the reader of the generator's layout."""
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+    marks, msg = _Marks(), MultiDOFJointTrajectory()
+    msg.header.frame_id, msg.joint_names = ODOM_FRAME, [REFERENCE_JOINT]
+    stamp = msg.header.stamp.sec, msg.header.stamp.nanosec = marks.stamp()
+    point = MultiDOFJointTrajectoryPoint()
+    transform, velocity, acceleration = Transform(), Twist(), Twist()
+    translation, rotation = transform.translation, transform.rotation
+    pose = (translation.x, translation.y, translation.z,
+            rotation.x, rotation.y, rotation.z, rotation.w) = marks.doubles(7)
+    twists = []
+    for twist in (velocity, acceleration):
+        lin, ang = twist.linear, twist.angular
+        twists.append(marks.doubles(6))
+        lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = twists[-1]
+    progress = point.time_from_start.sec, point.time_from_start.nanosec = marks.stamp()
+    point.transforms, point.velocities, point.accelerations = [transform], [velocity], [acceleration]
+    msg.points = [point]
+    t = _Template(msg)
+    at = t.stamp(stamp), t.doubles(pose), t.doubles(twists[0]), t.doubles(twists[1]), t.stamp(progress)
+    stamp_at, pose_at, velocity_at, acceleration_at, progress_at = at
+    read = t.reader(stamp_at, pose_at[0], velocity_at[0], acceleration_at[0], progress_at)
+    return (t.buf, *at, read)
 
 
-(_REFERENCE, _REF_STAMP, _REF_POSE, _REF_VEL, _REF_ACC, _REF_PROGRESS,
- _REF_READ) = _reference_template()
 _last_reference: tuple = (None, False, None)  # as _last_odom
 
 
 def reference_bytes(ns: int, progress_ns: int, ref: Reference) -> bytes:
     """The CDR bytes of :func:`encode_reference`'s message (what the generator publishes)."""
     x, y, qx, qy, qz, qw, vx, vy, yaw_rate, ax, ay, yaw_accel = reference_fields(ref)
-    buf = _REFERENCE.copy()
-    _put_stamp(buf, _REF_STAMP, ns)
-    _put_stamp(buf, _REF_PROGRESS, progress_ns)
-    _REF_POSE[1].pack_into(buf, _REF_POSE[0], x, y, 0.0, qx, qy, qz, qw)
-    _REF_VEL[1].pack_into(buf, _REF_VEL[0], vx, vy, 0.0, 0.0, 0.0, yaw_rate)
-    _REF_ACC[1].pack_into(buf, _REF_ACC[0], ax, ay, 0.0, 0.0, 0.0, yaw_accel)
+    template, stamp, (pose_at, pose), (vel_at, vel), (acc_at, acc), progress, _ = _reference()
+    buf = template.copy()
+    _put_stamp(buf, stamp, ns)
+    _put_stamp(buf, progress, progress_ns)
+    pose.pack_into(buf, pose_at, x, y, 0.0, qx, qy, qz, qw)
+    vel.pack_into(buf, vel_at, vx, vy, 0.0, 0.0, 0.0, yaw_rate)
+    acc.pack_into(buf, acc_at, ax, ay, 0.0, 0.0, 0.0, yaw_accel)
     return bytes(buf)
 
 
@@ -69,7 +81,7 @@ def _reference_cdr(data: bytes):
     """(stamp [ns], first transform's 7 numbers, first velocity's 6, first acceleration's 6,
     progress [ns]) of a /reference's first point read from its CDR bytes; an empty sequence gives
     None in its place. CodecError without a point."""
-    numbers = _REF_READ(data)
+    numbers = _reference()[6](data)
     if numbers is not None:  # the generator's layout
         return ((numbers[0] * NS + numbers[1]), numbers[2:9], numbers[9:15], numbers[15:21],
                 numbers[21] * NS + numbers[22])

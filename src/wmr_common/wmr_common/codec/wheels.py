@@ -1,15 +1,14 @@
 """/wheel_states and /wheel_torque_cmd (sensor_msgs/JointState): their bytes and readers."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
+from ..conventions import RIGHT_WHEEL_JOINT, WHEEL_JOINTS
 
-from ..conventions import (RIGHT_WHEEL_JOINT,
-                          WHEEL_JOINTS)
-
-from .cdr import CodecError, NS, _CdrReader, _Template, _put_stamp
+from .cdr import CodecError, NS, _CdrReader, _Marks, _Template, _put_stamp
 from .stamps import stamp_ns
 
 
@@ -65,36 +64,51 @@ def decode_wheel_angles(msg) -> tuple[int, WheelPair]:
 
 
 def _joint_template(n_position: int, n_velocity: int, n_effort: int):
-    t = _Template()
-    stamp = t.stamp()
-    t.string('')  # header.frame_id
-    t.strings(WHEEL_JOINTS)
-    return t.buf, stamp, t.sequence(n_position), t.sequence(n_velocity), t.sequence(n_effort), t
+    from sensor_msgs.msg import JointState
+    marks, msg = _Marks(), JointState()
+    msg.name = list(WHEEL_JOINTS)  # header.frame_id: empty
+    stamp = msg.header.stamp.sec, msg.header.stamp.nanosec = marks.stamp()
+    position, velocity, effort = (marks.doubles(n) for n in (n_position, n_velocity, n_effort))
+    msg.position, msg.velocity, msg.effort = position, velocity, effort
+    t = _Template(msg)
+    return t, t.stamp(stamp), t.doubles(position), t.doubles(velocity), t.doubles(effort)
 
 
-_WHEELS, _WHEELS_STAMP, _WHEELS_ANGLE, _WHEELS_RATE, _WHEELS_EFFORT, _t = _joint_template(2, 2, 2)
-_WHEELS_READ = _t.reader(_WHEELS_STAMP, _WHEELS_RATE[0], _WHEELS_EFFORT[0])
-_COMMAND, _COMMAND_STAMP, _, _, _COMMAND_EFFORT, _t = _joint_template(0, 0, 2)
-_COMMAND_READ = _t.reader(_COMMAND_STAMP, _COMMAND_EFFORT[0])
-del _t
+@functools.cache
+def _wheels():
+    """/wheel_states as the plant writes it: the template, the offsets and Structs of the stamp,
+    the angles, the rates and the efforts, and the reader of the stamp, the rates and the
+    efforts."""
+    t, stamp, angle, rate, effort = _joint_template(2, 2, 2)
+    return t.buf, stamp, angle, rate, effort, t.reader(stamp, rate[0], effort[0])
+
+
+@functools.cache
+def _command():
+    """/wheel_torque_cmd as a controller writes it: the template, the offset of the stamp, the
+    offset and Struct of the efforts, and the reader of the stamp and the efforts."""
+    t, stamp, _, _, effort = _joint_template(0, 0, 2)
+    return t.buf, stamp, effort, t.reader(stamp, effort[0])
+
+
 _RIGHT, _LEFT = (0, 1) if WHEEL_JOINTS[0] == RIGHT_WHEEL_JOINT else (1, 0)  # in the templates
 
 
 def wheel_states_bytes(ns: int, angles, rates, efforts) -> bytes:
     """The CDR bytes of :func:`encode_wheel_states`'s message (what the plant publishes)."""
-    buf = _WHEELS.copy()
-    _put_stamp(buf, _WHEELS_STAMP, ns)
-    for (offset, pack), pair in ((_WHEELS_ANGLE, angles), (_WHEELS_RATE, rates),
-                                 (_WHEELS_EFFORT, efforts)):
+    template, stamp, angle, rate, effort, _ = _wheels()
+    buf = template.copy()
+    _put_stamp(buf, stamp, ns)
+    for (offset, pack), pair in ((angle, angles), (rate, rates), (effort, efforts)):
         pack.pack_into(buf, offset, float(pair[0]), float(pair[1]))
     return bytes(buf)
 
 
 def torque_command_bytes(ns: int, tau_r: float, tau_l: float) -> bytes:
     """The CDR bytes of :func:`encode_torque_command`'s message (what a controller publishes)."""
-    buf = _COMMAND.copy()
-    _put_stamp(buf, _COMMAND_STAMP, ns)
-    offset, pack = _COMMAND_EFFORT
+    template, stamp, (offset, pack), _ = _command()
+    buf = template.copy()
+    _put_stamp(buf, stamp, ns)
     pack.pack_into(buf, offset, float(tau_r), float(tau_l))
     return bytes(buf)
 
@@ -102,7 +116,7 @@ def torque_command_bytes(ns: int, tau_r: float, tau_l: float) -> bytes:
 def decode_wheel_states(msg) -> tuple[WheelPair, WheelPair]:
     """(rates [rad/s], applied torques [N m]) of one /wheel_states, given typed or as CDR bytes;
     CodecError unless it names the two joints with two rates and two efforts."""
-    numbers = _WHEELS_READ(msg) if isinstance(msg, bytes) else None
+    numbers = _wheels()[5](msg) if isinstance(msg, bytes) else None
     if numbers is not None:  # the plant's layout: ns, rates, efforts
         rate, effort = numbers[2:4], numbers[4:6]
         return (WheelPair(rate[_RIGHT], rate[_LEFT]), WheelPair(effort[_RIGHT], effort[_LEFT]))
@@ -117,7 +131,7 @@ def decode_torque_command(msg) -> tuple[int, float, float]:
     """(stamp [ns], tau_r, tau_l) of a /wheel_torque_cmd, given typed or as CDR bytes. CodecError,
     with ``reason`` one of ``joints`` (not exactly the two wheel joints), ``effort`` (not two
     efforts) or ``not_finite``, for a command that must not be integrated."""
-    numbers = _COMMAND_READ(msg) if isinstance(msg, bytes) else None
+    numbers = _command()[3](msg) if isinstance(msg, bytes) else None
     if numbers is not None:  # a controller's layout: ns, efforts
         ns, effort = numbers[0] * NS + numbers[1], numbers[2:4]
         tau_r, tau_l = effort[_RIGHT], effort[_LEFT]
