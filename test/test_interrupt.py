@@ -117,10 +117,13 @@ def test_a_node_slow_to_stop_after_completion_does_not_fail_the_run(tmp_path):
 
 def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(tmp_path):
     """The offline runs go two at a time on worker processes; Ctrl-C (SIGINT to the process group,
-    workers included) ends the experiment with one line and 130, and no worker is left running."""
+    workers included) ends the experiment with one line and 130, and no worker is left running.
+    (Once in CI, 2026-12-25, the experiment had printed its line and not ended 30 s later; not
+    reproduced since, alone or beside two busy loops: a failure now shows the process group and the
+    experiment's stacks.)"""
     out = tmp_path / 'offline'
-    proc = subprocess.Popen([sys.executable, '-m', 'wmr_analysis.experiment', 'offline', '--out',
-                             str(out), '--no-variants'], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, '-X', 'faulthandler', '-m', 'wmr_analysis.experiment',
+                             'offline', '--out', str(out), '--no-variants'], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     time.sleep(1.0)
     workers = []
@@ -131,7 +134,27 @@ def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(
         workers = [int(pid) for pid in out_.split()]
     assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=30)
+    try:
+        stdout, stderr = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired as exc:  # say where it hangs and what holds the pipes, then end it
+        group = subprocess.run(['ps', '-ww', '-o', 'pid,ppid,stat,wchan:24,etime,args', '-g',
+                                str(proc.pid)], capture_output=True, text=True).stdout
+        state = 'had exited'
+        if proc.poll() is None:  # -X faulthandler: SIGABRT writes every thread's stack to stderr
+            state = 'was still running'
+            os.kill(proc.pid, signal.SIGABRT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                pass
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # whatever of its group is left
+        except ProcessLookupError:
+            pass
+        _, rest = proc.communicate()
+        raise AssertionError(f'not ended 30 s after SIGINT: the experiment {state}; its process '
+                             f'group:\n{group}stdout: {exc.stdout!r}\nstderr: {exc.stderr!r}\nthen:\n{rest}'
+                             ) from None
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines()[-1].startswith('experiment: interrupted (SIGINT)'), stderr
     assert 'Traceback' not in stderr
