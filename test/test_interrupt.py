@@ -162,6 +162,31 @@ def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(
     assert not [pid for pid in workers if Path(f'/proc/{pid}').exists()], 'a worker is still running'
 
 
+def test_an_offline_experiment_killed_outright_leaves_no_worker_running(tmp_path):
+    """SIGKILL to the offline experiment gives its pool no shutdown at all: each worker gets
+    SIGTERM from the kernel as the experiment dies (``PR_SET_PDEATHSIG``) and ends within seconds,
+    in the middle of its run."""
+    proc = subprocess.Popen([sys.executable, '-m', 'wmr_analysis.experiment', 'offline', '--out',
+                             str(tmp_path / 'offline'), '--no-variants'], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    workers: list[int] = []
+    deadline = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        out = subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True, text=True).stdout
+        workers = [int(pid) for pid in out.split()]
+    assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 10
+    while [pid for pid in workers if alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [pid for pid in workers if alive(pid)]
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f'workers {left} outlived the experiment by 10 s'
+
+
 @pytest.mark.parametrize('layout', ['processes', 'composed'])
 def test_a_bring_up_killed_outright_leaves_no_node_running(tmp_path, layout):
     """SIGKILL to the bring-up itself gives it no chance to stop its children: the kernel sends

@@ -24,7 +24,7 @@ import sys
 import time
 
 from wmr_common.conventions import format_duration
-from wmr_common.entry import child_environment
+from wmr_common.entry import child_environment, end_with_starter
 from wmr_common.outdir import OutputDirError, check_output_dir
 from wmr_common.params import ConfigError, default_config_dir, file_error
 from wmr_scenario.scenario import load_scenario
@@ -63,11 +63,16 @@ def _offline_run(job):
     return index, (m, run.data, why, time.perf_counter() - started)
 
 
-def _worker_signals():
-    """A Ctrl-C is the experiment's to handle, not each worker's; the experiment stops its
-    workers with SIGTERM, which ends them at once (not the experiment's own handler)."""
+def _worker_start(parent: int):
+    """A worker's signals. A Ctrl-C is the experiment's to handle, not each worker's: SIGINT is
+    ignored (the pool forks its workers with SIGINT blocked, so none gets one before this). The
+    experiment stops its workers with SIGTERM, which ends them at once (not the experiment's own
+    handler). And a worker ends with the experiment whatever the pool's shutdown does
+    (``end_with_starter``): once, in CI, two workers outlived an experiment stopped by Ctrl-C."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    end_with_starter(parent)
 
 
 def offline_runs(config_dir: str, extra=(), runs=None, progress=None, variant: str | None = None,
@@ -103,8 +108,16 @@ def offline_runs(config_dir: str, extra=(), runs=None, progress=None, variant: s
                      f'{time.perf_counter() - started:.0f} s since the start)')
 
     if workers > 1:
-        with multiprocessing.get_context('fork').Pool(workers, _worker_signals) as pool:
-            collect(pool.imap_unordered(_offline_run, jobs))  # leaving the block stops the workers
+        # The workers and the pool's threads are born with SIGINT blocked; a Ctrl-C meanwhile
+        # arrives once the pool stands, inside the block that stops it.
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            with multiprocessing.get_context('fork').Pool(workers, _worker_start,
+                                                          (os.getpid(),)) as pool:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+                collect(pool.imap_unordered(_offline_run, jobs))  # leaving the block stops them
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     else:
         collect(map(_offline_run, jobs))
     metrics = [results[i][0] for i in range(len(runs))]

@@ -35,13 +35,19 @@ def end_with_parent() -> None:
     """SIGTERM to this process when the process named by ``$WMR_PARENT_PID`` ends (Linux), or at
     once if it has ended already."""
     parent = os.environ.get(PARENT_VARIABLE, '')
-    if not parent.isdigit():
-        return
+    if parent.isdigit():
+        end_with_starter(int(parent))
+
+
+def end_with_starter(parent: int) -> None:
+    """SIGTERM to this process when the thread that started it ends (Linux's ``PR_SET_PDEATHSIG``:
+    for a process started by its parent's main thread, when the parent ends), or at once if
+    ``parent`` has ended already."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):  # not Linux: no such request
         return
-    if os.getppid() != int(parent):    # the starter ended before the request
+    if os.getppid() != parent:    # the starter ended before the request
         os.kill(os.getpid(), signal.SIGTERM)
 
 
