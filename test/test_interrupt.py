@@ -115,6 +115,19 @@ def test_a_node_slow_to_stop_after_completion_does_not_fail_the_run(tmp_path):
     assert (run.out / 'bag' / 'metadata.yaml').exists()
 
 
+def _two_workers(proc: subprocess.Popen) -> list[int]:
+    """The PIDs of the offline experiment's two worker processes, once both are there (60 s at
+    most)."""
+    workers: list[int] = []
+    deadline = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        out = subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True, text=True).stdout
+        workers = [int(pid) for pid in out.split()]
+    assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
+    return workers
+
+
 def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(tmp_path):
     """The offline runs go two at a time on worker processes; Ctrl-C (SIGINT to the process group,
     workers included) ends the experiment with one line and 130, and no worker is left running.
@@ -126,13 +139,7 @@ def test_ctrl_c_on_the_offline_experiment_stops_its_workers_without_a_traceback(
                              'offline', '--out', str(out), '--no-variants'], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     time.sleep(1.0)
-    workers = []
-    deadline = time.monotonic() + 60
-    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        out_ = subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True, text=True).stdout
-        workers = [int(pid) for pid in out_.split()]
-    assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
+    workers = _two_workers(proc)
     os.killpg(proc.pid, signal.SIGINT)
     try:
         stdout, stderr = proc.communicate(timeout=30)
@@ -169,13 +176,7 @@ def test_an_offline_experiment_killed_outright_leaves_no_worker_running(tmp_path
     proc = subprocess.Popen([sys.executable, '-m', 'wmr_analysis.experiment', 'offline', '--out',
                              str(tmp_path / 'offline'), '--no-variants'], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
-    workers: list[int] = []
-    deadline = time.monotonic() + 60
-    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        out = subprocess.run(['pgrep', '-P', str(proc.pid)], capture_output=True, text=True).stdout
-        workers = [int(pid) for pid in out.split()]
-    assert len(workers) == 2, f'no two workers: {proc.poll()} {workers}'
+    workers = _two_workers(proc)
     proc.kill()
     proc.wait()
     deadline = time.monotonic() + 10
