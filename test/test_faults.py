@@ -158,13 +158,13 @@ def test_two_graphs_at_once_on_two_domains_do_not_see_each_other(tmp_path):
 
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
 def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, layout):
-    """A run started in ``layout`` on a domain where a graph with the same node names already runs
-    in the same namespace refuses before anything of it starts: one line naming the domain and the
-    namespace with both remedies, exit 2, nothing left in its run directory. The running graph
-    (composed) is unharmed: it completes with the offline runner's /odom, bit for bit. (It must
-    still run when the second decides, which the second says at once, before its gated processes
-    end: it drives twice round a 3 m square, about 39 s simulated, 8 s of wall time or more at
-    0.2 ms a step.)"""
+    """A run started in ``layout`` on a domain where another run of this machine already runs a
+    graph in the same namespace refuses before anything of it starts, however slow discovery is
+    (the first run's claim, ``run.claim_graph``): one line naming the domain, the namespace, the
+    run that holds them and both remedies, exit 2, nothing left in its run directory. The running
+    graph (composed) is unharmed: it completes with the offline runner's /odom, bit for bit. (It
+    must still run when the second decides: it drives twice round a 3 m square, about 39 s
+    simulated, 8 s of wall time or more at 0.2 ms a step.)"""
     from wmr_scenario.offline_runner import simulate
     from wmr_scenario.scenario import load_scenario
     square = [3.0, 0.0, 3.0, 3.0, 0.0, 3.0, 0.0, 0.0]
@@ -187,7 +187,8 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, la
     assert status == 2, second.report()
     line = second.stderr.strip()
     assert len(line.splitlines()) == 1, second.stderr
-    assert (f'a graph already runs on ROS_DOMAIN_ID {domain} in namespace /' in line
+    assert (f'a graph already runs on ROS_DOMAIN_ID {domain} in namespace / (the run with '
+            'process id ' in line and f', run directory {first.out.resolve()} holds it)' in line
             and '--namespace' in line and 'ROS_DOMAIN_ID' in line), line
     assert not second.out.exists()
     assert first.returncode == 0, first.report()
@@ -196,6 +197,26 @@ def test_a_second_graph_on_the_same_domain_and_namespace_is_refused(tmp_path, la
     assert completion_stamp(first) == end
     expected = [(round(t * 1e9), x, y) for t, x, y in zip(offline.t, offline.x, offline.y)]
     assert [row[:3] for row in odom_until(odom_sequence(first.bag), end)] == expected
+
+
+def test_a_node_of_the_graphs_names_found_by_discovery_refuses_the_run(tmp_path):
+    """A node named as one of the graph's (``supervisor``) in its namespace, not started by a
+    bring-up of this machine (so no claim tells of it: a node run alone, or a graph on another
+    machine), is found in the discovery wait: the run refuses with one line naming the node, exit
+    2, and leaves nothing in its run directory."""
+    domain = domain_id()
+    with Peer(domain, 'supervisor') as peer:
+        peer.spin_for(0.2)
+        run = ScenarioRun(tmp_path / 'run', domain, layout='composed')
+        while run.process.poll() is None:
+            peer.spin_for(0.1)
+        status = run.wait(10)
+    assert status == 2, run.report()
+    line = run.stderr.strip()
+    assert len(line.splitlines()) == 1, run.stderr
+    assert (f'a graph already runs on ROS_DOMAIN_ID {domain} in namespace / (its nodes supervisor '
+            'are there)' in line and '--namespace' in line), line
+    assert not run.out.exists()
 
 
 def test_a_plant_that_sees_another_graphs_clock_stops_its_run(tmp_path):

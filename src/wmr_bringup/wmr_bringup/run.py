@@ -35,7 +35,9 @@ graph on the domain; 3 a node refused its parameters; 130/143 interrupted (SIGIN
 from __future__ import annotations
 
 import argparse
+import errno
 import faulthandler
+import fcntl
 import os
 import re
 import select
@@ -43,6 +45,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -759,17 +762,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not config.record:
         say('the run is not recorded: the recorder (wmr_bag) is not installed')
     interrupted = None
+    domain = os.environ.get('ROS_DOMAIN_ID', '').strip() or '0'
+    refusal = (f'[run] error: a graph already runs on ROS_DOMAIN_ID {domain} in namespace '
+               f'/{config.namespace} ({{}}): give this run its own namespace (--namespace NS) or '
+               'its own domain (ROS_DOMAIN_ID)')
+    _, holder = claim_graph(config.namespace, out)  # its descriptor stays open: the claim held
+    if holder is not None:
+        print(refusal.format(f'{holder} holds it'), file=sys.stderr)
+        _empty(out, created)
+        return EXIT_USAGE
     try:
         b.start_watcher()
         b.start_gated()
         others = b.other_graph()
         if others:
-            domain = os.environ.get('ROS_DOMAIN_ID', '0')
-            ns = '/' + config.namespace
             # said at once; the gated processes, perhaps still importing, end after it
-            print(f'[run] error: a graph already runs on ROS_DOMAIN_ID {domain} in namespace {ns} '
-                  f'(its nodes {", ".join(others)} are there): give this run its own namespace '
-                  '(--namespace NS) or its own domain (ROS_DOMAIN_ID)', file=sys.stderr)
+            print(refusal.format(f'its nodes {", ".join(others)} are there'), file=sys.stderr)
             b.close_gates()
             _empty(out, created)
             return EXIT_USAGE
@@ -800,6 +808,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         b.stop_watcher()
         faulthandler.cancel_dump_traceback_later()
     return conclude(b, interrupted)
+
+
+def claim_graph(namespace: str, out: str) -> tuple[int | None, str | None]:
+    """Claim this machine's graph on the domain (``ROS_DOMAIN_ID``) in ``namespace`` for this run:
+    ``(fd, None)``, the claim held until the process ends (an exclusive ``flock`` on
+    ``wmr-graph-<domain>-<namespace>.lock`` in ``$XDG_RUNTIME_DIR`` or the temporary directory,
+    released by the kernel however the run ends), or ``(None, holder)`` when another run on this
+    machine holds it (``holder``: its process id and run directory). The discovery wait of
+    :meth:`Bringup.other_graph` sees graphs on other machines and nodes started without the
+    bring-up, but only those whose discovery has arrived within it; this claim sees a run on the
+    same machine however slow the machine is. ``(None, None)``: no claim (the file cannot be
+    opened, another user's perhaps, or discovery is off, ``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF``,
+    where no two graphs meet)."""
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'OFF':
+        return None, None
+    domain = os.environ.get('ROS_DOMAIN_ID', '').strip() or '0'
+    folder = os.environ.get('XDG_RUNTIME_DIR') or tempfile.gettempdir()
+    name = f'wmr-graph-{domain}-{namespace.replace("/", ".") or "root"}.lock'
+    try:
+        fd = os.open(os.path.join(folder, name), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    except OSError:
+        return None, None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        holder = os.pread(fd, 4096, 0).decode('utf-8', 'replace').strip()
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            return None, holder or 'another run'
+        return None, None
+    try:
+        os.fchmod(fd, 0o666)  # a second user's run can take the claim once this one is over
+    except OSError:
+        pass
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f'the run with process id {os.getpid()}, run directory {out}\n'.encode(), 0)
+    return fd, None
 
 
 def _empty(path: str, created: bool) -> None:

@@ -480,10 +480,23 @@ class Cluster:
             _stop_local_workers(self.cluster)
 
     def __exit__(self, *exc) -> None:
+        if self.cluster is not None and self.client is not None:
+            # A LocalCluster's close can meet a worker's heartbeat in flight, which the worker
+            # logs as an error with its traceback (dask/distributed#7105): the work is done, so
+            # the workers, whose errors during the run were shown, are muted for their teardown.
+            try:
+                self.client.run(_mute_teardown)
+            except Exception:  # noqa: BLE001 -- a worker already gone: nothing to mute
+                pass
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def _mute_teardown() -> None:
+    """Run on each worker of a LocalCluster before it closes (:meth:`Cluster.__exit__`)."""
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
 
 
 def params_record(paths: Sequence[str]) -> list[dict]:
