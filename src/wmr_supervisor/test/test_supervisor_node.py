@@ -15,6 +15,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import time
 
 import pytest
 import rclpy.task
@@ -411,6 +412,33 @@ def test_a_call_that_gets_no_answer_is_sent_again(events):
         assert nodes['position'].enabled and not nodes['heading'].enabled
         state = run_step(graph, fake, 0, odom_msg(0, 0.0, 0.0, 0.0), reference_msg(0, D, 0.0, 0.0, 0.0))
         assert state.status[0].level == DiagnosticStatus.OK, state.status[0].message
+    finally:
+        graph.close()
+
+
+def test_a_start_up_call_never_answered_is_a_fault_that_says_what_was_sent(events):
+    """Every request on the position controller's enable vanishes: the start-up call, allowed
+    three times service_timeout (1 s), is sent again every second and after 3 s of wall time is a
+    start-up fault naming the service, the three requests sent and that the service was still
+    offered (a lost answer, not a server gone)."""
+    graph, nodes, fake, supervisor = make_graph(events, timeout=1.0)
+    try:
+        enable = supervisor._enable['position_controller']
+        sent = []
+
+        def vanishing(request):
+            sent.append(request)
+            return rclpy.task.Future()
+        enable.call_async = vanishing
+        started = time.monotonic()
+        assert graph.spin_until(lambda: supervisor.supervisor.faulted, 15.0)
+        waited = time.monotonic() - started
+        assert len(sent) == 3 and waited >= 3.0, (sent, waited)
+        state = run_step(graph, fake, 0, odom_msg(0, 0.0, 0.0, 0.0), reference_msg(0, D, 0.0, 0.0, 0.0))
+        assert state.status[0].message == (
+            'fault: start-up: enable(true) on position_controller: no answer from '
+            '/position_controller/enable within 3 s (3 requests sent; the service still offered)')
+        assert not supervisor.started
     finally:
         graph.close()
 

@@ -13,8 +13,9 @@ Start-up (a coroutine driven by the futures it awaits; nothing blocks the execut
    ``/trajectory_generator/hold``, a rate reset, for ``/trajectory_generator/set_parameters``;
 3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
 
-Each wait and each call is allowed ``service_timeout`` s of wall time; a call without an answer
-after 1 s is sent again (a request can be lost while discovery completes). Only then are steps
+Each wait and each call is allowed ``service_timeout`` s of wall time (each call three times that
+at the start-up, where a starved machine can take long to match a new client); a call without an
+answer after 1 s is sent again (a request can be lost while discovery completes). Only then are steps
 processed, strictly in stamp order, one at a time (docs/architecture.md, lockstep step 4). A
 start-up that fails is a fault: published, logged, and -- when the node runs as its own process --
 the end of it, with exit status 1. A call that fails or times out later is a fault too: the automaton
@@ -81,6 +82,12 @@ _WAITING_NOTICE = 1.0  # s (wall) without a service after which the supervisor s
 # 10 s on a loaded test machine here), and every call here is idempotent: reading parameters,
 # enable(x), hold(x), corner_rate := x.
 _RESEND = 1.0
+# A call at the start-up, before the first step, is given this many times service_timeout: on a
+# starved CI machine a start-up enable went unanswered for 10 s although its ten requests reached
+# the controller (the cause not shown; it fits rmw_fastrtps dropping an answer to a client whose
+# response reader its server has not matched within 100 ms, ros2/rmw_fastrtps#467). Nothing
+# waits on the start-up but the start of the run.
+_STARTUP_CALLS = 3.0
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
 
 
@@ -165,6 +172,7 @@ class SupervisorNode(Node):
                                      values['mlf.rel_tolerance'], self._period)
         self._d = values['robot.d']
         self._timeout = values['service_timeout']
+        self._requests_sent = 0  # by the last _call, for its message
         self._exit_on_startup_failure = exit_on_startup_failure
         self.transitions: list[TransitionRecord] = []
         self.started = False
@@ -406,8 +414,7 @@ class SupervisorNode(Node):
         in messages), and the reason it failed or None."""
         answer = await self._call(client, GetParameters.Request(names=names))
         if answer is None:
-            return None, (f'{role} {controller!r}: no answer from {self._service(client)} '
-                          f'within {self._timeout:g} s')
+            return None, f'{role} {controller!r}: {self._no_answer(client)}'
         got = {name: parameter_value_to_python(value)
                for name, value in zip(names, answer.values)}
         missing = [name for name in names if got.get(name) is None]
@@ -489,7 +496,7 @@ class SupervisorNode(Node):
                                                      double_value=value))])
         answer = await self._call(client, request)
         if answer is None:
-            return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
+            return f'{what}: {self._no_answer(client)}'
         result = answer.results[0]
         if not result.successful:
             return f'{what}: refused ({result.reason})'
@@ -570,10 +577,22 @@ class SupervisorNode(Node):
             self._deadlines.pop(wake, None)
         return future.done()
 
+    def _call_budget(self) -> float:
+        """The wall time a call is given: ``service_timeout``, ``_STARTUP_CALLS`` times that before
+        the first step (:meth:`_call`)."""
+        return self._timeout * (1.0 if self._signals is not None else _STARTUP_CALLS)
+
+    def _no_answer(self, client) -> str:
+        """Why the last :meth:`_call` on ``client`` failed, with what the node saw of it."""
+        offered = 'still offered' if client.service_is_ready() else 'no longer offered'
+        return (f'no answer from {self._service(client)} within {self._call_budget():g} s '
+                f'({self._requests_sent} requests sent; the service {offered})')
+
     async def _call(self, client, request):
         """``client``'s answer to ``request``, sent again every ``_RESEND`` s without one, for at
-        most ``service_timeout`` s in all; None without an answer (every request is then withdrawn)."""
-        deadline = time.monotonic() + self._timeout
+        most ``service_timeout`` s in all (``_STARTUP_CALLS`` times that at the start-up); None
+        without an answer (every request is then withdrawn)."""
+        deadline = time.monotonic() + self._call_budget()
         answered = Future()
 
         def on_answer(future: Future) -> None:
@@ -593,6 +612,7 @@ class SupervisorNode(Node):
                 if time.monotonic() >= deadline:
                     return None
         finally:
+            self._requests_sent = len(futures)
             for future in futures:
                 if not future.done():
                     client.remove_pending_request(future)
@@ -676,7 +696,7 @@ class SupervisorNode(Node):
             return f'{what}: service {self._service(client)} is not available'
         response = await self._call(client, SetBool.Request(data=value))
         if response is None:
-            return f'{what}: no answer from {self._service(client)} within {self._timeout:g} s'
+            return f'{what}: {self._no_answer(client)}'
         if not response.success:
             return f'{what}: refused ({response.message})'
         return None
