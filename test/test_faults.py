@@ -203,20 +203,33 @@ def test_a_node_of_the_graphs_names_found_by_discovery_refuses_the_run(tmp_path)
     """A node named as one of the graph's (``supervisor``) in its namespace, not started by a
     bring-up of this machine (so no claim tells of it: a node run alone, or a graph on another
     machine), is found in the discovery wait: the run refuses with one line naming the node, exit
-    2, and leaves nothing in its run directory."""
+    2, and leaves nothing in its run directory. Discovery is best effort: on a loaded machine the
+    node can arrive after the 1.5 s wait (a reliable discovery sample lost in the handshake waits
+    for Fast DDS's heartbeat, 3 s; seen in CI), so a run that was not refused is stopped once all
+    its processes run and tried again; one of three must be refused."""
     domain = domain_id()
+    started = []
     with Peer(domain, 'supervisor') as peer:
         peer.spin_for(0.2)
-        run = ScenarioRun(tmp_path / 'run', domain, layout='composed')
-        while run.process.poll() is None:
-            peer.spin_for(0.1)
-        status = run.wait(10)
+        for attempt in range(3):
+            run = ScenarioRun(tmp_path / f'run{attempt}', domain, layout='composed')
+            while run.process.poll() is None and not (run.out / 'run.json').exists():
+                peer.spin_for(0.1)
+            if run.process.poll() is None:  # not refused: every process runs
+                run.stop()
+                started.append(attempt)
+                continue
+            status = run.wait(10)
+            break
+        else:
+            raise AssertionError('three runs started beside a node named supervisor')
     assert status == 2, run.report()
     line = run.stderr.strip()
     assert len(line.splitlines()) == 1, run.stderr
     assert (f'a graph already runs on ROS_DOMAIN_ID {domain} in namespace / (its nodes supervisor '
             'are there)' in line and '--namespace' in line), line
     assert not run.out.exists()
+    print(f'refused at attempt {len(started) + 1}')
 
 
 def test_a_plant_that_sees_another_graphs_clock_stops_its_run(tmp_path):
