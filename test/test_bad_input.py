@@ -468,26 +468,41 @@ def test_real_time_plant_process_holds_the_torque_then_zero_on_invalid_commands(
 
 # --- services of running nodes -----------------------------------------------------------------------
 @pytest.mark.timeout(180)
-def test_enable_and_hold_of_running_nodes_are_idempotent_for_any_caller(tmp_path):
-    """From a participant that is not the supervisor (DDS carries no caller identity): enable an
-    enabled controller, disable a disabled one, hold a held reference, release a running one --
-    each answers success and says nothing changed."""
+def test_lifecycle_and_hold_of_running_nodes_are_idempotent_for_any_caller(tmp_path):
+    """From a participant that is not the supervisor (DDS carries no caller identity): deactivate an
+    inactive controller, activate it twice, deactivate it twice, hold a held reference, release a
+    running one -- each answers success; and the lifecycle's standard ``get_state`` (what
+    ``ros2 lifecycle get`` calls on a full ROS 2 install) says active between the activation and
+    the deactivation."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
     from std_srvs.srv import SetBool
     domain = domain_id()
     processes = [start_node('run_position_controller.sh', domain=domain, log=tmp_path / 'controller.log'),
                  start_node('run_trajectory_generator.sh', domain=domain, log=tmp_path / 'generator.log')]
     try:
         with Peer(domain, 'not_the_supervisor') as peer:
-            enable = peer.node.create_client(SetBool, '/position_controller/enable')
+            change = peer.node.create_client(ChangeState, '/position_controller/change_state')
+            get_state = peer.node.create_client(GetState, '/position_controller/get_state')
+
+            def lifecycle_get() -> str:
+                state = peer.call(get_state, GetState.Request()).current_state
+                return f'{state.label} [{state.id}]'
+
             hold = peer.node.create_client(SetBool, '/trajectory_generator/hold')
-            answers = [peer.call(enable, SetBool.Request(data=v)) for v in (False, True, True, False, False)]
+            ids = {False: Transition.TRANSITION_DEACTIVATE, True: Transition.TRANSITION_ACTIVATE}
+            answers = [peer.call(change, ChangeState.Request(transition=Transition(id=ids[v])))
+                       for v in (False, True, True)]
+            while_active = lifecycle_get()
+            answers += [peer.call(change, ChangeState.Request(transition=Transition(id=ids[v])))
+                        for v in (False, False)]
             holds = [peer.call(hold, SetBool.Request(data=v)) for v in (False, True, True, False, False)]
+            after = lifecycle_get()
     finally:
         statuses = [stop_node(p) for p in processes]
     assert statuses == [0, 0], [p.read_text() for p in (tmp_path / 'controller.log', tmp_path / 'generator.log')]
     assert [a.success for a in answers + holds] == [True] * 10
-    assert [a.message for a in answers] == ['already disabled', 'enabled', 'already enabled',
-                                            'disabled', 'already disabled']
+    assert (while_active, after) == ('active [3]', 'inactive [2]')
     assert ['unchanged' in h.message for h in holds] == [True, False, True, False, True]
     assert ['held' in h.message for h in holds] == [False, True, True, False, False]
 

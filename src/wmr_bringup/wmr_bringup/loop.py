@@ -8,7 +8,7 @@ EventsExecutor spun by one thread (docs/architecture.md, "Layouts").
 
 Each node gets the parameter files it gets alone (wmr_bringup.spec), then every ``--params-file``.
 The supervisor, whose first state lets the plant take its first step, joins once the generator's
-``hold`` and every controller's ``enable`` are offered and the listeners named by ``--wait-for``
+``hold`` and every controller's ``change_state`` are offered and the listeners named by ``--wait-for``
 have subscribed (the recorder to the clock, odom and wheel states, the monitor to the
 supervisor's state). The run command (``ros2 run wmr_bringup run``) starts it so.
 

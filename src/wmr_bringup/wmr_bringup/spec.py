@@ -155,12 +155,12 @@ class GraphSpec:
     def ready_before_supervisor(self) -> tuple[list[str], dict[str, list[str]]]:
         """What must be on the graph before the supervisor joins (its first state lets the plant
         step): the services it calls from its first step -- the generator's ``hold`` and each
-        controller's ``enable`` -- and, per topic, the listener nodes that must have subscribed to
+        controller's ``change_state`` (its lifecycle) -- and, per topic, the listener nodes that must have subscribed to
         it (the recorder to the plant's clock, odom and wheel states, so that it records them from
         step 0 without relying on their history, which a lockstep loop can outrun before a late
         subscription; the monitor to the supervisor's state)."""
         services = [self.qualified('trajectory_generator/hold')]
-        services += [self.qualified(f'{c}/enable') for c in self.controllers]
+        services += [self.qualified(f'{c}/change_state') for c in self.controllers]
         subscriptions: dict[str, list[str]] = {}
         names = {n.name for n in self.nodes}
         if 'recorder' in names:

@@ -1,7 +1,8 @@
 """The controller node on a real rclpy graph: one private context, one executor, the node under test
 and a test node that plays the plant and the generator (publishes /odom, /wheel_states and
-/reference for hand-made stamps) and the supervisor (calls ~/enable, hands each step over with the
-/supervisor/handover of the step before).
+/reference for hand-made stamps) and the supervisor (activates and deactivates the controller
+through its lifecycle's ~/change_state, hands each step over with the /supervisor/handover of the
+step before).
 
 Expected torques come from a controller core built here from the parameter files through the
 offline route (``load_parameter_files`` + ``validate``), not through the node.
@@ -16,11 +17,12 @@ import sys
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.node_support import LATCHED_QOS, STEP_QOS
@@ -59,7 +61,7 @@ def observe(core, wheels: JointState):
 
 class FakeSupervisorPlant(Node):
     """Publishes /odom, /wheel_states, /reference and /supervisor/handover, records /wheel_torque_cmd,
-    calls the controller's enable."""
+    activates and deactivates the controller (its ~/change_state)."""
 
     def __init__(self, controller, **kwargs):
         super().__init__('fake_plant', **kwargs)
@@ -71,7 +73,8 @@ class FakeSupervisorPlant(Node):
         self.command = self.create_publisher(JointState, 'wheel_torque_cmd', STEP_QOS)
         self.commands = []
         self.create_subscription(JointState, 'wheel_torque_cmd', self.commands.append, STEP_QOS)
-        self.enable = self.create_client(SetBool, f'/{controller}/enable')
+        self.change_state = self.create_client(ChangeState, f'/{controller}/change_state')
+        self.get_state = self.create_client(GetState, f'/{controller}/get_state')
 
     def stamps(self):
         return [ns_of(c.header.stamp) for c in self.commands]
@@ -100,8 +103,18 @@ def setup_controller(graph, kind='position', **kwargs):
     return controller, fake
 
 
+def change_state(graph, fake, transition):
+    return graph.call(fake.change_state, ChangeState.Request(transition=Transition(id=transition)))
+
+
 def set_enabled(graph, fake, value):
-    return graph.call(fake.enable, SetBool.Request(data=value))
+    """activate (``value``) or deactivate, as the supervisor does."""
+    return change_state(graph, fake, Transition.TRANSITION_ACTIVATE if value
+                        else Transition.TRANSITION_DEACTIVATE)
+
+
+def lifecycle_state(graph, fake) -> str:
+    return graph.call(fake.get_state, GetState.Request()).current_state.label
 
 
 def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None, hand=True):
@@ -113,14 +126,28 @@ def publish_step(graph, fake, ns, odom=None, ref=None, wheels=None, hand=True):
     fake.reference.publish(ref or reference_msg(ns, 0.01, 0.0, 0.0))
 
 
-def test_enable_is_idempotent_and_always_succeeds(graph):
+def test_the_node_starts_inactive_and_activate_and_deactivate_are_idempotent(graph):
+    """A managed node, configured at its start: inactive (the lifecycle's own get_state says so).
+    activate and deactivate succeed also where the node already is (a request resent after a lost
+    answer); a transition its state does not have is refused (success false) and the node goes on
+    spinning, where rclpy's own handler would raise out of the executor."""
     controller, fake = setup_controller(graph)
-    assert controller.enabled is False
-    answers = [set_enabled(graph, fake, value) for value in (False, True, True, False, False)]
-    assert [a.success for a in answers] == [True] * 5
-    assert [a.message for a in answers] == ['already disabled', 'enabled', 'already enabled',
-                                            'disabled', 'already disabled']
-    assert controller.enabled is False
+    assert controller.enabled is False and lifecycle_state(graph, fake) == 'inactive'
+    answers = []
+    for value in (False, True, True):
+        answers.append(set_enabled(graph, fake, value).success)
+        assert controller.enabled is value
+    assert lifecycle_state(graph, fake) == 'active'
+    assert not change_state(graph, fake, Transition.TRANSITION_CONFIGURE).success  # from active
+    for value in (False, False):
+        answers.append(set_enabled(graph, fake, value).success)
+    assert answers == [True] * 5
+    assert controller.enabled is False and lifecycle_state(graph, fake) == 'inactive'
+    assert change_state(graph, fake, Transition.TRANSITION_CLEANUP).success
+    assert lifecycle_state(graph, fake) == 'unconfigured'
+    assert not set_enabled(graph, fake, True).success  # unconfigured: no activate
+    assert change_state(graph, fake, Transition.TRANSITION_CONFIGURE).success
+    assert set_enabled(graph, fake, True).success and controller.enabled
 
 
 def test_publishes_only_while_enabled_once_per_stamp(graph):

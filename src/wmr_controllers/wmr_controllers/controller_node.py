@@ -18,28 +18,33 @@ default kind of Controller 1 and 2. The node:
   compensation on), the node has the path (a kind whose ``needs_path`` is true: it follows the
   latched ``reference_path``), the node is enabled and the step is handed to it, publishes
   ``wheel_torque_cmd`` for that stamp, once;
-* offers ``~/enable`` (std_srvs/SetBool), idempotent, and starts disabled.
+* is a managed (lifecycle) node, as ros2_control's controllers are: it configures itself at its
+  start (``configure`` builds the kind from its parameters, refusing bad ones), so it comes up
+  ``inactive``; ``activate`` and ``deactivate`` (``~/change_state``, lifecycle_msgs/ChangeState)
+  enable and disable it, and a user's lifecycle tools (``ros2 lifecycle get /position_controller``)
+  see which controller is active. Both are idempotent (:func:`_idempotent`): a request resent after
+  a lost answer finds the node in the state it asks for, and succeeds.
 
-A step is handed to the node by the supervisor: step 0 by ``enable(true)`` alone (nothing precedes
+A step is handed to the node by the supervisor: step 0 by ``activate`` alone (nothing precedes
 it), step k > 0 by the newest ``supervisor/handover`` it has from before t_k, when it names this
 node. The supervisor publishes a hand-over (latched) only when the controller of the next step
-changes: at start-up (stamp 0) and at a switch decided at step k (stamp t_k), after its enable
-calls have been answered. The service says who may command, the hand-over from which step: at a
+changes: at start-up (stamp 0) and at a switch decided at step k (stamp t_k), after its
+transitions have been answered. The service says who may command, the hand-over from which step: at a
 switch decided at step k the newest hand-over before t_k names the outgoing controller, so the
-incoming one answers from step k + 1, whatever order its messages, the hand-over and the enable
-call reach it in; and the outgoing one has been disabled before the supervisor publishes the state
+incoming one answers from step k + 1, whatever order its messages, the hand-over and the activation
+reach it in; and the outgoing one has been deactivated before the supervisor publishes the state
 of step k, so before the plant can publish step k + 1. In lockstep that is never two controllers'
 commands for one step. In real time the supervisor may lag behind the plant; the outgoing
-controller then answers the steps it gets until its ``enable(false)`` arrives.
+controller then answers the steps it gets until its ``deactivate`` arrives.
 
 While disabled it is not woken by its per-step inputs (they belong to a hidden node,
-``_<name>_inputs``, that is in the executor only while this node is enabled): it takes what has
+``_<name>_inputs``, that is in the executor only while this node is active): it takes what has
 arrived every ``DRAIN_PERIOD`` (10 ms: short bursts, which in real time do not hold up the
 loop), feeding each ``wheel_states`` to the observer in order, and
-once more at ``enable(true)``, so it can answer at once: if the newest step is complete, handed to
-it and not yet answered by it, the node answers it in the service callback.
-That is what gives step 0 its command when the supervisor enables the initial controller after the
-plant has published the first step. No other controller can have answered a step handed to this
+once more at ``activate``, so it can answer at once: if the newest step is complete, handed to it
+and not yet answered by it, the node answers it in the transition's callback.
+That is what gives step 0 its command when the supervisor activates the initial controller after
+the plant has published the first step. No other controller can have answered a step handed to this
 one: each hand-over names one controller, so the node does not listen to ``wheel_torque_cmd``,
 nor does it take the per-step ``supervisor/state`` in a callback.
 
@@ -60,11 +65,12 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
+from lifecycle_msgs.msg import State, Transition
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from wmr_common.codec import (CodecError, decode_graph_events, decode_handover, decode_odom,
@@ -91,7 +97,12 @@ _NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.VOLATILE)
 
 
-class ControllerNode(Node):
+# activate and deactivate: the state each leads to (a request for it there succeeds at once)
+_GOAL_STATE = {Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
+               Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE}
+
+
+class ControllerNode(LifecycleNode):
     """One controller core behind ``/odom`` + ``/reference`` -> ``/wheel_torque_cmd``.
 
     Parameters
@@ -100,7 +111,8 @@ class ControllerNode(Node):
         ``__node`` remapping overrides it.
     kind : the kind a named executable runs (the ``kind`` parameter, if given, must equal it);
         None: the ``kind`` parameter chooses any kind there is (``registry.kinds``).
-    **kwargs : passed to :class:`rclpy.node.Node` (context, parameter_overrides, ...).
+    **kwargs : passed to :class:`rclpy.lifecycle.LifecycleNode` (context, parameter_overrides,
+        ...).
 
     Raises
     ------
@@ -114,16 +126,20 @@ class ControllerNode(Node):
         if kind is not None and chosen != kind:
             raise ConfigError('kind', f"this executable runs the {kind!r} controller, the "
                               f"parameter says {chosen!r}", name)
-        values = declare_schema(self, controller_schema(chosen) + SHARED)
+        values = self._values = declare_schema(self, controller_schema(chosen) + SHARED)
         self.kind = chosen
-        self.core = make_controller(values)
+        self.enabled = False
+        _idempotent(self)
+        self._refused: ConfigError | None = None
+        self.trigger_configure()  # the kind built: inactive
+        if self._refused is not None:
+            raise self._refused
         # The observer's estimate enters the torques only with compensation on; without it the
         # node does not wait for /wheel_states.
         self._needs_wheels = self.core.needs_wheel_states
         # A path follower (``needs_path``) gets /reference_path (latched) before its first command.
         self._needs_path = self.core.needs_path
         self._has_path = False
-        self.enabled = False
         self.commands_published = 0
         # The newest odom and the recent references as received (CDR bytes), decoded only for the
         # step this node answers: a disabled controller never pays for their conversion. The
@@ -137,8 +153,8 @@ class ControllerNode(Node):
         self._handovers: dict[int, bool] = {}  # stamp -> whether that hand-over names this node
         self._publisher = step_publisher(self, JointState, 'wheel_torque_cmd')
         # The per-step inputs live on a node of their own (hidden: its name starts with '_'), which
-        # is in the executor only while this node is enabled: a disabled controller is not woken
-        # three times a step, it takes what has arrived every DRAIN_PERIOD (and at enable(true)).
+        # is in the executor only while this node is active: an inactive controller is not woken
+        # three times a step, it takes what has arrived every DRAIN_PERIOD (and at activate).
         # That node takes no command-line arguments (a __node remapping would rename it too);
         # its topics are this node's, resolved with this node's remappings.
         self._inputs = Node(f'_{name}_inputs', namespace=self.get_namespace(),
@@ -156,7 +172,6 @@ class ControllerNode(Node):
                                  LATCHED_QOS)
         if self._needs_path:
             self.create_subscription(Path, 'reference_path', self._on_path, LATCHED_QOS)
-        self.create_service(SetBool, '~/enable', self._on_enable)
         # Fail-safe: the supervisor's newest state, taken on the step's path (never spun).
         self._supervisor_timeout_ns = round(values['supervisor_timeout'] * 1e9)
         self._supervised_ns = -1      # newest supervisor state taken
@@ -178,7 +193,7 @@ class ControllerNode(Node):
                 name_node=self)
         self.create_subscription(DiagnosticArray, 'graph_events', self._on_graph_events,
                                  LATCHED_QOS)
-        self.get_logger().info(f'{chosen} controller ready, disabled ({self.core.describe()})')
+        self.get_logger().info(f'{chosen} controller ready, inactive ({self.core.describe()})')
 
     # --- callbacks -------------------------------------------------------------------------------
     def _on_odom(self, data: bytes) -> None:
@@ -280,22 +295,41 @@ class ControllerNode(Node):
         earlier = [stamp for stamp in self._handovers if stamp < ns]
         return bool(earlier) and self._handovers[max(earlier)]
 
-    def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        state = 'enabled' if request.data else 'disabled'
-        response.success = True
-        if request.data == self.enabled:
-            response.message = f'already {state}'
-            return response
-        self.enabled = request.data
-        response.message = state
-        assert self.executor is not None  # a service call comes from the executor spinning this node
+    # --- the lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build the kind from the parameters the node read at its start (a refusal: FAILURE, the
+        reason kept)."""
+        try:
+            self.core = make_controller(self._values)
+        except ConfigError as exc:
+            self._refused = exc
+            return TransitionCallbackReturn.FAILURE
+        self._needs_wheels = self.core.needs_wheel_states
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._set_enabled(True)
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._set_enabled(False)
+        return super().on_deactivate(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         if self.enabled:
-            self._take_inputs()  # the observer current, the newest step in
-            self.executor.add_node(self._inputs)  # from now on each message as it comes
-        else:
-            self.executor.remove_node(self._inputs)
+            self._set_enabled(False)
+        return super().on_shutdown(state)
+
+    def _set_enabled(self, value: bool) -> None:
+        self.enabled = value
+        executor = self.executor
+        if executor is not None:  # a transition requested over ~/change_state: spinning
+            if value:
+                self._take_inputs()  # the observer current, the newest step in
+                executor.add_node(self._inputs)  # from now on each message as it comes
+            else:
+                executor.remove_node(self._inputs)
         self._answer()  # the pending step, if nobody has answered it yet
-        return response
 
     def _on_drain_timer(self) -> None:
         if not self.enabled:  # enabled, the inputs node is in the executor
@@ -337,7 +371,36 @@ class ControllerNode(Node):
         self._inputs.destroy_node()
         self._supervision.destroy_node()
         super().destroy_node()
+        # rclpy's LifecycleNode leaves its state machine, and with it the lifecycle services, to
+        # the garbage collector: a node destroyed in a process that goes on (the composed loop, a
+        # test) would still offer change_state
+        self._state_machine.destroy_when_not_in_use()
         self.get_logger().info(f'{self.commands_published} torque commands published')
+
+
+def _idempotent(node: LifecycleNode) -> None:
+    """Make ``node``'s ``~/change_state`` answer an ``activate`` of an active node, or a
+    ``deactivate`` of an inactive one, with success at once, as a repeated enable was answered
+    ("already enabled"): the supervisor sends a request again when its answer is lost. Any other
+    transition that is not available from the current state is answered with ``success = false``
+    (rclpy's own handler raises out of the executor's spin there, which would end every node of
+    the composed loop)."""
+    service = node._service_change_state
+    handle = service.callback
+
+    def change_state(request, response):
+        transition = request.transition.id
+        if not request.transition.label and _GOAL_STATE.get(transition) == \
+                node._state_machine.current_state[0]:
+            response.success = True
+            return response
+        try:
+            return handle(request, response)
+        except Exception as exc:  # noqa: BLE001 -- rclpy's RCLError: the transition is not there
+            node.get_logger().warn(f'change_state refused: {exc}')
+            response.success = False
+            return response
+    service.callback = change_state
 
 
 def main_for(kind: str | None, args=None) -> int:

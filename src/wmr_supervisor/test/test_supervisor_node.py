@@ -20,6 +20,7 @@ import time
 import pytest
 import rclpy.task
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from lifecycle_msgs.msg import Transition
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -66,15 +67,22 @@ def values_of(state: DiagnosticArray) -> dict:
 
 # --- the graph ------------------------------------------------------------------------------------
 class RecordingController(ControllerNode):
-    """A controller node that records each enable call it serves."""
+    """A controller node that records each activate (``('enable', name, True)``) and deactivate
+    (``False``) request its ``change_state`` serves."""
 
     def __init__(self, kind, events, **kwargs):
         self.events = events
         super().__init__(kind=kind, **kwargs)
+        service = self._service_change_state
+        serve = service.callback
 
-    def _on_enable(self, request, response):
-        self.events.append(('enable', self.get_name(), request.data))
-        return super()._on_enable(request, response)
+        def recording(request, response):
+            transition = request.transition.id
+            if transition in (Transition.TRANSITION_ACTIVATE, Transition.TRANSITION_DEACTIVATE):
+                self.events.append(('enable', self.get_name(),
+                                    transition == Transition.TRANSITION_ACTIVATE))
+            return serve(request, response)
+        service.callback = recording
 
 
 class FakePlantGenerator(Node):
@@ -366,8 +374,8 @@ def test_missing_controller_is_a_fault_state(events):
 
 
 def test_the_active_controller_s_service_gone_is_a_fault(scheme1, events):
-    """A controller gone with no bring-up to tell (one started by hand): its enable service leaves
-    the graph, and the supervisor, which looks for the active controller's service on its wall
+    """A controller gone with no bring-up to tell (one started by hand): its change_state service
+    leaves the graph, and the supervisor, which looks for the active controller's service on its wall
     timer (every 0.05 s), faults naming it; the next step's state says so."""
     graph, nodes, fake, supervisor = scheme1
     assert graph.spin_until(lambda: supervisor.started)
@@ -382,7 +390,7 @@ def test_the_active_controller_s_service_gone_is_a_fault(scheme1, events):
     state = run_step(graph, fake, t1, odom_msg(t1, 0.0, 0.0, 0.0), reference_msg(t1, D, 0.0, 0.0, 0.0))
     assert state.status[0].level == DiagnosticStatus.ERROR
     assert state.status[0].message == (
-        "fault: controller 'position_controller' is gone: service /position_controller/enable "
+        "fault: controller 'position_controller' is gone: service /position_controller/change_state "
         'is no longer available')
 
 
@@ -399,12 +407,12 @@ def lose_first_request(client):
 
 
 def test_a_call_that_gets_no_answer_is_sent_again(events):
-    """The supervisor's first request on every controller's enable and get_parameters service is
+    """The supervisor's first request on every controller's change_state and get_parameters service is
     lost; it sends each again after 1 s without an answer, so the start-up completes (in about 4 s:
     four lost requests, one after the other) and the first step has a state."""
     graph, nodes, fake, supervisor = make_graph(events, timeout=5.0)
     try:
-        for client in list(supervisor._enable.values()) + list(supervisor._get_parameters.values()):
+        for client in list(supervisor._change_state.values()) + list(supervisor._get_parameters.values()):
             lose_first_request(client)
         assert graph.spin_until(lambda: supervisor.started, 15.0)
         assert events == [('enable', 'heading_controller', False),
@@ -423,7 +431,7 @@ def test_a_start_up_call_never_answered_is_a_fault_that_says_what_was_sent(event
     offered (a lost answer, not a server gone)."""
     graph, nodes, fake, supervisor = make_graph(events, timeout=1.0)
     try:
-        enable = supervisor._enable['position_controller']
+        enable = supervisor._change_state['position_controller']
         sent = []
 
         def vanishing(request):
@@ -436,8 +444,9 @@ def test_a_start_up_call_never_answered_is_a_fault_that_says_what_was_sent(event
         assert len(sent) == 3 and waited >= 3.0, (sent, waited)
         state = run_step(graph, fake, 0, odom_msg(0, 0.0, 0.0, 0.0), reference_msg(0, D, 0.0, 0.0, 0.0))
         assert state.status[0].message == (
-            'fault: start-up: enable(true) on position_controller: no answer from '
-            '/position_controller/enable within 3 s (3 requests sent; the service still offered)')
+            'fault: start-up: activate on position_controller: no answer from '
+            '/position_controller/change_state within 3 s (3 requests sent; the service still '
+            'offered)')
         assert not supervisor.started
     finally:
         graph.close()

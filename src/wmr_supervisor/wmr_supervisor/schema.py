@@ -19,6 +19,6 @@ SUPERVISOR_STATIC_SCHEMA = (
     Param('mlf.rel_tolerance', DOUBLE, 1e-3,
           'MLF condition: relative part of the tolerance (see mlf.abs_tolerance)', low=0.0),
     Param('service_timeout', DOUBLE, 2.0,
-          'wall-clock time allowed for each controller enable / reference hold service call',
+          'wall-clock time allowed for each controller transition / reference hold service call',
           's', low=0.0, low_open=True),
 )

@@ -1,5 +1,6 @@
 """The supervisor node: runs the hybrid automaton (``wmr_supervisor.automaton``) on the graph and
-enables one controller at a time by calling its ``enable`` service.
+keeps one controller active at a time through the controllers' lifecycles (each controller node
+is a managed node: ``/<controller>/change_state``, ``activate`` and ``deactivate``).
 
 Start-up (a coroutine driven by the futures it awaits; nothing blocks the executor):
 
@@ -9,9 +10,10 @@ Start-up (a coroutine driven by the futures it awaits; nothing blocks the execut
    a core that follows the path (``needs_path``) gets the latched ``/reference_path`` first;
    when a guard reads a corner signal, read the trajectory's parameters from the generator
    (``trajectory_generator/get_parameters``) and build the trajectory core for its corners;
-2. wait for every ``/<controller>/enable`` service and, when an edge carries a hold reset, for
+2. wait for every ``/<controller>/change_state`` service and, when an edge carries a hold reset, for
    ``/trajectory_generator/hold``, a rate reset, for ``/trajectory_generator/set_parameters``;
-3. ``enable(false)`` on every controller but the initial mode's, then ``enable(true)`` on that one.
+3. ``deactivate`` on every controller but the initial mode's, then ``activate`` on that one (both
+   idempotent on the controllers: a controller already inactive is answered with success).
 
 Each wait and each call is allowed ``service_timeout`` s of wall time (each call three times that
 at the start-up, where a starved machine can take long to match a new client); a call without an
@@ -26,7 +28,7 @@ the details.
 A controller the modes name whose process has exited, as the bring-up's latched ``graph_events``
 reports it, is a fault at once (``controller 'x' is gone: its process x exited with status 137
 (killed by SIGKILL) (graph_events)``), published with the next state; without ``graph_events``
-(a node started by hand) the active controller's ``enable`` service vanishing at its DDS lease
+(a node started by hand) the active controller's ``change_state`` service vanishing at its DDS lease
 is the fault, as is a switch's call that gets no answer.
 """
 from __future__ import annotations
@@ -48,6 +50,8 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -80,10 +84,10 @@ _WAITING_NOTICE = 1.0  # s (wall) without a service after which the supervisor s
 # the first answer wins). A request sent while discovery is still completing can go unanswered
 # (ros2/rmw_cyclonedds#74 describes the race; a get_parameters at start-up went unanswered for
 # 10 s on a loaded test machine here), and every call here is idempotent: reading parameters,
-# enable(x), hold(x), corner_rate := x.
+# activate / deactivate (idempotent on the controller node), hold(x), corner_rate := x.
 _RESEND = 1.0
 # A call at the start-up, before the first step, is given this many times service_timeout: on a
-# starved CI machine a start-up enable went unanswered for 10 s although its ten requests reached
+# starved CI machine a start-up enable (now activate) went unanswered for 10 s although its ten requests reached
 # the controller (the cause not shown; it fits rmw_fastrtps dropping an answer to a client whose
 # response reader its server has not matched within 100 ms, ros2/rmw_fastrtps#467). Nothing
 # waits on the start-up but the start of the run.
@@ -191,14 +195,15 @@ class SupervisorNode(Node):
         self._latest_ns = 0
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self._enable: dict = {}
+        self._change_state: dict = {}
         self._get_parameters: dict = {}
         for mode in self.automaton.modes.values():
             controller = mode.controller
-            if controller in self._enable:
+            if controller in self._change_state:
                 continue
             try:
-                self._enable[controller] = self.create_client(SetBool, f'{controller}/enable')
+                self._change_state[controller] = self.create_client(
+                    ChangeState, f'{controller}/change_state')
                 self._get_parameters[controller] = self.create_client(
                     GetParameters, f'{controller}/get_parameters')
             except NameValidationException as exc:
@@ -265,7 +270,7 @@ class SupervisorNode(Node):
                 continue
             self._gone.add(gone.node)
             self.get_logger().warn(f'graph_events: {gone.node} gone ({gone.what})')
-            if gone.node in self._enable:
+            if gone.node in self._change_state:
                 self._fault(f'controller {gone.node!r} is gone: {gone.what} (graph_events)')
 
     def _on_command(self, data: bytes) -> None:
@@ -299,7 +304,7 @@ class SupervisorNode(Node):
         reason = await self._start_up()
         self._handover_publisher = self.create_publisher(DiagnosticArray, 'supervisor/handover',
                                                          LATCHED_QOS)
-        # the initial controller, from step 1 on (step 0: its enable alone)
+        # the initial controller, from step 1 on (step 0: its activation alone)
         self._hand_over(0, self.automaton.initial_mode)
         self._state_publisher = step_publisher(self, DiagnosticArray, 'supervisor/state')
         self._signals = SignalComputer(self._d, self._period, {
@@ -315,7 +320,7 @@ class SupervisorNode(Node):
             self.started = True
             self.get_logger().info(
                 f'started in mode {self.automaton.initial_mode!r} '
-                f'({self.automaton.modes[self.automaton.initial_mode].controller} enabled)')
+                f'({self.automaton.modes[self.automaton.initial_mode].controller} active)')
         while True:
             ready = self._odom.keys() & self._reference.keys()
             if not ready:
@@ -326,7 +331,7 @@ class SupervisorNode(Node):
 
     async def _start_up(self) -> str | None:
         """The start-up sequence; the reason it failed, or None."""
-        for controller in self._enable:
+        for controller in self._change_state:
             reason = await self._read_controller(controller)
             if reason is not None:
                 return reason
@@ -337,14 +342,14 @@ class SupervisorNode(Node):
             reason = await self._read_trajectory()
             if reason is not None:
                 return reason
-        for controller, client in self._enable.items():
+        for controller, client in self._change_state.items():
             if not await self._wait_for_service(client):
                 return self._absent(self._named(controller), client)
         for client in (self._hold, self._rate):
             if client is not None and not await self._wait_for_service(client):
                 return self._absent('the trajectory generator', client)
         initial = self.automaton.modes[self.automaton.initial_mode].controller
-        for controller in self._enable:
+        for controller in self._change_state:
             if controller != initial:
                 reason = await self._set_enabled(controller, False)
                 if reason is not None:
@@ -475,7 +480,8 @@ class SupervisorNode(Node):
                     return reason
                 continue
             hold = RESET_HOLD[reset]
-            reason = await self._set(self._hold, hold, f'{reset}: hold({_flag(hold)})')
+            reason = await self._set(self._hold, SetBool.Request(data=hold),
+                                     f'{reset}: hold({_flag(hold)})')
             if reason is not None:
                 return reason
             self._held = hold
@@ -622,9 +628,9 @@ class SupervisorNode(Node):
         service (a controller gone without a bring-up to tell, as one started by hand)."""
         if self._signals is not None and not self.supervisor.faulted:
             active = self.automaton.modes[self.supervisor.mode].controller
-            if active in self._enable and not self._enable[active].service_is_ready():
+            if active in self._change_state and not self._change_state[active].service_is_ready():
                 self._fault(f'controller {active!r} is gone: service '
-                            f'{self._service(self._enable[active])} is no longer available')
+                            f'{self._service(self._change_state[active])} is no longer available')
         now = time.monotonic()
         for wake in [w for w, deadline in self._deadlines.items() if deadline <= now]:
             self._deadlines.pop(wake, None)
@@ -678,11 +684,14 @@ class SupervisorNode(Node):
             self._command_waiters.pop(ns, None)
 
     async def _set_enabled(self, controller: str, value: bool) -> str | None:
-        """``enable(value)`` on ``controller``, keeping :attr:`enabled_controller` (the controller
-        enabled for the next step, which ``next_controller`` in the state names) up to date; the
-        reason it failed, or None. After a failed call it is left as it was."""
-        reason = await self._set(self._enable[controller], value,
-                                 f'enable({_flag(value)}) on {controller}')
+        """``activate`` (``value``) or ``deactivate`` on ``controller`` (its lifecycle's
+        ``change_state``), keeping :attr:`enabled_controller` (the controller active for the next
+        step, which ``next_controller`` in the state names) up to date; the reason it failed, or
+        None. After a failed call it is left as it was."""
+        transition = Transition.TRANSITION_ACTIVATE if value else Transition.TRANSITION_DEACTIVATE
+        reason = await self._set(self._change_state[controller],
+                                 ChangeState.Request(transition=Transition(id=transition)),
+                                 f'{"activate" if value else "deactivate"} on {controller}')
         if reason is None:
             if value:
                 self.enabled_controller = controller
@@ -690,15 +699,18 @@ class SupervisorNode(Node):
                 self.enabled_controller = None
         return reason
 
-    async def _set(self, client, value: bool, what: str) -> str | None:
-        """Call a std_srvs/SetBool service and await its answer; the reason it failed, or None."""
+    async def _set(self, client, request, what: str) -> str | None:
+        """Send ``request`` (std_srvs/SetBool, lifecycle_msgs/ChangeState) and await its answer;
+        the reason it failed, or None."""
         if not client.service_is_ready():
             return f'{what}: service {self._service(client)} is not available'
-        response = await self._call(client, SetBool.Request(data=value))
+        response = await self._call(client, request)
         if response is None:
             return f'{what}: {self._no_answer(client)}'
         if not response.success:
-            return f'{what}: refused ({response.message})'
+            detail = response.message if isinstance(response, SetBool.Response) else \
+                'its lifecycle state has no such transition, or the transition failed'
+            return f'{what}: refused ({detail})'
         return None
 
 
