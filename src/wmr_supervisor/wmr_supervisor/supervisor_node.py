@@ -87,10 +87,10 @@ _WAITING_NOTICE = 1.0  # s (wall) without a service after which the supervisor s
 # activate / deactivate (idempotent on the controller node), hold(x), corner_rate := x.
 _RESEND = 1.0
 # A call at the start-up, before the first step, is given this many times service_timeout: on a
-# starved CI machine a start-up call to a controller went unanswered for 10 s although its ten requests reached
-# the controller (the cause not shown; it fits rmw_fastrtps dropping an answer to a client whose
-# response reader its server has not matched within 100 ms, ros2/rmw_fastrtps#467). Nothing
-# waits on the start-up but the start of the run.
+# starved CI machine a start-up call to a controller went unanswered for 10 s although its ten
+# requests reached the controller (the cause not shown; it fits rmw_fastrtps dropping an answer to
+# a client whose response reader its server has not matched within 100 ms,
+# ros2/rmw_fastrtps#467). Nothing waits on the start-up but the start of the run.
 _STARTUP_CALLS = 3.0
 _MAX_PENDING = 1000  # unmatched /odom or /reference messages kept (like the topics' history)
 
