@@ -1,2 +1,2 @@
 """Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that
-enables one controller."""
+keeps one controller active."""
