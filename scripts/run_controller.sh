@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A trajectory-tracking controller node NAME, with its ~/enable service: the generic controller
+# A trajectory-tracking controller node NAME, a managed (lifecycle) node: the generic controller
 # executable under the node name NAME, whose section `/**/NAME:` in config/controllers.yaml gives its
 # `kind` and that kind's parameters.
 #   scripts/run_controller.sh NAME [ROS arguments...]

@@ -3,7 +3,7 @@
 <package format="3">
   <name>wmr_supervisor</name>
   <version>0.1.0</version>
-  <description>Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that enables one controller.</description>
+  <description>Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that activates one controller at a time.</description>
   <maintainer email="maintainers@wmr-hybrid-control.org">WMR hybrid-control maintainers</maintainer>
   <license>Apache-2.0</license>
 

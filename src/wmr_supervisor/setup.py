@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='WMR hybrid-control maintainers',
     maintainer_email='maintainers@wmr-hybrid-control.org',
-    description='Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that enables one controller.',
+    description='Hybrid automaton with a multiple-Lyapunov-function switching condition, and the supervisor node that activates one controller at a time.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

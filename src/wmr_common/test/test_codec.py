@@ -242,7 +242,7 @@ def test_supervisor_state_writes_the_contract_keys_and_reads_back_exactly():
     assert decode_supervisor_state(encode_supervisor_state(state)) == state  # as a raw subscriber
 
 
-@pytest.mark.parametrize('reason', ['enable(true) on heading_controller: refused',
+@pytest.mark.parametrize('reason', ['activate on heading_controller: refused',
                                     'r\u00e9ponse \u2014 refus\u00e9e'])  # UTF-8: more bytes than characters
 def test_a_fault_state_is_level_error_with_its_reason(reason):
     state = SupervisorState(0, 'turn', 'heading_controller', 'turn', 'none', False, fault=reason)

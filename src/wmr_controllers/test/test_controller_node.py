@@ -198,7 +198,7 @@ def test_publishes_only_while_enabled_once_per_stamp(graph):
 
 
 def test_a_step_is_answered_once_the_hand_over_before_it_names_this_node(graph):
-    """Step 0 needs only enable(true); step k > 0 also a /supervisor/handover from before t_k,
+    """Step 0 needs only its activation; step k > 0 also a /supervisor/handover from before t_k,
     the newest of them naming this node, whenever that comes."""
     controller, fake = setup_controller(graph)
     set_enabled(graph, fake, True)
@@ -318,9 +318,9 @@ def test_torques_equal_the_core_for_the_same_inputs(graph, kind):
     assert core.observer.estimate != (0.0, 0.0)  # the observer did take part
 
 
-def test_observer_follows_the_wheels_while_disabled(graph):
-    """Disabled, the node still feeds /wheel_states to its observer, so the first command after
-    enable(true) is that of a core that saw every step."""
+def test_observer_follows_the_wheels_while_inactive(graph):
+    """Inactive, the node still feeds /wheel_states to its observer, so the first command after
+    its activation is that of a core that saw every step."""
     controller, fake = setup_controller(graph)
     core = expected_core('position_controller')
     for k, case in enumerate(CASES, start=1):

@@ -380,8 +380,8 @@ class ControllerNode(LifecycleNode):
 
 def _idempotent(node: LifecycleNode) -> None:
     """Make ``node``'s ``~/change_state`` answer an ``activate`` of an active node, or a
-    ``deactivate`` of an inactive one, with success at once, as a repeated enable was answered
-    ("already enabled"): the supervisor sends a request again when its answer is lost. Any other
+    ``deactivate`` of an inactive one, with success at once (the request finds the node in the
+    state it asks for): the supervisor sends a request again when its answer is lost. Any other
     transition that is not available from the current state is answered with ``success = false``
     (rclpy's own handler raises out of the executor's spin there, which would end every node of
     the composed loop)."""

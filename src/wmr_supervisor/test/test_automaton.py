@@ -393,10 +393,10 @@ def test_fault_is_terminal():
     supervisor = Supervisor(load(two_mode()), 0.0, 0.0, 0.25)
     step(supervisor, 0.0, go=1, a=1.0)
     assert not supervisor.faulted and supervisor.fault_reason is None
-    supervisor.fault('heading_controller/enable did not answer')
+    supervisor.fault('deactivate on heading_controller: no answer')
     supervisor.fault('a later reason')
     assert supervisor.faulted
-    assert supervisor.fault_reason == 'heading_controller/enable did not answer'
+    assert supervisor.fault_reason == 'deactivate on heading_controller: no answer'
     for k in range(1, 4):
         d = step(supervisor, 0.25 * k, go=1, back=1, a=0.0, b=0.0)
         assert (d.mode, d.next_mode, d.transition, d.resets) == ('b', 'b', None, ())

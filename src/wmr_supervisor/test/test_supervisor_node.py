@@ -270,9 +270,9 @@ def test_corner_switches_to_turn_and_alignment_back_to_track(scheme1, events):
     assert not supervisor.supervisor.faulted and supervisor.exit_status() == 0
 
 
-def test_switch_between_modes_of_one_controller_calls_no_enable(events):
+def test_switch_between_modes_of_one_controller_calls_no_transition(events):
     """config/supervisor_three_mode.yaml: settle and track both use position_controller, so
-    settle -> track awaits the step's command and publishes, with no enable call."""
+    settle -> track awaits the step's command and publishes, with no transition called."""
     graph, nodes, fake, supervisor = make_graph(
         events, files=FILES[:3] + ('supervisor_three_mode.yaml',))
     try:
@@ -425,7 +425,7 @@ def test_a_call_that_gets_no_answer_is_sent_again(events):
 
 
 def test_a_start_up_call_never_answered_is_a_fault_that_says_what_was_sent(events):
-    """Every request on the position controller's enable vanishes: the start-up call, allowed
+    """Every request on the position controller's change_state vanishes: the start-up call, allowed
     three times service_timeout (1 s), is sent again every second and after 3 s of wall time is a
     start-up fault naming the service, the three requests sent and that the service was still
     offered (a lost answer, not a server gone)."""
