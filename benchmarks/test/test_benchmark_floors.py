@@ -1,13 +1,14 @@
 """The benchmark's floors run and measure something (scripts/benchmark.sh would otherwise fail
 only at its first use): the two-process ping-pong and the same-topology floor in one process,
-each for a few hundred steps over the real middleware."""
+each for a few hundred steps over the real middleware, and the hand-over benchmark."""
 import os
 import random
 from pathlib import Path
 
 import pytest
 
-import benchmark  # benchmarks/ (pytest.ini: pythonpath)
+import bench_handover  # benchmarks/ (pytest.ini: pythonpath)
+import benchmark
 
 
 @pytest.fixture(autouse=True)
@@ -46,3 +47,12 @@ def test_a_composed_run_of_the_benchmark_records_every_message(tmp_path):
     assert run['recorded_all']
     assert all(v['published'] == run['steps'] + 1 for v in run['topics'].values())
     assert run['step_ms'] > 0.0 and set(run['cpu_us_per_step']) >= {'loop', 'recorder'}
+
+
+def test_the_hand_over_benchmark_switches_real_lifecycle_controllers():
+    """Every switch's deactivate and activate succeed on the two controller nodes (a failed one
+    raises), in blocks of BLOCK, and each way's figures are times."""
+    result = bench_handover.measure(2 * bench_handover.BLOCK)
+    assert result['switches'] == 2 * bench_handover.BLOCK
+    for way in ('handover', 'same_work_by_setbool', 'two_bare_calls'):
+        assert 0.0 < result[way]['median_ms'] <= result[way]['p90_ms'] < 1000.0
