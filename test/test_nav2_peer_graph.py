@@ -24,6 +24,7 @@ from wmr_common.node_support import STEP_QOS
 from wmr_controllers.controller_node import ControllerNode
 from wmr_dynamics_sim.plant_node import PlantNode
 from wmr_supervisor.supervisor_node import SupervisorNode
+from wmr_nav2_peer.nav2_peer import NS_TICK, NS_VC, NS_WC
 from wmr_trajectory.generator_node import TrajectoryGeneratorNode
 
 WAYPOINTS = [0.0, 0.0, 1.0, 0.0, 1.0, 0.6]  # one 90-degree corner, 1.6 m
@@ -85,14 +86,16 @@ def test_the_shim_turns_a_misaligned_start_on_the_spot_then_hands_over(tmp_path,
     # The offline runner runs a copy of each controller: log through the class.
     cls = type(cfg.controllers['nav2_peer_controller'])
     rotating = []
-    compute = cls._compute
+    torques = cls.torques
 
-    def logged(self, m):
-        twist = compute(self, m)
-        rotating.append((m.stamp, self.rotating, twist))
-        return twist
+    def logged(self, m, ref=None):
+        tick = self.state[NS_TICK]
+        tau = torques(self, m, ref)
+        if self.state[NS_TICK] != tick:  # a new twist computed at this step
+            rotating.append((m.stamp, self.rotating, (self.state[NS_VC], self.state[NS_WC])))
+        return tau
 
-    monkeypatch.setattr(cls, '_compute', logged)
+    monkeypatch.setattr(cls, 'torques', logged)
     metrics, run = run_metrics(cfg)
     assert metrics['completed']
     assert metrics['max_angular_accel_radps2'] <= 3.0 * 1.02

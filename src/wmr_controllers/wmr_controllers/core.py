@@ -72,6 +72,15 @@ def reference(ref) -> tuple:
             float(ref.yaw_rate), float(ref.ax), float(ref.ay), float(ref.yaw_accel))
 
 
+def path_table(points) -> np.ndarray:
+    """The table (N, 3) of a path follower's path (``compiled`` steps with a state,
+    ``wmr_controllers.interface``): the poses (x, y) of ``points`` (/reference_path), and the arc
+    length along them from the first."""
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    return np.column_stack([xy, arc])
+
+
 @jit
 def matvec(cp, at, x0, x1):
     """``a @ (x0, x1)`` for the 2x2 ``a = cp[at:at + 4]`` (row-major)."""

@@ -66,11 +66,39 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from wmr_common.conventions import Measurement, Reference, wrap_angle
+from wmr_common.conventions import Measurement, Reference
+from wmr_common.numeric import jit, wrap
 from wmr_common.params import BOOL, DOUBLE, ConfigError, Param
 from wmr_common.shared import Limits, RobotParams
+from wmr_controllers import core
 from wmr_controllers.controllers import VELOCITY_LOOP_SCHEMA, VelocityLoop
+from wmr_controllers.core import CP_SIZE, M_OMEGA, M_V, M_X, M_Y, M_YAW, path_table, velocity_loop
 from wmr_controllers.interface import Controller
+
+# The kind's own columns of its row, after core.controller_params' (those of its inner loop): the
+# inner loop's time constants, the controller and plan periods [ns], the goal checker, the path
+# handler, the shim, RPP.
+(NP_TV, NP_TW, NP_TICK_NS, NP_PLAN_NS, NP_XY_TOL, NP_YAW_TOL, NP_SEARCH, NP_EXTENT,
+ NP_SHIM_DIST, NP_SHIM_DISENGAGE, NP_SHIM_FORWARD, NP_SHIM_RATE, NP_SHIM_ACCEL,
+ NP_VEL, NP_LOOKAHEAD, NP_MIN_LOOKAHEAD, NP_MAX_LOOKAHEAD, NP_LOOKAHEAD_TIME, NP_SCALED_LOOKAHEAD,
+ NP_REGULATED, NP_MIN_RADIUS, NP_MIN_SPEED, NP_MIN_APPROACH, NP_APPROACH_DIST,
+ NP_ROTATE, NP_ROTATE_MIN_ANGLE, NP_ROTATE_RATE, NP_ROTATE_ACCEL) = range(CP_SIZE, CP_SIZE + 28)
+NP_SIZE = CP_SIZE + 28
+
+# The kind's state (one float64 row): the controller tick and plan of the held twist (-1: none),
+# the route's pruned begin, the held twist, the goal checker (goal reached, position reached), the
+# carrot at the goal (RPP, until the next plan), the shim's path_updated and in_rotation, and
+# whether the held twist is a rotation in place.
+(NS_TICK, NS_PLAN, NS_BEGIN, NS_VC, NS_WC, NS_GOAL, NS_XY, NS_CARROT_AT_GOAL, NS_PATH_UPDATED,
+ NS_IN_ROTATION, NS_ROTATING) = range(11)
+NS_SIZE = 11
+
+
+def initial_state() -> np.ndarray:
+    """The state row before the first step: no tick, no plan, the route unpruned, zero twist."""
+    state = np.zeros(NS_SIZE)
+    state[NS_TICK] = state[NS_PLAN] = -1.0
+    return state
 
 
 # --- Rotation Shim ------------------------------------------------------------------------------
@@ -83,13 +111,31 @@ class ShimParams:
     max_angular_accel: float = 3.2               # rad/s^2
 
 
+@jit
+def _sampled_index(plan, distance):
+    """The index of ``getSampledPathPt``'s pose: the first after the first that is at least
+    ``distance`` from the first, else the last."""
+    for i in range(1, plan.shape[0]):
+        if math.hypot(plan[i, 0] - plan[0, 0], plan[i, 1] - plan[0, 1]) >= distance:
+            return i
+    return plan.shape[0] - 1
+
+
 def sampled_point(plan: np.ndarray, distance: float) -> np.ndarray:
     """``getSampledPathPt``: the first pose of ``plan`` (N, 2) after the first that is at least
     ``distance`` from the first (Euclidean), else the last pose."""
+    plan = np.asarray(plan, dtype=float)
     if len(plan) < 2:
         raise ValueError('a plan of fewer than two poses has no sampled point')
-    far = np.flatnonzero(np.hypot(*(plan[1:] - plan[0]).T) >= distance)
-    return plan[1 + far[0]] if far.size else plan[-1]
+    return plan[_sampled_index(plan, distance)]
+
+
+@jit
+def _rotate(angle, omega, rate, accel, dt):
+    sign = 1.0 if angle > 0.0 else -1.0
+    w = min(max(sign * rate, omega - accel * dt), omega + accel * dt)
+    stop = math.sqrt(2.0 * accel * abs(angle))
+    return sign * stop if abs(w) > stop else w
 
 
 def rotate_to_heading(angle: float, omega: float, p: ShimParams, dt: float) -> float:
@@ -97,11 +143,20 @@ def rotate_to_heading(angle: float, omega: float, p: ShimParams, dt: float) -> f
     heading ``angle`` [rad] away, given the measured ``omega`` [rad/s] and the control period
     ``dt`` [s]: ``rotate_to_heading_angular_vel`` towards the heading, within
     ``max_angular_accel * dt`` of ``omega``, and at most sqrt(2 max_angular_accel |angle|)."""
-    sign = 1.0 if angle > 0.0 else -1.0
-    a = p.max_angular_accel
-    w = min(max(sign * p.rotate_to_heading_angular_vel, omega - a * dt), omega + a * dt)
-    stop = math.sqrt(2.0 * a * abs(angle))
-    return sign * stop if abs(w) > stop else w
+    return _rotate(angle, omega, p.rotate_to_heading_angular_vel, p.max_angular_accel, dt)
+
+
+@jit
+def _engaged(st, angle, engage, disengage):
+    """The shim's decision on the state row ``st`` (``NS_PATH_UPDATED``, ``NS_IN_ROTATION``)."""
+    if st[NS_PATH_UPDATED] != 0.0:
+        threshold = disengage if st[NS_IN_ROTATION] != 0.0 else engage
+        if abs(angle) > threshold:
+            st[NS_IN_ROTATION] = 1.0
+            return True
+        st[NS_PATH_UPDATED] = 0.0
+    st[NS_IN_ROTATION] = 0.0
+    return False
 
 
 class RotationShim:
@@ -110,25 +165,25 @@ class RotationShim:
 
     def __init__(self, p: ShimParams):
         self.p = p
-        self.path_updated = False
-        self.in_rotation = False
+        self.state = initial_state()
+
+    @property
+    def path_updated(self) -> bool:
+        return bool(self.state[NS_PATH_UPDATED])
+
+    @property
+    def in_rotation(self) -> bool:
+        return bool(self.state[NS_IN_ROTATION])
 
     def new_plan(self) -> None:
         """``setPlan`` (rotate_to_heading_once false): every new plan is checked."""
-        self.path_updated = True
+        self.state[NS_PATH_UPDATED] = 1.0
 
     def engaged(self, angle: float) -> bool:
         """Whether the shim rotates this cycle, given the heading error ``angle`` [rad] to the
         sampled point of the plan; keeps the hysteresis of ``computeVelocityCommands``."""
-        if self.path_updated:
-            threshold = (self.p.angular_disengage_threshold if self.in_rotation
-                         else self.p.angular_dist_threshold)
-            if abs(angle) > threshold:
-                self.in_rotation = True
-                return True
-            self.path_updated = False
-        self.in_rotation = False
-        return False
+        return bool(_engaged(self.state, angle, self.p.angular_dist_threshold,
+                             self.p.angular_disengage_threshold))
 
 
 # --- Regulated Pure Pursuit ---------------------------------------------------------------------
@@ -150,149 +205,316 @@ class RppParams:
     rotate_to_heading_angular_vel: float = 1.8        # rad/s
     max_angular_accel: float = 3.2                    # rad/s^2
 
+    def row(self) -> list[float]:
+        """Its values as the columns ``NP_VEL`` .. ``NP_ROTATE_ACCEL`` of the kind's row."""
+        return [self.desired_linear_vel, self.lookahead_dist, self.min_lookahead_dist,
+                self.max_lookahead_dist, self.lookahead_time,
+                float(self.use_velocity_scaled_lookahead_dist),
+                float(self.use_regulated_linear_velocity_scaling),
+                self.regulated_linear_scaling_min_radius, self.regulated_linear_scaling_min_speed,
+                self.min_approach_linear_velocity, self.approach_velocity_scaling_dist,
+                float(self.use_rotate_to_heading), self.rotate_to_heading_min_angle,
+                self.rotate_to_heading_angular_vel, self.max_angular_accel]
+
+
+def _rpp_row(p: RppParams) -> np.ndarray:
+    """A kind's row holding only RPP's columns (what the helpers below read)."""
+    row = np.zeros(NP_SIZE)
+    row[NP_VEL:NP_ROTATE_ACCEL + 1] = p.row()
+    return row
+
+
+@jit
+def _lookahead_distance(cp, speed):
+    if cp[NP_SCALED_LOOKAHEAD] == 0.0:
+        return cp[NP_LOOKAHEAD]
+    return min(max(abs(speed) * cp[NP_LOOKAHEAD_TIME], cp[NP_MIN_LOOKAHEAD]), cp[NP_MAX_LOOKAHEAD])
+
 
 def lookahead_distance(speed: float, p: RppParams) -> float:
     """``getLookAheadDistance``: |v| lookahead_time clamped to [min, max] when velocity-scaled,
     else ``lookahead_dist``."""
-    if not p.use_velocity_scaled_lookahead_dist:
-        return p.lookahead_dist
-    return min(max(abs(speed) * p.lookahead_time, p.min_lookahead_dist), p.max_lookahead_dist)
+    return _lookahead_distance(_rpp_row(p), speed)
 
 
-def circle_segment_intersection(p1: np.ndarray, p2: np.ndarray, r: float) -> np.ndarray:
-    """``circleSegmentIntersection``: the point of segment p1-p2 (p1 inside, p2 outside the
-    circle of radius ``r`` about the origin) on that circle."""
-    (x1, y1), (x2, y2) = p1, p2
+@jit
+def _circle_segment_intersection(x1, y1, x2, y2, r):
     dx, dy = x2 - x1, y2 - y1
     dr2 = dx * dx + dy * dy
     big_d = x1 * y2 - x2 * y1
     dd = (x2 * x2 + y2 * y2) - (x1 * x1 + y1 * y1)
     root = math.sqrt(max(r * r * dr2 - big_d * big_d, 0.0))
     s = math.copysign(1.0, dd)
-    return np.array([(big_d * dy + s * dx * root) / dr2, (-big_d * dx + s * dy * root) / dr2])
+    return (big_d * dy + s * dx * root) / dr2, (-big_d * dx + s * dy * root) / dr2
+
+
+def circle_segment_intersection(p1: np.ndarray, p2: np.ndarray, r: float) -> np.ndarray:
+    """``circleSegmentIntersection``: the point of segment p1-p2 (p1 inside, p2 outside the
+    circle of radius ``r`` about the origin) on that circle."""
+    return np.array(_circle_segment_intersection(p1[0], p1[1], p2[0], p2[1], r))
+
+
+@jit
+def _lookahead_point(local, distance):
+    n = local.shape[0]
+    for i in range(n):
+        if math.hypot(local[i, 0], local[i, 1]) >= distance:
+            if i == 0:
+                return local[0, 0], local[0, 1]
+            return _circle_segment_intersection(local[i - 1, 0], local[i - 1, 1], local[i, 0],
+                                                local[i, 1], distance)
+    return local[n - 1, 0], local[n - 1, 1]
 
 
 def lookahead_point(local: np.ndarray, distance: float) -> np.ndarray:
     """``getLookAheadPoint`` (no interpolation after the goal): on the local plan (robot frame,
     (N, 2)), the point at ``distance`` from the robot on the segment that leaves that circle
     first; the first pose if it is outside already; the last pose if none is."""
-    far = np.flatnonzero(np.hypot(local[:, 0], local[:, 1]) >= distance)
-    if not far.size:
-        return local[-1]
-    i = int(far[0])
-    if i == 0:
-        return local[0]
-    return circle_segment_intersection(local[i - 1], local[i], distance)
+    return np.array(_lookahead_point(np.asarray(local, dtype=float), distance))
 
 
-def curvature(point: Sequence[float] | np.ndarray) -> float:
+@jit
+def curvature(point):
     """``calculateCurvature``: 2 y / (x^2 + y^2) of the point (robot frame), 0 within 0.001 m^2."""
     dist2 = point[0] * point[0] + point[1] * point[1]
     return 2.0 * point[1] / dist2 if dist2 > 0.001 else 0.0
 
 
-def curvature_constraint(speed: float, kappa: float, min_radius: float) -> float:
+@jit
+def curvature_constraint(speed, kappa, min_radius):
     """``heuristics::curvatureConstraint``: the speed scaled by r / min_radius below that radius."""
     radius = abs(1.0 / kappa) if kappa != 0.0 else math.inf
     return speed * (1.0 - abs(radius - min_radius) / min_radius) if radius < min_radius else speed
+
+
+@jit
+def _approach_constraint(speed, local, min_speed, distance):
+    n = local.shape[0]
+    remaining = 0.0
+    for i in range(1, n):
+        remaining += math.hypot(local[i, 0] - local[i - 1, 0], local[i, 1] - local[i - 1, 1])
+    scale = math.hypot(local[n - 1, 0], local[n - 1, 1]) / distance if remaining < distance else 1.0
+    return min(speed, max(speed * scale, min_speed))
 
 
 def approach_constraint(speed: float, local: np.ndarray, min_speed: float, distance: float) -> float:
     """``heuristics::approachVelocityConstraint``: with less than ``distance`` of local plan left,
     the speed scaled by the robot's distance to the plan's last pose over ``distance``, not below
     ``min_speed`` (and never above ``speed``)."""
-    remaining = float(np.sum(np.hypot(*np.diff(local, axis=0).T))) if len(local) > 1 else 0.0
-    scale = math.hypot(*local[-1]) / distance if remaining < distance else 1.0
-    return min(speed, max(speed * scale, min_speed))
+    return _approach_constraint(speed, np.asarray(local, dtype=float), min_speed, distance)
+
+
+@jit
+def _regulated_speed(cp, kappa, local):
+    v = cp[NP_VEL]
+    if cp[NP_REGULATED] != 0.0:
+        v = curvature_constraint(v, kappa, cp[NP_MIN_RADIUS])
+    v = max(v, cp[NP_MIN_SPEED])
+    v = _approach_constraint(v, local, cp[NP_MIN_APPROACH], cp[NP_APPROACH_DIST])
+    return min(max(abs(v), 0.0), cp[NP_VEL])
 
 
 def regulated_speed(kappa: float, local: np.ndarray, p: RppParams) -> float:
     """``applyConstraints`` without a costmap (no cost regulation) and without reversing: the
     curvature-regulated speed, at least ``regulated_linear_scaling_min_speed``, then the approach
     scaling, clamped to [0, desired_linear_vel]."""
-    v = p.desired_linear_vel
-    if p.use_regulated_linear_velocity_scaling:
-        v = curvature_constraint(v, kappa, p.regulated_linear_scaling_min_radius)
-    v = max(v, p.regulated_linear_scaling_min_speed)
-    v = approach_constraint(v, local, p.min_approach_linear_velocity, p.approach_velocity_scaling_dist)
-    return min(max(abs(v), 0.0), p.desired_linear_vel)
+    return _regulated_speed(_rpp_row(p), kappa, np.asarray(local, dtype=float))
 
 
-def rpp_rotation(carrot: np.ndarray, yaw: float, goal_yaw: float, at_goal: bool,
+@jit
+def _rpp_rotation(cp, cx, cy, yaw, goal_yaw, at_goal):
+    """(whether to rotate in place, the heading error [rad] to rotate through)."""
+    if cp[NP_ROTATE] == 0.0:
+        return False, 0.0
+    if at_goal:
+        return True, wrap(goal_yaw - yaw)
+    angle = math.atan2(cy, cx)
+    return abs(angle) > cp[NP_ROTATE_MIN_ANGLE], angle
+
+
+def rpp_rotation(carrot: Sequence[float], yaw: float, goal_yaw: float, at_goal: bool,
                  p: RppParams) -> float | None:
     """RPP's ``shouldRotateToGoalHeading`` and ``shouldRotateToPath`` (use_rotate_to_heading): the
     heading error [rad] to rotate through in place -- to the goal heading ``at_goal`` (the carrot
     within the goal checker's xy tolerance), else to the carrot when it is more than
     ``rotate_to_heading_min_angle`` off -- or None (drive on)."""
-    if not p.use_rotate_to_heading:
-        return None
-    if at_goal:
-        return wrap_angle(goal_yaw - yaw)
-    angle = math.atan2(carrot[1], carrot[0])
-    return angle if abs(angle) > p.rotate_to_heading_min_angle else None
+    rotate, angle = _rpp_rotation(_rpp_row(p), carrot[0], carrot[1], yaw, goal_yaw, at_goal)
+    return angle if rotate else None
 
 
-def to_robot_frame(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
-    """Points (N, 2) of the odom frame in the frame of a robot at (x, y, yaw)."""
+# --- the route (RPP's path handler) -------------------------------------------------------------
+@jit
+def _upper(path, begin, search):
+    """``first_after_integrated_distance`` from ``begin``: the index after the first pose at
+    which the integrated distance exceeds ``search`` (or the end)."""
+    n = path.shape[0]
+    for k in range(begin, n):
+        if path[k, 2] - path[begin, 2] > search:
+            return k + 1
+    return n
+
+
+@jit
+def _closest(path, begin, x, y, search):
+    """The closest pose to (x, y) within ``search`` [m] of path from ``begin`` on (with
+    ``transformGlobalPlan``'s rule that at least two poses stay ahead): the new begin."""
+    upper = _upper(path, begin, search)
+    i, best = begin, math.inf
+    for k in range(begin, upper):
+        dist = math.hypot(path[k, 0] - x, path[k, 1] - y)
+        if dist < best:
+            i, best = k, dist
+    if upper > begin and path.shape[0] > 1 and i == upper - 1:
+        i = max(upper - 2, 0)
+    return i
+
+
+@jit
+def _local_plan(path, begin, x, y, yaw, search, extent):
+    """``transformGlobalPlan``: (the new begin, the poses from the closest one up to the first
+    farther than ``extent`` [m] from the robot, in the robot frame (N, 2))."""
+    i = _closest(path, begin, x, y, search)
+    n = path.shape[0]
+    end = n
+    for k in range(i, n):
+        if math.hypot(path[k, 0] - x, path[k, 1] - y) > extent:
+            end = k
+            break
+    if end == i:
+        end = i + 1
     c, s = math.cos(yaw), math.sin(yaw)
-    d = points - np.array([x, y])
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+    local = np.empty((end - i, 2))
+    for k in range(i, end):
+        dx, dy = path[k, 0] - x, path[k, 1] - y
+        local[k - i, 0] = c * dx + s * dy
+        local[k - i, 1] = -s * dx + c * dy
+    return i, local
+
+
+@jit
+def _distance_and_heading(path, begin, x, y, search):
+    """Distance [m] of (x, y) from the route's segments near the pruned plan (from the segment
+    before ``begin`` to ``search`` beyond it) and the heading [rad] of the closest segment."""
+    lo = max(begin - 1, 0)
+    hi = min(_upper(path, begin, search), path.shape[0] - 1)
+    best, bx, by, sx, sy = math.inf, 0.0, 0.0, 1.0, 0.0
+    for j in range(lo, hi):
+        ax, ay = path[j, 0], path[j, 1]
+        abx, aby = path[j + 1, 0] - ax, path[j + 1, 1] - ay
+        length2 = max(abx * abx + aby * aby, 1e-18)
+        t = min(max(((x - ax) * abx + (y - ay) * aby) / length2, 0.0), 1.0)
+        dx = ax + t * abx - x
+        dy = ay + t * aby - y
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best, bx, by, sx, sy = d2, dx, dy, abx, aby
+    return math.hypot(bx, by), math.atan2(sy, sx)
 
 
 class Route:
-    """The global plan of RPP's path handler: the poses (N, 2) of /reference_path, pruned as the
-    robot moves on (``begin``)."""
+    """The global plan of RPP's path handler: the poses (N, 2) of /reference_path
+    (``core.path_table``: with their arc length), pruned as the robot moves on (``begin``)."""
 
     def __init__(self, points: Sequence[Sequence[float]]):
-        self.points = np.asarray(points, dtype=float).reshape(-1, 2)
-        if len(self.points) < 2:
+        self.path = path_table(points)
+        if len(self.path) < 2:
             raise ValueError('the path needs at least two poses')
-        steps = np.hypot(*np.diff(self.points, axis=0).T)
-        self.s = np.concatenate([[0.0], np.cumsum(steps)])
+        self.points = self.path[:, :2]
         self.begin = 0
 
-    def _upper(self, search: float) -> int:
-        """``first_after_integrated_distance`` from ``begin``: the index after the first pose
-        at which the integrated distance exceeds ``search`` (or the end)."""
-        over = np.flatnonzero(self.s[self.begin:] - self.s[self.begin] > search)
-        return self.begin + int(over[0]) + 1 if over.size else len(self.points)
-
     def closest(self, x: float, y: float, search: float) -> int:
-        """The closest pose to (x, y) within ``search`` [m] of path from ``begin`` on (with
-        ``transformGlobalPlan``'s rule that at least two poses stay ahead); prunes the plan to it."""
-        upper = self._upper(search)
-        window = self.points[self.begin:upper]
-        i = self.begin + int(np.argmin(np.hypot(window[:, 0] - x, window[:, 1] - y)))
-        if upper > self.begin and len(self.points) > 1 and i == upper - 1:
-            i = max(upper - 2, 0)
-        self.begin = i
-        return i
+        """The closest pose to (x, y) within ``search`` [m] of path from ``begin`` on; prunes the
+        plan to it."""
+        self.begin = int(_closest(self.path, self.begin, x, y, search))
+        return self.begin
 
     def local_plan(self, x: float, y: float, yaw: float, search: float, extent: float) -> np.ndarray:
         """``transformGlobalPlan``: the poses from the closest one up to the first farther than
         ``extent`` [m] from the robot, in the robot frame."""
-        i = self.closest(x, y, search)
-        ahead = self.points[i:]
-        far = np.flatnonzero(np.hypot(ahead[:, 0] - x, ahead[:, 1] - y) > extent)
-        ahead = ahead[:far[0]] if far.size else ahead
-        if not len(ahead):
-            ahead = self.points[i:i + 1]
-        return to_robot_frame(ahead, x, y, yaw)
+        begin, local = _local_plan(self.path, self.begin, x, y, yaw, search, extent)
+        self.begin = int(begin)
+        return local
 
     def distance_and_heading(self, x: float, y: float, search: float) -> tuple[float, float]:
-        """Distance [m] of (x, y) from the route's segments near the pruned plan (from the segment
-        before ``begin`` to ``search`` beyond it) and the heading [rad] of the closest segment."""
-        lo = max(self.begin - 1, 0)
-        hi = min(self._upper(search), len(self.points) - 1)
-        a = self.points[lo:hi]
-        b = self.points[lo + 1:hi + 1]
-        ab = b - a
-        length2 = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-18)
-        t = np.clip(((x - a[:, 0]) * ab[:, 0] + (y - a[:, 1]) * ab[:, 1]) / length2, 0.0, 1.0)
-        dx = a[:, 0] + t * ab[:, 0] - x
-        dy = a[:, 1] + t * ab[:, 1] - y
-        j = int(np.argmin(dx * dx + dy * dy))
-        return math.hypot(dx[j], dy[j]), math.atan2(ab[j, 1], ab[j, 0])
+        """Distance [m] of (x, y) from the route near the pruned plan and the heading [rad] of its
+        closest segment."""
+        return _distance_and_heading(self.path, self.begin, x, y, search)
+
+
+# --- the Nav2 controller, compiled --------------------------------------------------------------
+@jit
+def _at_goal(cp, st, path, m):
+    """SimpleGoalChecker, stateful: the position within tolerance, then the heading."""
+    n = path.shape[0]
+    if st[NS_XY] == 0.0:
+        if math.hypot(m[M_X] - path[n - 1, 0], m[M_Y] - path[n - 1, 1]) <= cp[NP_XY_TOL]:
+            st[NS_XY] = 1.0
+    goal_yaw = math.atan2(path[n - 1, 1] - path[n - 2, 1], path[n - 1, 0] - path[n - 2, 0])
+    return st[NS_XY] != 0.0 and abs(wrap(goal_yaw - m[M_YAW])) <= cp[NP_YAW_TOL]
+
+
+@jit
+def _compute(cp, st, path, m, dt):
+    """A new twist (v_c, omega_c) at a controller tick: the goal checker, the shim, RPP."""
+    st[NS_ROTATING] = 0.0
+    if st[NS_GOAL] != 0.0 or _at_goal(cp, st, path, m):
+        st[NS_GOAL] = 1.0
+        return 0.0, 0.0
+    begin, local = _local_plan(path, int(st[NS_BEGIN]), m[M_X], m[M_Y], m[M_YAW], cp[NP_SEARCH],
+                               cp[NP_EXTENT])
+    st[NS_BEGIN] = begin
+    # The shim's plan: a new plan from the robot's position along the rest of the route.
+    plan = np.empty((local.shape[0] + 1, 2))
+    plan[0, 0] = plan[0, 1] = 0.0
+    plan[1:] = local
+    target = _sampled_index(plan, cp[NP_SHIM_FORWARD])
+    angle = math.atan2(plan[target, 1], plan[target, 0])
+    if _engaged(st, angle, cp[NP_SHIM_DIST], cp[NP_SHIM_DISENGAGE]):
+        st[NS_ROTATING] = 1.0
+        return 0.0, _rotate(angle, m[M_OMEGA], cp[NP_SHIM_RATE], cp[NP_SHIM_ACCEL], dt)
+    cx, cy = _lookahead_point(local, _lookahead_distance(cp, m[M_V]))
+    # stateful (default): reached once, until the next plan (``setPlan`` resets it)
+    if math.hypot(cx, cy) < cp[NP_XY_TOL]:
+        st[NS_CARROT_AT_GOAL] = 1.0
+    n = path.shape[0]
+    goal_yaw = math.atan2(path[n - 1, 1] - path[n - 2, 1], path[n - 1, 0] - path[n - 2, 0])
+    rotate, heading = _rpp_rotation(cp, cx, cy, m[M_YAW], goal_yaw, st[NS_CARROT_AT_GOAL] != 0.0)
+    if rotate:
+        st[NS_ROTATING] = 1.0
+        return 0.0, _rotate(heading, m[M_OMEGA], cp[NP_ROTATE_RATE], cp[NP_ROTATE_ACCEL], dt)
+    kappa = curvature((cx, cy))
+    v = _regulated_speed(cp, kappa, local)
+    return v, v * kappa
+
+
+@jit
+def twist(cp, st, path, stamp, m):
+    """The held twist (v_c, omega_c) of the step at ``stamp`` [s]: computed anew at the first step
+    of each controller period (the same whichever of the torques and V asks first), a new plan
+    at the first of each plan period."""
+    ns = round(stamp * 1e9)
+    tick = ns // int(cp[NP_TICK_NS])
+    if tick != st[NS_TICK]:
+        st[NS_TICK] = tick
+        plan = ns // int(cp[NP_PLAN_NS])
+        if plan != st[NS_PLAN]:
+            st[NS_PLAN] = plan
+            st[NS_PATH_UPDATED] = 1.0   # the shim's setPlan
+            st[NS_CARROT_AT_GOAL] = 0.0
+        st[NS_VC], st[NS_WC] = _compute(cp, st, path, m, cp[NP_TICK_NS] * 1e-9)
+    return st[NS_VC], st[NS_WC]
+
+
+@jit
+def nav2_peer_control(cp, o, st, path, stamp, m, ref, active):
+    """The kind's compiled step (``wmr_controllers.interface``, a step with a state): V (module
+    docstring), and when ``active`` the inner loop's torques towards the held twist (else zeros).
+    ``ref`` is not read: the peer follows the path."""
+    v_c, omega_c = twist(cp, st, path, stamp, m)
+    e_d, heading = _distance_and_heading(path, int(st[NS_BEGIN]), m[M_X], m[M_Y], cp[NP_SEARCH])
+    loop, tau_r, tau_l = velocity_loop(cp, o, m[M_V], m[M_OMEGA], v_c, omega_c, cp[NP_TV],
+                                       cp[NP_TW], active)
+    return 0.5 * e_d * e_d + 1.0 - math.cos(wrap(heading - m[M_YAW])) + loop, tau_r, tau_l
 
 
 # --- the controller kind ------------------------------------------------------------------------
@@ -352,12 +574,16 @@ class Nav2PeerController(Controller):
     """Rotation Shim around Regulated Pure Pursuit, through a first-order inner loop on (v, omega).
 
     ``set_path(points)`` gives it the route (the poses of /reference_path) before the first step
-    (``needs_path``); ``torques(m, ref)`` ignores ``ref`` (the peer follows the geometry).
+    (``needs_path``); ``torques(m, ref)`` ignores ``ref`` (the peer follows the geometry). Its
+    step is the compiled :func:`nav2_peer_control` on its row ``params`` and its state row
+    ``state`` (``NS_*``), which the batch runner's kernel runs too.
     """
 
     kind = 'nav2_peer'
     SCHEMA = NAV2_PEER_SCHEMA
     needs_path = True
+    compiled = staticmethod(nav2_peer_control)
+    compiled_state = staticmethod(initial_state)
 
     def __init__(self, robot: RobotParams, limits: Limits, period: float, shim: ShimParams,
                  rpp: RppParams, *, controller_frequency: float = 20.0,
@@ -368,27 +594,22 @@ class Nav2PeerController(Controller):
                  observer_bandwidth: float = 0.0):
         self.robot, self.limits, self.period = robot, limits, period
         self.shim_params, self.rpp = shim, rpp
-        self.shim = RotationShim(shim)
-        # RPP's rotateToHeading is the shim's rotation law with RPP's own speed and acceleration
-        self._rpp_rotation = ShimParams(rotate_to_heading_angular_vel=rpp.rotate_to_heading_angular_vel,
-                                        max_angular_accel=rpp.max_angular_accel)
         self.tick_ns = round(1e9 / controller_frequency)
         self.plan_ns = round(1e9 / plan_update_frequency)
-        self.dt = self.tick_ns * 1e-9
-        self.xy_goal_tolerance, self.yaw_goal_tolerance = xy_goal_tolerance, yaw_goal_tolerance
-        self.search, self.extent = max_robot_pose_search_dist, local_plan_extent
         self.loop = VelocityLoop(robot, limits, period, time_constant, compensation, observer_gain,
                                  observer_bandwidth)
         self.time_constant, self.compensation = self.loop.time_constant, compensation
         self.observer = self.loop.observer
-        self.route: Route | None = None
-        self.command = (0.0, 0.0)   # the held twist (v_c, omega_c)
-        self.goal_reached = False
-        self._xy_reached = False
-        self._carrot_at_goal = False
-        self.rotating = False       # the current twist is a rotation in place (shim or RPP)
-        self._tick: int | None = None
-        self._plan: int | None = None
+        self.params = np.concatenate([self.loop.params, np.zeros(NP_SIZE - CP_SIZE)])
+        self.params[NP_TV:NP_SHIM_ACCEL + 1] = (
+            *self.time_constant, self.tick_ns, self.plan_ns, xy_goal_tolerance,
+            yaw_goal_tolerance, max_robot_pose_search_dist, local_plan_extent,
+            shim.angular_dist_threshold, shim.angular_disengage_threshold,
+            shim.forward_sampling_distance, shim.rotate_to_heading_angular_vel,
+            shim.max_angular_accel)
+        self.params[NP_VEL:] = rpp.row()
+        self.state = initial_state()
+        self.path: np.ndarray | None = None
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'Nav2PeerController':
@@ -436,78 +657,49 @@ class Nav2PeerController(Controller):
                 f'{self.loop.describe()}')
 
     def set_path(self, points: Sequence[Sequence[float]]) -> None:
-        """The route: the poses (x, y) of /reference_path, start to goal."""
-        self.route = Route(points)
-        pts = self.route.points
-        self.goal = pts[-1]
-        self.goal_yaw = math.atan2(pts[-1, 1] - pts[-2, 1], pts[-1, 0] - pts[-2, 0])
+        """The route: the poses (x, y) of /reference_path, start to goal (the route's pruning
+        starts anew)."""
+        path = path_table(points)
+        if len(path) < 2:
+            raise ValueError('the path needs at least two poses')
+        self.path = path
+        self.state[NS_BEGIN] = 0.0
 
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
         self.loop.observe(stamp, omega_r, omega_l, applied)
 
+    def _step(self, m: Measurement, active: bool) -> tuple[float, float, float]:
+        if self.path is None:
+            raise RuntimeError('nav2_peer: no path (set_path) before the first step')
+        return nav2_peer_control(self.params, self.observer.state, self.state, self.path,
+                                 float(m.stamp), core.measurement(m), (0.0,) * 9, active)
+
     def torques(self, m: Measurement, ref: Reference | None = None) -> tuple[float, float]:
         """(tau_r, tau_l) [N m]: the inner loop towards the held twist, under the limits."""
-        return self.inner_loop(m, *self.twist(m))
+        _, tau_r, tau_l = self._step(m, True)
+        return tau_r, tau_l
+
+    def lyapunov(self, m: Measurement, ref: Reference | None = None) -> float:
+        """V (module docstring)."""
+        return self._step(m, False)[0]
 
     def inner_loop(self, m: Measurement, v_c: float, omega_c: float) -> tuple[float, float]:
         """(tau_r, tau_l) [N m] asking v' = (v_c - v) / T_v and omega' = (omega_c - omega) / T_omega,
         under the limits, through the nominal model (``wmr_controllers.controllers.VelocityLoop``)."""
         return self.loop.torques(m, v_c, omega_c)
 
-    def lyapunov(self, m: Measurement, ref: Reference | None = None) -> float:
-        """V (module docstring)."""
-        v_c, w_c = self.twist(m)
-        assert self.route is not None  # twist() has checked it
-        e_d, heading = self.route.distance_and_heading(m.x, m.y, self.search)
-        return (0.5 * e_d * e_d + 1.0 - math.cos(wrap_angle(heading - m.yaw))
-                + self.loop.lyapunov(m, v_c, w_c))
-
     # --- the Nav2 controller -------------------------------------------------------------------
     def twist(self, m: Measurement) -> tuple[float, float]:
-        """The held twist (v_c, omega_c) of this step: computed anew at the first step of each
-        controller period (the same whichever of ``torques`` and ``lyapunov`` asks first)."""
-        if self.route is None:
+        """The held twist (v_c, omega_c) of this step (:func:`twist`)."""
+        if self.path is None:
             raise RuntimeError('nav2_peer: no path (set_path) before the first step')
-        ns = round(m.stamp * 1e9)
-        tick = ns // self.tick_ns
-        if tick != self._tick:
-            self._tick = tick
-            plan = ns // self.plan_ns
-            if plan != self._plan:
-                self._plan = plan
-                self.shim.new_plan()
-                self._carrot_at_goal = False
-            self.command = self._compute(m)
-        return self.command
+        return twist(self.params, self.state, self.path, float(m.stamp), core.measurement(m))
 
-    def _compute(self, m: Measurement) -> tuple[float, float]:
-        self.rotating = False
-        if self.goal_reached or self._at_goal(m):
-            self.goal_reached = True
-            return 0.0, 0.0
-        assert self.route is not None  # twist() has checked it
-        local = self.route.local_plan(m.x, m.y, m.yaw, self.search, self.extent)
-        # The shim's plan: a new plan from the robot's position along the rest of the route.
-        plan = np.vstack([[0.0, 0.0], local])
-        target = sampled_point(plan, self.shim_params.forward_sampling_distance)
-        angle = math.atan2(target[1], target[0])
-        if self.shim.engaged(angle):
-            self.rotating = True
-            return 0.0, rotate_to_heading(angle, m.omega, self.shim_params, self.dt)
-        carrot = lookahead_point(local, lookahead_distance(m.v, self.rpp))
-        # stateful (default): reached once, until the next plan (``setPlan`` resets it)
-        self._carrot_at_goal = (self._carrot_at_goal
-                                or math.hypot(carrot[0], carrot[1]) < self.xy_goal_tolerance)
-        rotation = rpp_rotation(carrot, m.yaw, self.goal_yaw, self._carrot_at_goal, self.rpp)
-        if rotation is not None:
-            self.rotating = True
-            return 0.0, rotate_to_heading(rotation, m.omega, self._rpp_rotation, self.dt)
-        kappa = curvature(carrot)
-        v = regulated_speed(kappa, local, self.rpp)
-        return v, v * kappa
+    @property
+    def rotating(self) -> bool:
+        """Whether the held twist is a rotation in place (the shim's or RPP's)."""
+        return bool(self.state[NS_ROTATING])
 
-    def _at_goal(self, m: Measurement) -> bool:
-        """SimpleGoalChecker, stateful: the position within tolerance, then the heading."""
-        if not self._xy_reached:
-            self._xy_reached = math.hypot(m.x - self.goal[0], m.y - self.goal[1]) <= self.xy_goal_tolerance
-        return self._xy_reached and abs(wrap_angle(self.goal_yaw - m.yaw)) <= self.yaw_goal_tolerance
+    @property
+    def goal_reached(self) -> bool:
+        return bool(self.state[NS_GOAL])
