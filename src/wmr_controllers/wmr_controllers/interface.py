@@ -25,8 +25,18 @@ first, which the shared disturbance observer and ``core.body_torques`` read, the
 ``m`` and ``ref`` the tuples of ``core.measurement`` and ``core.reference``: the Lyapunov function,
 and when ``active`` the torques (else zeros). The kind's ``torques`` and ``lyapunov`` call it, so
 the nodes, the offline runner and the batch runner run the same machine code. It keeps no state of
-its own besides the observer's (a path follower, or a kind with a state of its own, has no compiled
-step).
+its own besides the observer's.
+
+A kind with a state of its own (a path follower, a controller that holds its command between its
+ticks: the Nav2 peer) names, beside it, ``compiled_state``: a function of no arguments that gives
+the state row (float64) of a run's start. Its compiled step then takes eight arguments,
+
+    compiled(params, observer, state, path, stamp, m, ref, active) -> (V, tau_r, tau_l)
+
+``state`` the row it updates in place, ``path`` the path table (``wmr_controllers.core.path_table``
+of ``/reference_path``'s poses: x, y, arc length; no rows for a scheme without a path follower)
+and ``stamp`` the step's time [s]. The kind calls it on its own state row; the batch runner keeps
+one per run.
 """
 from __future__ import annotations
 
@@ -52,6 +62,8 @@ class Controller(ABC):
     needs_path: bool = False
     compiled: ClassVar[Any] = None
     """The compiled step (module docstring), or None."""
+    compiled_state: ClassVar[Any] = None
+    """For a compiled step with a state: the function giving its state row at a run's start."""
 
     @classmethod
     @abstractmethod

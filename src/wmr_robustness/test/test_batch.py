@@ -82,13 +82,13 @@ def assert_runs_match_the_scalar_runs(cfg, perturbations, max_steps=None):
     return first_switches
 
 
-@pytest.mark.parametrize('scheme', ['1', '2', '3', 'three_mode'])
+@pytest.mark.parametrize('scheme', ['1', '2', '3', 'three_mode', 'nav2_peer'])
 def test_every_run_of_a_batch_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
     cfg = load_scenario('polyline', scheme, str(config))
     first_switches = assert_runs_match_the_scalar_runs(cfg, perturbations)
     if scheme == '3':  # guards on the reference's time to the corner: the same steps in every run
         assert len(first_switches) == 1 and len(first_switches.pop()) == 4
-    elif scheme != '2':  # the perturbed runs switch at steps of their own
+    elif scheme not in ('2', 'nav2_peer'):  # the perturbed runs switch at steps of their own
         assert len(first_switches) == len(perturbations)
 
 
@@ -98,7 +98,7 @@ def test_a_whole_dense_staircase_run_is_the_scalar_run_bit_for_bit():
     from the scalar run (0.13 mm under Scheme 1, 0.38 m under the saturated Scheme 2): the same
     true pose and mode at every step, exactly, the same transitions and the same figures."""
     study = load_study(str(CONFIG / 'studies' / 'robustness.yaml'))
-    for scheme, index in (('1', 26), ('2', 31), ('3', 26)):
+    for scheme, index in (('1', 26), ('2', 31), ('3', 26), ('nav2_peer', 26)):
         cfg = load_scenario('dense', scheme, str(CONFIG))
         p = study.sample(index)
         batch = BatchRunner(cfg, [p]).run(record=True)
@@ -127,7 +127,7 @@ def test_runs_split_over_kernel_calls_are_the_scalar_runs(config, perturbations,
     assert len(first_switches) == len(perturbations)
 
 
-@pytest.mark.parametrize('scheme', ['1', '2', '3'])
+@pytest.mark.parametrize('scheme', ['1', '2', '3', 'nav2_peer'])
 def test_every_run_on_a_circle_is_the_scalar_run_of_its_sample(config, perturbations, scheme):
     cfg = load_scenario('circle', scheme, str(config))
     assert_runs_match_the_scalar_runs(cfg, perturbations)

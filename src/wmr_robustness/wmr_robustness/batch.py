@@ -45,12 +45,12 @@ import numpy as np
 from wmr_scenario.perturbation import NOISE_BLOCK, NOISE_CHANNELS, MeasurementNoise, Perturbation
 from wmr_scenario.scenario import ScenarioConfig
 from wmr_common.protocol import parse_rate_reset, resets_corner_rate, resets_hold
-from wmr_controllers.core import CP_SIZE, O_SIZE
+from wmr_controllers.core import CP_SIZE, O_SIZE, path_table
 from wmr_controllers.interface import Controller
 from wmr_dynamics_sim.model import Model
 from wmr_supervisor.signals import CornerSignals
 from wmr_trajectory.geometry import _drop_straight_vertices, project_to_polyline
-from wmr_trajectory.trajectories import Circle, Polyline
+from wmr_trajectory.trajectories import Circle, Polyline, reference_path_points
 
 from . import kernel as K
 from .kernels import BUILT_IN, kernel_for, step_name
@@ -67,18 +67,23 @@ def _owner(cls: type, attribute: str) -> type:
 
 def compiled_step(core: Controller) -> tuple[str, str] | str:
     """(module, name) of the compiled step of controller ``core``, or why it has none (one line):
-    no ``compiled``, a path follower, a step that is not a module-level compiled function, a row
-    that is not one of floats with the core's columns first, or a class below the one that names
-    the step that computes its torques, Lyapunov function or observer otherwise."""
+    no ``compiled``, a step that is not a module-level compiled function, a path follower or a
+    step with a state whose step is not one with a state (``compiled_state``), a row that is not
+    one of floats with the core's columns first, or a class below the one that names the step
+    that computes its torques, Lyapunov function or observer otherwise."""
     cls = type(core)
     step = getattr(cls, 'compiled', None)
     if step is None:
         return 'has no compiled step'
-    if core.needs_path:
-        return 'follows a path (the kernel has none)'
     name = step_name(step)
     if name is None:
         return 'names a compiled step that is not a module-level wmr_common.numeric.jit function'
+    with_state = step.py_func.__code__.co_argcount == 8
+    if with_state != (getattr(cls, 'compiled_state', None) is not None):
+        return ('names a compiled step whose arguments do not match its compiled_state '
+                '(eight with a state, five without)')
+    if core.needs_path and not with_state:
+        return 'follows a path, and its compiled step has no state and takes no path'
     params = getattr(core, 'params', None)
     if not (isinstance(params, np.ndarray) and params.ndim == 1 and params.size >= CP_SIZE
             and params.dtype == np.float64):
@@ -176,6 +181,16 @@ class BatchRunner:
         self.ctrl_p = np.zeros((len(rows), max([CP_SIZE] + [row.size for row in rows])))
         for c, row in enumerate(rows):
             self.ctrl_p[c, :row.size] = row
+        # the state row each controller with a state starts every run from, and the path table
+        # the path followers read (/reference_path's poses, as the offline runner gives them)
+        states = [np.asarray(type(core).compiled_state(), dtype=float)
+                  if getattr(type(core), 'compiled_state', None) is not None else np.zeros(0)
+                  for core in cores]
+        self.ctrl_state0 = np.zeros((len(states), max([1] + [s.size for s in states])))
+        for c, s in enumerate(states):
+            self.ctrl_state0[c, :s.size] = s
+        self.path = (path_table(reference_path_points(cfg.trajectory))
+                     if any(core.needs_path for core in cores) else np.zeros((0, 3)))
         self.mode_ctrl = np.array([ctrl_names.index(automaton.modes[m].controller)
                                    for m in self.mode_names], dtype=np.int64)
         self._pack_automaton(automaton)
@@ -255,6 +270,7 @@ class BatchRunner:
         history = int(r.ist[:, K.I_DELAY].max()) + 1 if n else 1
         r.hist = np.zeros((n, history, 2))
         r.obs = np.zeros((n, len(self.ctrl_kind), O_SIZE))
+        r.ctrl_state = np.repeat(self.ctrl_state0[None], n, axis=0)
         r.has_prev = np.zeros((n, len(self.mode_names)), dtype=bool)
         r.prev_end = np.zeros((n, len(self.mode_names)))
         r.overshoot = np.zeros((n, len(self.corner_arc)))
@@ -296,7 +312,7 @@ class BatchRunner:
                     n_tx = self.kernel.advance(
                         runs, k0, k0 + NOISE_BLOCK, limit, r.fs, r.ist, r.obs, r.has_prev,
                         r.prev_end, r.overshoot, r.hist, r.plant, noise, self.ctrl_kind,
-                        self.ctrl_p, self.mode_ctrl, self.edge_first, self.edge_target,
+                        self.ctrl_p, r.ctrl_state, self.path, self.mode_ctrl, self.edge_first, self.edge_target,
                         self.edge_hold, self.pred_first, self.pred_signal, self.pred_op,
                         self.pred_value, self.edge_sets_rate, self.edge_rate, self.traj_kind,
                         self.traj_p, self.traj_table, self.traj_corners, self.turn_starts,

@@ -117,10 +117,12 @@ def closest(seg, px, py):
 
 
 @jit
-def control(kind, cp, o, m, ref, active):
-    """The controller of ``kind``: its V, and its torques when ``active`` (else zeros). The kernel
-    of a scheme with kinds of other packages is this file's text with this function replaced by
-    one that also calls their compiled steps (``wmr_robustness.kernels``)."""
+def control(kind, cp, o, cs, path, stamp, m, ref, active):
+    """The controller of ``kind``: its V, and its torques when ``active`` (else zeros); ``cs`` is
+    the run's state row of that controller and ``path`` the path table, which only a compiled
+    step with a state reads (``wmr_controllers.interface``). The kernel of a scheme with kinds of
+    other packages is this file's text with this function replaced by one that also calls their
+    compiled steps (``wmr_robustness.kernels``)."""
     if kind == POSITION:
         return position_control(cp, o, m, ref, active)
     return heading_control(cp, o, m, ref, active)
@@ -145,7 +147,7 @@ def first_edge(mode, sig, edge_first, pred_first, pred_signal, pred_op, pred_val
 # --- the step -------------------------------------------------------------------------------------
 @jit
 def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, overshoot, hist, plant,
-            noise, ctrl_kind, ctrl_p, mode_ctrl, edge_first, edge_target, edge_hold, pred_first,
+            noise, ctrl_kind, ctrl_p, ctrl_state, path, mode_ctrl, edge_first, edge_target, edge_hold, pred_first,
             pred_signal, pred_op, pred_value, edge_sets_rate, edge_rate, traj_kind, traj_p,
             traj_table, traj_corners, turn_starts, turn_ends, seg, corner_arc, sc, period_ns,
             substeps, tx, trace, trace_mode):
@@ -198,7 +200,8 @@ def advance(runs, k0, k_end, max_steps, fs, ist, obs, has_prev, prev_end, oversh
             for c in range(n_ctrl):
                 o = obs[run, c]
                 observe(ctrl_p[c], o, stamp, wr_m, wl_m, f[S_AR], f[S_AL])
-                v_ctrl[c], tr, tl = control(ctrl_kind[c], ctrl_p[c], o, m, ref, c == active)
+                v_ctrl[c], tr, tl = control(ctrl_kind[c], ctrl_p[c], o, ctrl_state[run, c], path,
+                                            stamp, m, ref, c == active)
                 if c == active:
                     tau_r, tau_l = tr, tl
             # 4. signals, guards, MLF, transitions, resets

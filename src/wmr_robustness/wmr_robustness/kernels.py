@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib
 import importlib.util
 import os
 import sys
@@ -58,17 +59,25 @@ def cache_folder() -> str:
     return folder
 
 
+def _with_state(module: str, name: str) -> bool:
+    """Whether the compiled step ``module.name`` has a state of its own (its eight arguments:
+    ``wmr_controllers.interface``)."""
+    step = getattr(importlib.import_module(module), name)
+    return step.py_func.__code__.co_argcount == 8
+
+
 def _control_source(steps: Sequence[tuple[str, str]]) -> str:
     """``control`` dispatching the built-in codes, then code ``len(BUILT_IN) + i`` to ``steps[i]``."""
     lines = [f'from {module} import {name} as _KIND_{i}' for i, (module, name) in enumerate(steps)]
-    lines += ['', '', '@jit', 'def control(kind, cp, o, m, ref, active):',
+    lines += ['', '', '@jit', 'def control(kind, cp, o, cs, path, stamp, m, ref, active):',
               '    """The controller of ``kind``: its V, and its torques when ``active`` (else '
               'zeros)."""',
               '    if kind == POSITION:', '        return position_control(cp, o, m, ref, active)',
               '    if kind == HEADING:', '        return heading_control(cp, o, m, ref, active)']
-    for i in range(len(steps)):
-        lines += [f'    if kind == {len(BUILT_IN) + i}:',
-                  f'        return _KIND_{i}(cp, o, m, ref, active)']
+    for i, step in enumerate(steps):
+        arguments = 'cp, o, cs, path, stamp, m, ref, active' if _with_state(*step) else \
+            'cp, o, m, ref, active'
+        lines += [f'    if kind == {len(BUILT_IN) + i}:', f'        return _KIND_{i}({arguments})']
     lines += ['    return heading_control(cp, o, m, ref, active)', '']
     return '\n'.join(lines)
 
