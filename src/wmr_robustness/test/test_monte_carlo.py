@@ -87,11 +87,9 @@ def test_a_study_on_a_scheduler_and_two_workers_and_again_on_a_local_cluster(tmp
     first = run(['--study', str(study_file), '--out', str(tmp_path / 'a'), '--config', str(config),
                  '--scheduler', cluster], ROOT)
     assert first.returncode == 0, first.stderr
-    # the study's four schemes on 4 samples; the Nav2 peer by the scalar runner
+    # the study's four schemes on 4 samples, every one compiled
     assert 'on 2 worker(s)' in first.stderr and '16/16 runs' in first.stderr
-    assert first.stderr.count('its runs go through the scalar offline runner') == 1, first.stderr
-    assert 'nav2_peer' in [line for line in first.stderr.splitlines()
-                           if 'its runs go through the scalar offline runner' in line][0]
+    assert 'its runs go through the scalar offline runner' not in first.stderr, first.stderr
     assert 'left' in first.stderr  # the progress line: runs done and the time left
     # twice at once on local clusters (two terminals): neither meets the other, nor warns
     env = dict(os.environ, WMR_ROOT=str(ROOT))
@@ -175,21 +173,27 @@ def test_an_unreachable_scheduler_is_one_line_and_status_2(tmp_path):
     assert result.stderr.strip().splitlines()[-1].startswith('monte_carlo: error: cannot reach')
 
 
-def test_a_scheme_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(tmp_path):
-    """The Nav2 peer (a kind without a compiled step: a path follower): a task's rows are the scalar
-    offline runner's figures of each sample -- the runner the compiled one is checked against --
-    on the perturbed plant of that sample."""
+def test_a_scenario_the_compiled_runner_cannot_run_goes_through_the_scalar_runner(tmp_path):
+    """A figure eight (a trajectory without a compiled sampler; a quarter of a lap of small lobes)
+    under Schemes 1 and the Nav2 peer: a task's rows are the scalar offline runner's figures of
+    each sample -- the runner the compiled one is checked against -- on the perturbed plant of
+    that sample."""
     from wmr_analysis.metrics import compute_metrics
     from wmr_scenario.offline_runner import simulate
     from wmr_scenario.scenario import load_scenario
     from wmr_robustness.batch import unsupported
     from wmr_robustness.monte_carlo import FIGURES, run_batch
     config = small_config(tmp_path)
+    traj = yaml.safe_load((config / 'trajectory.yaml').read_text())
+    traj['/**/trajectory_generator']['ros__parameters']['figure_eight'] = {'radius': 0.4,
+                                                                         'laps': 0.25}
+    (config / 'trajectory.yaml').write_text(yaml.safe_dump(traj))
     study = load_study(str(config / 'studies' / 'small.yaml'))
-    assert unsupported(load_scenario('polyline', '3', str(config))) is None
-    for scheme in ('nav2_peer',):
-        cfg = load_scenario('polyline', scheme, str(config))
-        assert unsupported(cfg) is not None
+    for scheme in ('3', 'nav2_peer'):
+        assert unsupported(load_scenario('polyline', scheme, str(config))) is None
+    for scheme in ('1', 'nav2_peer'):
+        cfg = load_scenario('figure_eight', scheme, str(config))
+        assert 'has no compiled sampler' in unsupported(cfg)
         rows = run_batch(cfg, study, 1, 3)
         assert [r['sample'] for r in rows] == [1, 2] and {r['scheme'] for r in rows} == {scheme}
         for row, p in zip(rows, study.samples_of(1, 3)):
