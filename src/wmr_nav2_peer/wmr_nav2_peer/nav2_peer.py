@@ -54,6 +54,14 @@ The twist is a function of the /odom sequence at the controller's ticks, so the 
 one-mode scheme. In an automaton that switches the peer off and on again the node's core misses
 the ticks while it is disabled and the copy does not: V is then the copy's, not the node's.
 
+The whole step -- the goal checker, the shim, RPP, the route, V and the inner loop -- is one
+compiled function, :func:`nav2_peer_control`, of the kind's row (``NP_*`` after the inner loop's
+``core.CP_*``), its state row (``NS_*``: the ticks, the pruned route, the held twist, the shim's and
+the goal checker's flags) and the path table (``core.path_table``): the controller node, the
+supervisor's copy, the offline runner and the batch runner's kernel run the same machine code
+(``wmr_controllers.interface``, a step with a state). The helpers named above keep their Python
+signatures over the same compiled rules, for the tests and for reading.
+
 Parameters with one home elsewhere: the maximum speed (RPP ``desired_linear_vel``) is
 ``limits.max_speed`` and the shim's ``max_angular_accel`` is ``limits.max_angular_accel``
 (config/robot.yaml). docs/results.md, "The Nav2 peer", lists every value with its Nav2 default.
