@@ -187,3 +187,15 @@ def test_kinds_without_a_compiled_step_are_refused_in_one_line(config):
             return 0.0, 0.0
 
     assert 'overrides torques' in replace(Overriding)
+
+    class Stateful(PositionController):  # a state row named, but a step of five arguments
+        kind = 'stateful_position'
+        compiled_state = staticmethod(lambda: np.zeros(3))
+
+    assert 'do not match its compiled_state' in replace(Stateful)
+
+    class PathFollowing(PositionController):  # a path follower whose step takes no path
+        kind = 'path_position'
+        needs_path = True
+
+    assert 'follows a path' in replace(PathFollowing)
