@@ -676,10 +676,13 @@ class Nav2PeerController(Controller):
     def observe(self, stamp: float, omega_r: float, omega_l: float, applied: tuple[float, float]) -> None:
         self.loop.observe(stamp, omega_r, omega_l, applied)
 
-    def _step(self, m: Measurement, active: bool) -> tuple[float, float, float]:
+    def _route(self) -> np.ndarray:
         if self.path is None:
             raise RuntimeError('nav2_peer: no path (set_path) before the first step')
-        return nav2_peer_control(self.params, self.observer.state, self.state, self.path,
+        return self.path
+
+    def _step(self, m: Measurement, active: bool) -> tuple[float, float, float]:
+        return nav2_peer_control(self.params, self.observer.state, self.state, self._route(),
                                  float(m.stamp), core.measurement(m), (0.0,) * 9, active)
 
     def torques(self, m: Measurement, ref: Reference | None = None) -> tuple[float, float]:
@@ -699,9 +702,7 @@ class Nav2PeerController(Controller):
     # --- the Nav2 controller -------------------------------------------------------------------
     def twist(self, m: Measurement) -> tuple[float, float]:
         """The held twist (v_c, omega_c) of this step (:func:`twist`)."""
-        if self.path is None:
-            raise RuntimeError('nav2_peer: no path (set_path) before the first step')
-        return twist(self.params, self.state, self.path, float(m.stamp), core.measurement(m))
+        return twist(self.params, self.state, self._route(), float(m.stamp), core.measurement(m))
 
     @property
     def rotating(self) -> bool:
