@@ -89,6 +89,28 @@ class Controller(ABC):
     def lyapunov(self, m: Measurement, ref: Reference) -> float:
         """Its Lyapunov function at this step (the supervisor's ``V.<mode>``)."""
 
+    def warm_up(self) -> None:
+        """Run the compiled step once on scratch inputs of the types a step passes, so that numba
+        compiles it (or loads it from its cache) now, when the kind is built, and not at the first
+        step, which a lockstep plant waits for ``lockstep_timeout`` only. Nothing without a
+        compiled step; the instance's own state is not touched."""
+        step = type(self).compiled
+        params = getattr(self, 'params', None)
+        if step is None or params is None:
+            return
+        import numpy as np  # here: the registry's callers that build no kind do not load numpy
+
+        from .core import O_SIZE, observe, path_table
+        observer = np.zeros(O_SIZE)
+        observe(params, observer, 0.0, 0.0, 0.0, 0.0, 0.0)
+        m, ref = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 9
+        state = type(self).compiled_state
+        if state is None:
+            step(params, observer, m, ref, True)
+        else:
+            step(params, observer, state(), path_table([[0.0, 0.0], [1.0, 0.0]]), 0.0, m, ref,
+                 True)
+
     def set_path(self, points: Sequence[Sequence[float]]) -> None:
         """The reference path (poses (x, y), start to goal); called only when ``needs_path``."""
         raise NotImplementedError(f'controller kind {self.kind!r} does not follow a path')

@@ -139,5 +139,8 @@ def controller_values(raw: Mapping[str, Any], node: str = '', kind: str = '') ->
 
 def make_controller(values: Mapping[str, Any]) -> Controller:
     """The controller of ``values['kind']`` from the validated values of
-    ``controller_schema(kind) + SHARED``; ConfigError for an unknown kind."""
-    return controller_class(values['kind']).from_values(values)
+    ``controller_schema(kind) + SHARED``, its compiled step ready (``Controller.warm_up``);
+    ConfigError for an unknown kind."""
+    core = controller_class(values['kind']).from_values(values)
+    core.warm_up()
+    return core

@@ -59,6 +59,7 @@ from wmr_common.codec import (CodecError, SupervisorState, decode_graph_events, 
                               decode_path,
                               decode_reference, encode_handover, encode_supervisor_state,
                               leading_stamp_ns)
+from wmr_common import intra
 from wmr_common.node_support import (LATCHED_QOS, GraphEvents, declare_schema, given_parameters,
                                      node_usage, run_node, step_publisher, step_subscription)
 from wmr_common.params import ConfigError
@@ -307,6 +308,11 @@ class SupervisorNode(Node):
         # the initial controller, from step 1 on (step 0: its activation alone)
         self._hand_over(0, self.automaton.initial_mode)
         self._state_publisher = step_publisher(self, DiagnosticArray, 'supervisor/state')
+        if reason is None and not await self._wait_until(self._state_matched, self._call_budget()):
+            self.get_logger().warn(
+                'supervisor/state: not every controller\'s reader had matched it within '
+                f'{self._call_budget():g} s; stepping on (a controller that does not see the '
+                'states stops commanding after its supervisor_timeout)')
         self._signals = SignalComputer(self._d, self._period, {
             name: self._cores.get(mode.controller, _Unavailable())
             for name, mode in self.automaton.modes.items()}, self._corners)
@@ -328,6 +334,20 @@ class SupervisorNode(Node):
                 await _Resumed(self._wake)
                 continue
             await self._step(min(ready))
+
+    def _state_matched(self) -> bool:
+        """Whether each controller's reader of ``supervisor/state`` (its hidden node
+        ``_<controller>_supervision``) is on the graph and every reader the graph shows has
+        matched the state publisher: a controller counts its ``supervisor_timeout`` from step 0,
+        and the publisher is new, so its first states must not go to a reader not yet matched
+        (under load that match came more than a second after the start-up calls). Composed, the
+        states go to the loop's controllers on the in-process bus, which needs no match."""
+        if intra.bus_of(self.context) is not None:
+            return True
+        infos = self.get_subscriptions_info_by_topic(self.resolve_topic_name('supervisor/state'))
+        names = {info.node_name for info in infos}
+        return (all(f'_{c}_supervision' in names for c in self._change_state)
+                and self._state_publisher.get_subscription_count() >= len(infos))
 
     async def _start_up(self) -> str | None:
         """The start-up sequence; the reason it failed, or None."""
