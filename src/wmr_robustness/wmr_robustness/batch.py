@@ -53,7 +53,7 @@ from wmr_trajectory.geometry import _drop_straight_vertices, project_to_polyline
 from wmr_trajectory.trajectories import Circle, Polyline, reference_path_points
 
 from . import kernel as K
-from .kernels import BUILT_IN, kernel_for, step_name
+from .kernels import BUILT_IN, kernel_for, step_name, takes_state
 
 __all__ = ['VECTOR_TRAJECTORIES', 'compiled_step', 'unsupported', 'BatchRunner', 'BatchResult']
 
@@ -78,7 +78,7 @@ def compiled_step(core: Controller) -> tuple[str, str] | str:
     name = step_name(step)
     if name is None:
         return 'names a compiled step that is not a module-level wmr_common.numeric.jit function'
-    with_state = step.py_func.__code__.co_argcount == 8
+    with_state = takes_state(step)
     if with_state != (getattr(cls, 'compiled_state', None) is not None):
         return ('names a compiled step whose arguments do not match its compiled_state '
                 '(eight with a state, five without)')

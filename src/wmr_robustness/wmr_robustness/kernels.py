@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 from . import kernel as K
 
-__all__ = ['BUILT_IN', 'kernel_for', 'step_name', 'cache_folder']
+__all__ = ['BUILT_IN', 'kernel_for', 'step_name', 'takes_state', 'cache_folder']
 
 # the compiled steps kernel.py runs itself, by their code there
 BUILT_IN = {('wmr_controllers.core', 'position_control'): K.POSITION,
@@ -59,11 +59,14 @@ def cache_folder() -> str:
     return folder
 
 
-def _with_state(module: str, name: str) -> bool:
-    """Whether the compiled step ``module.name`` has a state of its own (its eight arguments:
+def takes_state(step: Any) -> bool:
+    """Whether the compiled ``step`` has a state of its own (its eight arguments:
     ``wmr_controllers.interface``)."""
-    step = getattr(importlib.import_module(module), name)
     return step.py_func.__code__.co_argcount == 8
+
+
+def _with_state(module: str, name: str) -> bool:
+    return takes_state(getattr(importlib.import_module(module), name))
 
 
 def _control_source(steps: Sequence[tuple[str, str]]) -> str:
